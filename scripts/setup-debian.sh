@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Installs the system packages singulate needs on Debian bookworm.
+# Used by the README's set-up command, by .ci/run and by docker/Dockerfile.
+set -euo pipefail
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+PKGS=(libmujoco-dev libosmesa6-dev pkg-config python3 python3-pip)
+missing=()
+for p in "${PKGS[@]}"; do
+  dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+# Python client example dependency (same version as the zenoh crate).
+if ! python3 -c 'import zenoh' >/dev/null 2>&1; then
+  python3 -m pip install --quiet --break-system-packages eclipse-zenoh==1.10.2 2>/dev/null \
+    || python3 -m pip install --quiet eclipse-zenoh==1.10.2
+fi

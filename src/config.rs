@@ -1,0 +1,647 @@
+//! Configuration: TOML sections, embedded defaults, dotted `--set` overrides and validation.
+//!
+//! The defaults in `config/default.toml` are embedded in the binary, so it runs from any
+//! directory. A user file is merged over them key by key; `--set a.b=v` overrides are
+//! applied last. Unknown keys and out-of-range values are rejected with the key's name.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The default configuration, embedded at build time.
+pub const DEFAULT_TOML: &str = include_str!("../config/default.toml");
+
+/// Configuration errors; each names the offending key.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}: {source}")]
+    Io {
+        /// Path tried.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// TOML syntax or type error.
+    #[error("config: {0}")]
+    Parse(String),
+    /// A key that does not exist.
+    #[error("config: unknown key `{0}`")]
+    UnknownKey(String),
+    /// A value outside its allowed range.
+    #[error("config: `{key}` = {value} is invalid: {reason}")]
+    Invalid {
+        /// Dotted key.
+        key: String,
+        /// Value given.
+        value: String,
+        /// Allowed range or reason.
+        reason: String,
+    },
+}
+
+/// Result alias for configuration.
+pub type ConfigResult<T> = Result<T, ConfigError>;
+
+/// `[scene]`: everything the MJCF generator needs.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct SceneConfig {
+    pub box_size_m: f64,
+    pub box_mass_kg: f64,
+    pub box_friction: f64,
+    pub pad_friction: f64,
+    pub layer_rows: usize,
+    pub layer_cols: usize,
+    pub box_gap_m: f64,
+    pub pallet_size_m: [f64; 3],
+    pub pallet_mass_kg: f64,
+    pub pallet_pos_m: [f64; 3],
+    pub goal_pos_m: [f64; 3],
+    pub goal_mirror_y: bool,
+    pub left_base_pos_m: [f64; 3],
+    pub right_base_pos_m: [f64; 3],
+    pub pad_size_m: [f64; 3],
+    pub detector_range_m: f64,
+    pub timestep_s: f64,
+    pub solver_iterations: u32,
+}
+
+/// Which sampling planner.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannerKind {
+    /// Predictive Sampling: the best candidate wins.
+    Ps,
+    /// MPPI with the evolutionary temperature rule.
+    Mppi,
+    /// MPPI with fixed temperature.
+    MppiFixed,
+    /// Cross-Entropy Method with diagonal refit.
+    Cem,
+}
+
+impl PlannerKind {
+    /// The CLI/config spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlannerKind::Ps => "ps",
+            PlannerKind::Mppi => "mppi",
+            PlannerKind::MppiFixed => "mppi-fixed",
+            PlannerKind::Cem => "cem",
+        }
+    }
+}
+
+impl std::str::FromStr for PlannerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "ps" => Ok(PlannerKind::Ps),
+            "mppi" => Ok(PlannerKind::Mppi),
+            "mppi-fixed" => Ok(PlannerKind::MppiFixed),
+            "cem" => Ok(PlannerKind::Cem),
+            _ => Err(format!("unknown planner `{s}` (ps|mppi|mppi-fixed|cem)")),
+        }
+    }
+}
+
+/// Spline interpolation between knots.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Zero-order hold.
+    Zero,
+    /// Piecewise linear.
+    Linear,
+    /// Cubic Hermite (Catmull-Rom tangents).
+    Cubic,
+}
+
+/// `[planner]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PlannerConfig {
+    pub kind: PlannerKind,
+    pub rollouts: usize,
+    pub horizon_s: f64,
+    pub dt_s: f64,
+    pub knots: usize,
+    pub interpolation: Interpolation,
+    pub sigma1: f64,
+    pub sigma1_rot: f64,
+    pub sigma2: f64,
+    pub sigma2_rot: f64,
+    pub p_explore: f64,
+    pub sigma_x_scale: f64,
+    pub eta_min: f64,
+    pub eta_max: f64,
+    pub lambda_init: f64,
+    pub lambda_min: f64,
+    pub lambda_max: f64,
+    pub lambda_decrease: f64,
+    pub lambda_increase: f64,
+    pub elite_frac: f64,
+    pub sigma_min: f64,
+    pub workers: usize,
+    pub seed: u64,
+}
+
+impl PlannerConfig {
+    /// Worker threads actually used (0 → available cores).
+    pub fn effective_workers(&self) -> usize {
+        if self.workers == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            self.workers
+        }
+    }
+    /// Rollout steps per candidate.
+    pub fn horizon_steps(&self) -> usize {
+        ((self.horizon_s / self.dt_s).round() as usize).max(1)
+    }
+}
+
+/// `[cost.weights]`: one weight per paper term.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct CostWeights {
+    pub reach_left: f64,
+    pub reach_right: f64,
+    pub bring: f64,
+    pub opposite_contact: f64,
+    pub surface_alignment: f64,
+    pub anti_parallel: f64,
+    pub y_difference: f64,
+    pub careful: f64,
+    pub pallet: f64,
+}
+
+/// `[cost]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct CostConfig {
+    pub careful_allow_arm_focus_contact: bool,
+    pub terminal_scale: f64,
+    pub contact_range_m: f64,
+    pub pallet_scale_per_m: f64,
+    pub obstacle_scale_per_m: f64,
+    pub fall_cost: f64,
+    pub weights: CostWeights,
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ControllerConfig {
+    pub stiffness_pos: f64,
+    pub damping_pos: f64,
+    pub stiffness_rot: f64,
+    pub damping_rot: f64,
+    pub nullspace_stiffness: f64,
+    pub nullspace_damping: f64,
+    pub torque_limits: [f64; 7],
+    pub filter_cutoff_hz: f64,
+}
+
+/// `[plant]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PlantConfig {
+    pub rate_hz: f64,
+    pub spin_s: f64,
+}
+
+/// Timing modes of the agent.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum TimingMode {
+    /// Plant at 500 Hz on the wall clock; planner replans back to back.
+    Realtime,
+    /// Lockstep: the plant advances by each replan's measured compute time.
+    Measured,
+    /// Lockstep with a deterministic compute-time model.
+    Modeled,
+}
+
+impl TimingMode {
+    /// The CLI/config spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TimingMode::Realtime => "realtime",
+            TimingMode::Measured => "measured",
+            TimingMode::Modeled => "modeled",
+        }
+    }
+}
+
+impl std::str::FromStr for TimingMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "realtime" => Ok(TimingMode::Realtime),
+            "measured" => Ok(TimingMode::Measured),
+            "modeled" => Ok(TimingMode::Modeled),
+            _ => Err(format!(
+                "unknown timing mode `{s}` (realtime|measured|modeled)"
+            )),
+        }
+    }
+}
+
+/// `[timing]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct TimingConfig {
+    pub mode: TimingMode,
+    pub steps_per_s: f64,
+    pub overhead_s: f64,
+}
+
+/// `[episode]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct EpisodeConfig {
+    pub duration_s: f64,
+    pub goal_tolerance_m: f64,
+    pub fall_height_m: f64,
+    pub auto_reset: bool,
+    pub scenario: usize,
+}
+
+/// `[zenoh]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ZenohConfig {
+    pub config: String,
+    pub prefix: String,
+    pub encoding: String,
+    pub state_rate_hz: f64,
+}
+
+/// The whole configuration.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct Config {
+    pub scene: SceneConfig,
+    pub planner: PlannerConfig,
+    pub cost: CostConfig,
+    pub controller: ControllerConfig,
+    pub plant: PlantConfig,
+    pub timing: TimingConfig,
+    pub episode: EpisodeConfig,
+    pub zenoh: ZenohConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config::from_value(default_value()).expect("embedded default config is valid")
+    }
+}
+
+fn default_value() -> toml::Value {
+    toml::from_str(DEFAULT_TOML).expect("embedded default config parses")
+}
+
+/// Merges `over` into `base`, key by key; a key of `over` that `base` lacks is unknown.
+fn merge(base: &mut toml::Value, over: toml::Value, path: &str) -> ConfigResult<()> {
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                let key = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v, &key)?,
+                    None => return Err(ConfigError::UnknownKey(key)),
+                }
+            }
+            Ok(())
+        }
+        (b, o) => {
+            *b = o;
+            Ok(())
+        }
+    }
+}
+
+/// Parses the right-hand side of `KEY=VALUE` as a TOML value; bare words become strings.
+pub fn parse_value(raw: &str) -> toml::Value {
+    let raw = raw.trim();
+    match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+fn lookup<'a>(v: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
+    key.split('.').try_fold(v, |cur, part| cur.get(part))
+}
+
+fn set_dotted(root: &mut toml::Value, key: &str, value: toml::Value) -> ConfigResult<()> {
+    let mut cur = root;
+    let parts: Vec<&str> = key.split('.').collect();
+    for (i, part) in parts.iter().enumerate() {
+        let table = cur
+            .as_table_mut()
+            .ok_or_else(|| ConfigError::UnknownKey(key.into()))?;
+        let slot = table
+            .get_mut(*part)
+            .ok_or_else(|| ConfigError::UnknownKey(key.into()))?;
+        if i + 1 == parts.len() {
+            if slot.is_table() {
+                return Err(ConfigError::Invalid {
+                    key: key.into(),
+                    value: value.to_string(),
+                    reason: "is a section, not a value".into(),
+                });
+            }
+            // Allow integers where floats are expected (e.g. `--set cost.weights.bring=5`).
+            let value = match (&*slot, value) {
+                (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+                (toml::Value::Array(_), toml::Value::Array(a)) => toml::Value::Array(
+                    a.into_iter()
+                        .map(|x| match x {
+                            toml::Value::Integer(i) => toml::Value::Float(i as f64),
+                            x => x,
+                        })
+                        .collect(),
+                ),
+                (_, v) => v,
+            };
+            *slot = value;
+            return Ok(());
+        }
+        cur = slot;
+    }
+    Err(ConfigError::UnknownKey(key.into()))
+}
+
+impl Config {
+    /// Loads the embedded defaults, merges `path` (if given) and applies `overrides`
+    /// (`KEY=VALUE` strings), then validates.
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> ConfigResult<Config> {
+        let mut v = default_value();
+        if let Some(p) = path {
+            let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Io {
+                path: p.display().to_string(),
+                source: e,
+            })?;
+            let user: toml::Value = toml::from_str(&text)
+                .map_err(|e| ConfigError::Parse(format!("{}: {e}", p.display())))?;
+            merge(&mut v, user, "")?;
+        }
+        for o in overrides {
+            let (k, val) = o.split_once('=').ok_or_else(|| ConfigError::Invalid {
+                key: o.clone(),
+                value: String::new(),
+                reason: "expected KEY=VALUE".into(),
+            })?;
+            set_dotted(&mut v, k.trim(), parse_value(val))?;
+        }
+        Config::from_value(v)
+    }
+
+    /// Parses a TOML string as a full or partial config over the defaults.
+    pub fn from_toml_str(text: &str) -> ConfigResult<Config> {
+        let mut v = default_value();
+        let user: toml::Value = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        merge(&mut v, user, "")?;
+        Config::from_value(v)
+    }
+
+    fn from_value(v: toml::Value) -> ConfigResult<Config> {
+        let c: Config = v
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// This config as a TOML value tree.
+    pub fn to_value(&self) -> toml::Value {
+        toml::Value::try_from(self).expect("config serializes")
+    }
+
+    /// A value by dotted key (`None` if unknown).
+    pub fn get(&self, key: &str) -> Option<toml::Value> {
+        if key.is_empty() {
+            return Some(self.to_value());
+        }
+        lookup(&self.to_value(), key).cloned()
+    }
+
+    /// Returns a copy with `key` set to `value`, validated; `self` is unchanged on error.
+    pub fn with(&self, key: &str, value: toml::Value) -> ConfigResult<Config> {
+        let mut v = self.to_value();
+        set_dotted(&mut v, key, value)?;
+        Config::from_value(v)
+    }
+
+    /// A short stable hash of the configuration (FNV-1a over its TOML text).
+    pub fn hash_hex(&self) -> String {
+        let text = toml::to_string(self).unwrap_or_default();
+        let mut h: u64 = 0xcbf29ce484222325;
+        for b in text.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x100000001b3);
+        }
+        format!("{h:016x}")
+    }
+
+    /// Checks every value's range; the error names the key.
+    pub fn validate(&self) -> ConfigResult<()> {
+        fn bad(key: &str, value: impl std::fmt::Display, reason: &str) -> ConfigError {
+            ConfigError::Invalid {
+                key: key.into(),
+                value: value.to_string(),
+                reason: reason.into(),
+            }
+        }
+        fn range(key: &str, v: f64, lo: f64, hi: f64) -> ConfigResult<()> {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(bad(key, v, &format!("must be a finite number in [{lo}, {hi}]")))
+            }
+        }
+        fn finite3(key: &str, v: &[f64]) -> ConfigResult<()> {
+            if v.iter().all(|x| x.is_finite() && x.abs() < 100.0) {
+                Ok(())
+            } else {
+                Err(bad(key, format!("{v:?}"), "every component must be finite, |x| < 100"))
+            }
+        }
+        let s = &self.scene;
+        range("scene.box_size_m", s.box_size_m, 0.02, 0.5)?;
+        range("scene.box_mass_kg", s.box_mass_kg, 0.01, 20.0)?;
+        range("scene.box_friction", s.box_friction, 0.01, 3.0)?;
+        range("scene.pad_friction", s.pad_friction, 0.01, 3.0)?;
+        range("scene.layer_rows", s.layer_rows as f64, 1.0, 6.0)?;
+        range("scene.layer_cols", s.layer_cols as f64, 1.0, 6.0)?;
+        range("scene.box_gap_m", s.box_gap_m, 0.0, 0.05)?;
+        for (i, v) in s.pallet_size_m.iter().enumerate() {
+            range(&format!("scene.pallet_size_m[{i}]"), *v, 0.02, 3.0)?;
+        }
+        range("scene.pallet_mass_kg", s.pallet_mass_kg, 0.1, 100.0)?;
+        finite3("scene.pallet_pos_m", &s.pallet_pos_m)?;
+        finite3("scene.goal_pos_m", &s.goal_pos_m)?;
+        finite3("scene.left_base_pos_m", &s.left_base_pos_m)?;
+        finite3("scene.right_base_pos_m", &s.right_base_pos_m)?;
+        for (i, v) in s.pad_size_m.iter().enumerate() {
+            range(&format!("scene.pad_size_m[{i}]"), *v, 0.002, 0.5)?;
+        }
+        range("scene.detector_range_m", s.detector_range_m, 0.001, 0.5)?;
+        range("scene.timestep_s", s.timestep_s, 1e-4, 0.02)?;
+        range("scene.solver_iterations", s.solver_iterations as f64, 1.0, 200.0)?;
+
+        let p = &self.planner;
+        range("planner.rollouts", p.rollouts as f64, 2.0, 4096.0)?;
+        range("planner.horizon_s", p.horizon_s, 0.01, 10.0)?;
+        range("planner.dt_s", p.dt_s, 1e-4, 0.05)?;
+        if p.dt_s > p.horizon_s {
+            return Err(bad("planner.dt_s", p.dt_s, "must not exceed planner.horizon_s"));
+        }
+        range("planner.knots", p.knots as f64, 2.0, 64.0)?;
+        range("planner.sigma1", p.sigma1, 0.0, 1.0)?;
+        range("planner.sigma1_rot", p.sigma1_rot, 0.0, 3.2)?;
+        range("planner.sigma2", p.sigma2, 0.0, 2.0)?;
+        range("planner.sigma2_rot", p.sigma2_rot, 0.0, 6.3)?;
+        if p.sigma2 < p.sigma1 {
+            return Err(bad("planner.sigma2", p.sigma2, "must be >= planner.sigma1"));
+        }
+        if p.sigma2_rot < p.sigma1_rot {
+            return Err(bad("planner.sigma2_rot", p.sigma2_rot, "must be >= planner.sigma1_rot"));
+        }
+        range("planner.p_explore", p.p_explore, 0.0, 1.0)?;
+        range("planner.sigma_x_scale", p.sigma_x_scale, 0.0, 10.0)?;
+        range("planner.eta_min", p.eta_min, 1.0, 1e6)?;
+        range("planner.eta_max", p.eta_max, 1.0, 1e6)?;
+        if p.eta_max < p.eta_min {
+            return Err(bad("planner.eta_max", p.eta_max, "must be >= planner.eta_min"));
+        }
+        range("planner.lambda_min", p.lambda_min, 1e-12, 1e12)?;
+        range("planner.lambda_max", p.lambda_max, 1e-12, 1e12)?;
+        if p.lambda_max < p.lambda_min {
+            return Err(bad("planner.lambda_max", p.lambda_max, "must be >= planner.lambda_min"));
+        }
+        range("planner.lambda_init", p.lambda_init, p.lambda_min, p.lambda_max)?;
+        range("planner.lambda_decrease", p.lambda_decrease, 0.01, 0.999)?;
+        range("planner.lambda_increase", p.lambda_increase, 1.001, 100.0)?;
+        range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
+        range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
+        range("planner.workers", p.workers as f64, 0.0, 256.0)?;
+
+        let c = &self.cost;
+        range("cost.terminal_scale", c.terminal_scale, 0.0, 1e4)?;
+        range("cost.contact_range_m", c.contact_range_m, 0.0, 0.5)?;
+        range("cost.pallet_scale_per_m", c.pallet_scale_per_m, 0.0, 1e6)?;
+        range("cost.obstacle_scale_per_m", c.obstacle_scale_per_m, 0.0, 1e6)?;
+        range("cost.fall_cost", c.fall_cost, 0.0, 1e6)?;
+        let w = &c.weights;
+        for (k, v) in [
+            ("reach_left", w.reach_left),
+            ("reach_right", w.reach_right),
+            ("bring", w.bring),
+            ("opposite_contact", w.opposite_contact),
+            ("surface_alignment", w.surface_alignment),
+            ("anti_parallel", w.anti_parallel),
+            ("y_difference", w.y_difference),
+            ("careful", w.careful),
+            ("pallet", w.pallet),
+        ] {
+            range(&format!("cost.weights.{k}"), v, 0.0, 1e4)?;
+        }
+
+        let k = &self.controller;
+        range("controller.stiffness_pos", k.stiffness_pos, 0.0, 1e5)?;
+        range("controller.damping_pos", k.damping_pos, 0.0, 1e4)?;
+        range("controller.stiffness_rot", k.stiffness_rot, 0.0, 1e4)?;
+        range("controller.damping_rot", k.damping_rot, 0.0, 1e3)?;
+        range("controller.nullspace_stiffness", k.nullspace_stiffness, 0.0, 1e3)?;
+        range("controller.nullspace_damping", k.nullspace_damping, 0.0, 1e3)?;
+        for (i, v) in k.torque_limits.iter().enumerate() {
+            range(&format!("controller.torque_limits[{i}]"), *v, 0.0, 1000.0)?;
+        }
+        range("controller.filter_cutoff_hz", k.filter_cutoff_hz, 0.01, 1000.0)?;
+
+        range("plant.rate_hz", self.plant.rate_hz, 1.0, 5000.0)?;
+        range("plant.spin_s", self.plant.spin_s, 0.0, 0.01)?;
+        range("timing.steps_per_s", self.timing.steps_per_s, 1.0, 1e9)?;
+        range("timing.overhead_s", self.timing.overhead_s, 0.0, 10.0)?;
+
+        let e = &self.episode;
+        range("episode.duration_s", e.duration_s, 0.01, 86400.0)?;
+        range("episode.goal_tolerance_m", e.goal_tolerance_m, 0.001, 1.0)?;
+        range("episode.fall_height_m", e.fall_height_m, -10.0, 10.0)?;
+        let nbox = s.layer_rows * s.layer_cols;
+        if e.scenario >= nbox {
+            return Err(bad("episode.scenario", e.scenario, &format!("must be < {nbox} (boxes in the layer)")));
+        }
+        let z = &self.zenoh;
+        if z.prefix.is_empty() || z.prefix.contains(['*', '$', '#', '?']) || z.prefix.ends_with('/') {
+            return Err(bad("zenoh.prefix", &z.prefix, "must be a non-empty key expression without wildcards or a trailing /"));
+        }
+        if z.encoding != "protobuf" && z.encoding != "json" {
+            return Err(bad("zenoh.encoding", &z.encoding, "must be protobuf or json"));
+        }
+        range("zenoh.state_rate_hz", z.state_rate_hz, 0.1, 1000.0)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_load_and_validate() {
+        let c = Config::default();
+        assert_eq!(c.planner.rollouts, 39);
+        assert_eq!(c.scene.layer_rows, 2);
+    }
+
+    #[test]
+    fn overrides_apply_and_unknown_keys_are_named() {
+        let c = Config::load(None, &["planner.rollouts=13".into(), "cost.weights.bring=7".into()]).unwrap();
+        assert_eq!(c.planner.rollouts, 13);
+        assert_eq!(c.cost.weights.bring, 7.0);
+        let e = Config::load(None, &["planner.nope=1".into()]).unwrap_err();
+        assert!(e.to_string().contains("planner.nope"), "{e}");
+        let e = Config::from_toml_str("[scene]\nbox_sise_m = 0.1\n").unwrap_err();
+        assert!(e.to_string().contains("scene.box_sise_m"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_names_the_key() {
+        let e = Config::load(None, &["planner.rollouts=1".into()]).unwrap_err();
+        assert!(e.to_string().contains("planner.rollouts"), "{e}");
+        let e = Config::load(None, &["scene.box_size_m=nan".into()]).unwrap_err();
+        assert!(e.to_string().contains("scene.box_size_m"), "{e}");
+        let e = Config::load(None, &["planner.kind=\"fast\"".into()]).unwrap_err();
+        assert!(e.to_string().contains("kind") || e.to_string().contains("fast"), "{e}");
+    }
+
+    #[test]
+    fn with_is_atomic() {
+        let c = Config::default();
+        assert!(c.with("planner.eta_max", toml::Value::Float(1.0)).is_err());
+        let d = c.with("planner.eta_max", toml::Value::Float(20.0)).unwrap();
+        assert_eq!(d.planner.eta_max, 20.0);
+        assert_eq!(c.planner.eta_max, 10.0);
+    }
+}

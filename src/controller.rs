@@ -1,0 +1,243 @@
+//! The pose-tracking pipeline shared by the plant and every rollout: a first-order
+//! low-pass filter on the 12-D pad targets and a Cartesian impedance controller per arm,
+//! τ = Jᵀ(K e − D J q̇) + N(k_ns (q_home − q) − d_ns q̇) + qfrc_bias, saturated.
+
+use crate::config::ControllerConfig;
+use crate::mujoco::Data;
+use crate::pose::{rot_from_xmat, rotation_error, PadTarget, KNOT_DIM, POSE_DIM};
+use crate::scene::{SceneIndex, ARM_DOF, HOME_Q};
+use crate::spline::Plan;
+use nalgebra::{SMatrix, SVector, Vector3};
+use std::sync::Arc;
+
+/// First-order low-pass filter `y ← y + α (u − y)`, `α = dt / (τ + dt)`, `τ = 1/(2π f_c)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LowPass {
+    alpha: f64,
+    state: [f64; KNOT_DIM],
+}
+
+impl LowPass {
+    /// A filter with cutoff `cutoff_hz` updated every `dt_s`, state zero.
+    pub fn new(cutoff_hz: f64, dt_s: f64) -> LowPass {
+        let tau = 1.0 / (2.0 * std::f64::consts::PI * cutoff_hz);
+        LowPass {
+            alpha: dt_s / (tau + dt_s),
+            state: [0.0; KNOT_DIM],
+        }
+    }
+    /// Re-targets the filter to a new update period keeping its cutoff and state.
+    pub fn with_dt(&self, cutoff_hz: f64, dt_s: f64) -> LowPass {
+        let mut f = LowPass::new(cutoff_hz, dt_s);
+        f.state = self.state;
+        f
+    }
+    /// The filter coefficient α.
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+    /// Sets the state (e.g. to the current pad poses at reset).
+    pub fn reset(&mut self, v: &[f64; KNOT_DIM]) {
+        self.state = *v;
+    }
+    /// One update; returns the filtered value.
+    pub fn update(&mut self, u: &[f64; KNOT_DIM]) -> &[f64; KNOT_DIM] {
+        for (y, x) in self.state.iter_mut().zip(u) {
+            *y += self.alpha * (x - *y);
+        }
+        &self.state
+    }
+    /// The current filtered value.
+    pub fn state(&self) -> &[f64; KNOT_DIM] {
+        &self.state
+    }
+}
+
+type Jac = SMatrix<f64, 6, ARM_DOF>;
+type Vec7 = SVector<f64, ARM_DOF>;
+
+/// Cartesian impedance controller for both arms. Holds its Jacobian buffers, so a
+/// control step allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Impedance {
+    cfg: ControllerConfig,
+    index: Arc<SceneIndex>,
+    jacp: Vec<f64>,
+    jacr: Vec<f64>,
+    nv: usize,
+}
+
+/// Per-arm diagnostics of the last control step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TrackingError {
+    /// Position error norm (m).
+    pub pos_m: f64,
+    /// Orientation error angle (rad).
+    pub rot_rad: f64,
+}
+
+impl Impedance {
+    /// A controller for the scene, gains from config.
+    pub fn new(cfg: &ControllerConfig, index: Arc<SceneIndex>, nv: usize) -> Impedance {
+        Impedance {
+            cfg: cfg.clone(),
+            index,
+            jacp: vec![0.0; 3 * nv],
+            jacr: vec![0.0; 3 * nv],
+            nv,
+        }
+    }
+
+    /// Replaces the gains (live tuning).
+    pub fn set_config(&mut self, cfg: &ControllerConfig) {
+        self.cfg = cfg.clone();
+    }
+
+    /// Computes both arms' torques for `target` (12 values) into `d->ctrl`.
+    /// Needs positions, Jacobians and `qfrc_bias` of the current state, i.e. call after
+    /// `mj_step1` (or `mj_forward`). Returns the tracking errors.
+    pub fn control(&mut self, data: &mut Data, target: &[f64; KNOT_DIM]) -> [TrackingError; 2] {
+        let mut err = [TrackingError::default(); 2];
+        for a in 0..2 {
+            let arm = &self.index.arms[a];
+            let t = PadTarget::from_slice(&target[a * POSE_DIM..(a + 1) * POSE_DIM]);
+            data.jac_site(arm.pad_site, &mut self.jacp, &mut self.jacr);
+            let mut j = Jac::zeros();
+            for (c, &dof) in arm.dof.iter().enumerate() {
+                for r in 0..3 {
+                    j[(r, c)] = self.jacp[r * self.nv + dof];
+                    j[(r + 3, c)] = self.jacr[r * self.nv + dof];
+                }
+            }
+            let qpos = data.qpos();
+            let qvel = data.qvel();
+            let q = Vec7::from_fn(|i, _| qpos[arm.qpos[i]]);
+            let qd = Vec7::from_fn(|i, _| qvel[arm.dof[i]]);
+            let sp = &data.site_xpos()[3 * arm.pad_site..3 * arm.pad_site + 3];
+            let pos = Vector3::new(sp[0], sp[1], sp[2]);
+            let rot = rot_from_xmat(&data.site_xmat()[9 * arm.pad_site..9 * arm.pad_site + 9]);
+            let ep = t.pos_m - pos;
+            let er = rotation_error(&t.rotation(a), &rot);
+            err[a] = TrackingError {
+                pos_m: ep.norm(),
+                rot_rad: er.norm(),
+            };
+            let twist = j * qd;
+            let k = &self.cfg;
+            let mut f = SVector::<f64, 6>::zeros();
+            for r in 0..3 {
+                f[r] = k.stiffness_pos * ep[r] - k.damping_pos * twist[r];
+                f[r + 3] = k.stiffness_rot * er[r] - k.damping_rot * twist[r + 3];
+            }
+            let mut tau = j.transpose() * f;
+            // Nullspace posture: N = I − Jᵀ (J⁺)ᵀ with a damped pseudo-inverse J⁺.
+            let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * 1e-4;
+            if let Some(inv) = jjt.try_inverse() {
+                let jpinv = j.transpose() * inv; // 7×6
+                let n = SMatrix::<f64, ARM_DOF, ARM_DOF>::identity() - j.transpose() * jpinv.transpose();
+                let home = Vec7::from_column_slice(&HOME_Q);
+                let posture = (home - q) * k.nullspace_stiffness - qd * k.nullspace_damping;
+                tau += n * posture;
+            }
+            let bias = data.qfrc_bias();
+            let mut out = [0.0; ARM_DOF];
+            for i in 0..ARM_DOF {
+                let lim = arm.torque_limit[i].min(k.torque_limits[i]);
+                let v = tau[i] + bias[arm.dof[i]];
+                out[i] = if v.is_finite() { v.clamp(-lim, lim) } else { 0.0 };
+            }
+            let ctrl = data.ctrl_mut();
+            for i in 0..ARM_DOF {
+                ctrl[arm.act[i]] = out[i];
+            }
+        }
+        err
+    }
+}
+
+/// Reads both pads' current poses as a 12-value target (what "hold still" means).
+pub fn current_targets(data: &Data, index: &SceneIndex) -> [f64; KNOT_DIM] {
+    let mut out = [0.0; KNOT_DIM];
+    for a in 0..2 {
+        let s = index.arms[a].pad_site;
+        let sp = &data.site_xpos()[3 * s..3 * s + 3];
+        let rot = rot_from_xmat(&data.site_xmat()[9 * s..9 * s + 9]);
+        let t = PadTarget::from_pose(a, Vector3::new(sp[0], sp[1], sp[2]), &rot);
+        t.write(&mut out[a * POSE_DIM..(a + 1) * POSE_DIM]);
+    }
+    out
+}
+
+/// Plan sampling + low-pass filter + impedance: the one pipeline used by the plant and
+/// by every rollout, so the planner predicts exactly what the plant will do.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    /// The low-pass filter (its state is part of the system state).
+    pub filter: LowPass,
+    /// The impedance controller.
+    pub impedance: Impedance,
+    cutoff_hz: f64,
+    scratch: [f64; KNOT_DIM],
+}
+
+impl Pipeline {
+    /// A pipeline whose filter updates every `dt_s`.
+    pub fn new(cfg: &ControllerConfig, index: Arc<SceneIndex>, nv: usize, dt_s: f64) -> Pipeline {
+        Pipeline {
+            filter: LowPass::new(cfg.filter_cutoff_hz, dt_s),
+            impedance: Impedance::new(cfg, index, nv),
+            cutoff_hz: cfg.filter_cutoff_hz,
+            scratch: [0.0; KNOT_DIM],
+        }
+    }
+
+    /// Copies the filter state from another pipeline (possibly at another dt).
+    pub fn sync_filter_state(&mut self, state: &[f64; KNOT_DIM]) {
+        self.filter.reset(state);
+    }
+
+    /// Replaces gains and cutoff, keeping the filter state.
+    pub fn set_config(&mut self, cfg: &ControllerConfig, dt_s: f64) {
+        self.filter = self.filter.with_dt(cfg.filter_cutoff_hz, dt_s);
+        self.cutoff_hz = cfg.filter_cutoff_hz;
+        self.impedance.set_config(cfg);
+    }
+
+    /// One physics step following `plan` at the data's current time:
+    /// `mj_step1`, sample, filter, impedance → ctrl, `mj_step2`.
+    pub fn step(&mut self, data: &mut Data, plan: &Plan) -> crate::mujoco::MjResult<[TrackingError; 2]> {
+        data.step1();
+        plan.eval(data.time(), &mut self.scratch);
+        let target = *self.filter.update(&self.scratch);
+        let e = self.impedance.control(data, &target);
+        data.step2()?;
+        Ok(e)
+    }
+
+    /// Like [`Pipeline::step`] but tracking a fixed target (no plan).
+    pub fn step_to(&mut self, data: &mut Data, target: &[f64; KNOT_DIM]) -> crate::mujoco::MjResult<[TrackingError; 2]> {
+        data.step1();
+        let t = *self.filter.update(target);
+        let e = self.impedance.control(data, &t);
+        data.step2()?;
+        Ok(e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn low_pass_converges_with_time_constant() {
+        let mut f = LowPass::new(1.0, 0.002);
+        let u = [1.0; KNOT_DIM];
+        let tau = 1.0 / (2.0 * std::f64::consts::PI);
+        let steps = (tau / 0.002).round() as usize;
+        for _ in 0..steps {
+            f.update(&u);
+        }
+        // After one time constant a first-order filter reaches 1 - 1/e ≈ 0.632.
+        assert!((f.state()[0] - 0.632).abs() < 0.01, "{}", f.state()[0]);
+    }
+}

@@ -1,0 +1,156 @@
+//! Episode bookkeeping as in the paper: success, falls, time-out, time to reach the goal
+//! (AR) and time held at the goal (AH).
+
+use crate::config::EpisodeConfig;
+use crate::mujoco::Data;
+use crate::scene::SceneIndex;
+use crate::sim;
+use serde::{Deserialize, Serialize};
+
+/// How an episode ended.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The focus box reached the goal and no box fell.
+    Success,
+    /// The focus box fell.
+    FocusFell,
+    /// Another box fell.
+    OtherFell,
+    /// The goal was never reached in time.
+    Timeout,
+}
+
+impl Outcome {
+    /// The contract's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::FocusFell => "focus_fell",
+            Outcome::OtherFell => "other_fell",
+            Outcome::Timeout => "timeout",
+        }
+    }
+}
+
+/// Tracks one episode tick by tick (no allocation per tick).
+#[derive(Debug, Clone)]
+pub struct EpisodeTracker {
+    /// Scenario = index of the focus box.
+    pub scenario: usize,
+    /// Goal of the focus box (world).
+    pub goal: [f64; 3],
+    cfg: EpisodeConfig,
+    /// Simulation time of the episode start.
+    pub start_s: f64,
+    /// First time the focus box was within tolerance (relative to start).
+    pub reached_at_s: Option<f64>,
+    /// Time spent within tolerance.
+    pub held_s: f64,
+    /// Set once the episode is over.
+    pub outcome: Option<Outcome>,
+    /// Highest focus-box lift above its start height (m).
+    pub max_lift_m: f64,
+    start_z: f64,
+    last_t: f64,
+}
+
+impl EpisodeTracker {
+    /// A tracker for `scenario` starting at simulation time `start_s`.
+    pub fn new(cfg: &EpisodeConfig, scenario: usize, goal: [f64; 3], start_s: f64, start_z: f64) -> Self {
+        EpisodeTracker {
+            scenario,
+            goal,
+            cfg: cfg.clone(),
+            start_s,
+            reached_at_s: None,
+            held_s: 0.0,
+            outcome: None,
+            max_lift_m: 0.0,
+            start_z,
+            last_t: start_s,
+        }
+    }
+
+    /// Elapsed episode time at `t`.
+    pub fn elapsed(&self, t: f64) -> f64 {
+        t - self.start_s
+    }
+
+    /// Updates with the state after a physics step; returns the outcome once it ends.
+    pub fn update(&mut self, data: &Data, index: &SceneIndex) -> Option<Outcome> {
+        if self.outcome.is_some() {
+            return self.outcome;
+        }
+        let t = data.time();
+        let dt = (t - self.last_t).max(0.0);
+        self.last_t = t;
+        for k in 0..index.nbox() {
+            let p = sim::box_pos(data, index, k);
+            if p.z < self.cfg.fall_height_m {
+                self.outcome = Some(if k == self.scenario {
+                    Outcome::FocusFell
+                } else {
+                    Outcome::OtherFell
+                });
+                return self.outcome;
+            }
+        }
+        let p = sim::box_pos(data, index, self.scenario);
+        self.max_lift_m = self.max_lift_m.max(p.z - self.start_z);
+        let g = nalgebra::Vector3::from(self.goal);
+        if (p - g).norm() <= self.cfg.goal_tolerance_m {
+            if self.reached_at_s.is_none() {
+                self.reached_at_s = Some(self.elapsed(t));
+            }
+            self.held_s += dt;
+        }
+        if self.elapsed(t) >= self.cfg.duration_s - 1e-9 {
+            self.outcome = Some(if self.reached_at_s.is_some() {
+                Outcome::Success
+            } else {
+                Outcome::Timeout
+            });
+        }
+        self.outcome
+    }
+}
+
+/// One episode's result, as written to JSON lines and published on `<prefix>/episode`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EpisodeResult {
+    /// Scenario (focus box index).
+    pub scenario: usize,
+    /// Seed of the planner RNG.
+    pub seed: u64,
+    /// True on success.
+    pub success: bool,
+    /// success | focus_fell | other_fell | timeout.
+    pub outcome: Outcome,
+    /// First time the goal was reached (s), null if never.
+    pub reached_at_s: Option<f64>,
+    /// Time held at the goal (s).
+    pub held_s: f64,
+    /// Episode duration actually simulated (s).
+    pub duration_s: f64,
+    /// Number of replans.
+    pub replans: u64,
+    /// Replans per simulated second.
+    pub replan_hz: f64,
+    /// Highest lift of the focus box above its start (m).
+    pub max_lift_m: f64,
+    /// Planner name.
+    pub planner: String,
+    /// Rollouts per iteration.
+    pub rollouts: usize,
+    /// MPPI η band.
+    pub eta: [f64; 2],
+    /// CEM elite fraction.
+    pub elite_frac: f64,
+    /// Timing mode.
+    pub timing: String,
+    /// Hash of the full configuration.
+    pub config_hash: String,
+    /// Wall-clock seconds the episode took to compute.
+    pub wall_s: f64,
+}
