@@ -14,4 +14,8 @@ pub mod scene;
 pub mod sim;
 pub mod plant;
 pub mod episode;
+pub mod cost;
+pub mod planner;
+pub mod rng;
+pub mod agent;
 pub mod spline;

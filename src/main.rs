@@ -1,11 +1,10 @@
 use singulate::*;
 fn main() {
-    let cfg = config::Config::default();
-    let s = scene::Scene::build(&cfg.scene, 0.002).unwrap();
-    let mut d = mujoco::Data::new(&s.model).unwrap();
-    let args: Vec<f64> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
-    sim::reset_to_start(&mut d, &s.index).unwrap();
-    for a in 0..2 { let q = d.qpos_mut(); for j in 0..7 { q[s.index.arms[a].qpos[j]] = args[j]; } }
-    d.forward().unwrap();
-    for a in 0..2 { println!("pad {a} {:.3?} n {:.3?}", sim::pad_pos(&d,&s.index,a).as_slice(), sim::pad_normal(&d,&s.index,a).as_slice()); }
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let cfg = config::Config::load(None, &args[1..]).unwrap();
+    let sc: usize = args[0].parse().unwrap();
+    let r = agent::run_episode(&cfg, sc, cfg.planner.seed, config::TimingMode::Modeled, |p| {
+        if p.replans % 20 == 0 { eprintln!("t={:.1} replans={} best={:.2} nom={:.2} eta={:.2} lam={:.3} goal={:.3}", p.episode_s, p.replans, p.report.best_cost, p.report.nominal_cost, p.report.eta, p.report.lambda, p.goal_dist_m); }
+    }).unwrap();
+    println!("{}", serde_json::to_string(&r).unwrap());
 }

@@ -394,6 +394,24 @@ impl Snapshot {
         self.outcome = core.tracker.outcome;
     }
 
+    /// Copies `src` into `self` without reallocating when the sizes match.
+    pub fn assign(&mut self, src: &Snapshot) {
+        self.tick = src.tick;
+        self.time_s = src.time_s;
+        fill_vec(&mut self.qpos, &src.qpos);
+        fill_vec(&mut self.qvel, &src.qvel);
+        fill_vec(&mut self.act, &src.act);
+        fill_vec(&mut self.qacc_warmstart, &src.qacc_warmstart);
+        self.filter = src.filter;
+        self.scenario = src.scenario;
+        self.goal = src.goal;
+        self.plan_seq = src.plan_seq;
+        self.plan_age_s = src.plan_age_s;
+        self.last_cmd_id = src.last_cmd_id;
+        self.episode_s = src.episode_s;
+        self.outcome = src.outcome;
+    }
+
     /// Writes this state into `data` (the rollout start state).
     pub fn write_to(&self, data: &mut Data) {
         data.set_time(self.time_s);

@@ -43,6 +43,17 @@ impl Plan {
         }
     }
 
+    /// Copies `src` into `self` without allocating when the sizes match.
+    pub fn assign(&mut self, src: &Plan) {
+        if self.times.len() == src.times.len() && self.values.len() == src.values.len() {
+            self.times.copy_from_slice(&src.times);
+            self.values.copy_from_slice(&src.values);
+            self.interp = src.interp;
+        } else {
+            *self = src.clone();
+        }
+    }
+
     /// Number of knots.
     pub fn knots(&self) -> usize {
         self.times.len()

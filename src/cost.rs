@@ -1,0 +1,246 @@
+//! The paper's cost terms (section II-C), each a named, weighted function of one
+//! simulation state. Contacts come from the detector spheres and from `d->contact`.
+//!
+//! | term | formula | range | encourages |
+//! |---|---|---|---|
+//! | `reach_left`, `reach_right` | distance (m) from the pad centre to the nearest point of the focus box surface | ≥ 0 (m) | approaching the focus box |
+//! | `bring` | ‖p_box − p_goal‖ (m) | ≥ 0 (m) | moving the focus box to the goal |
+//! | `opposite_contact` | both pads sense the focus box (detector, within `contact_range_m`): ½(1 + c_l·c_r) of the contact normals; else 1 | [0, 1] | contacts on opposite faces |
+//! | `surface_alignment` | both pads sense the box: mean over pads of ½(1 − n_pad·c); else 1 | [0, 1] | pads facing the contacted surfaces |
+//! | `anti_parallel` | ½(1 + n_l·n_r) of the pad normals | [0, 1] | pads facing each other, even without contact |
+//! | `y_difference` | min(1, max(0, y_l − y_r + 0.02) / 0.1) | [0, 1] | the left arm staying on the −y side of the right |
+//! | `careful` | unintended contacts (arm link–box, pad–obstacle box: 1 each; pad–pallet: 0.5) + `obstacle_scale_per_m` × obstacle displacement + `fall_cost` × fallen boxes | ≥ 0 | not disturbing other boxes |
+//! | `pallet` | `pallet_scale_per_m` × ‖pallet displacement‖ | ≥ 0 | leaving the pallet in place |
+//!
+//! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]`.
+
+use crate::config::CostConfig;
+use crate::mujoco::Data;
+use crate::scene::SceneIndex;
+use crate::sim;
+use nalgebra::Vector3;
+use std::sync::Arc;
+
+/// Names of the terms, in [`Terms::values`] order.
+pub const TERM_NAMES: [&str; 9] = [
+    "reach_left",
+    "reach_right",
+    "bring",
+    "opposite_contact",
+    "surface_alignment",
+    "anti_parallel",
+    "y_difference",
+    "careful",
+    "pallet",
+];
+
+/// Values of every term for one state.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Terms {
+    /// In [`TERM_NAMES`] order.
+    pub values: [f64; 9],
+}
+
+impl Terms {
+    /// A term by name.
+    pub fn get(&self, name: &str) -> f64 {
+        TERM_NAMES
+            .iter()
+            .position(|n| *n == name)
+            .map(|i| self.values[i])
+            .unwrap_or(f64::NAN)
+    }
+}
+
+/// The cost function for one scenario: focus box, goal, and the rest poses it compares to.
+#[derive(Debug, Clone)]
+pub struct Cost {
+    cfg: CostConfig,
+    index: Arc<SceneIndex>,
+    weights: [f64; 9],
+    /// Focus box index.
+    pub focus: usize,
+    /// Goal of the focus box.
+    pub goal: Vector3<f64>,
+    rest: Vec<Vector3<f64>>,
+    pallet_rest: Vector3<f64>,
+    fall_height_m: f64,
+}
+
+fn weights_of(c: &CostConfig) -> [f64; 9] {
+    let w = &c.weights;
+    [
+        w.reach_left,
+        w.reach_right,
+        w.bring,
+        w.opposite_contact,
+        w.surface_alignment,
+        w.anti_parallel,
+        w.y_difference,
+        w.careful,
+        w.pallet,
+    ]
+}
+
+/// Distance from `p` to the surface of an axis-aligned-in-its-frame box (0 inside).
+fn box_distance(p: &Vector3<f64>, center: &Vector3<f64>, rot: &nalgebra::UnitQuaternion<f64>, half: f64) -> f64 {
+    let local = rot.inverse() * (p - center);
+    let clamped = local.map(|v| v.clamp(-half, half));
+    (local - clamped).norm()
+}
+
+impl Cost {
+    /// A cost for `focus` with `goal`; rest poses are the layer's start poses.
+    pub fn new(
+        cfg: &CostConfig,
+        index: Arc<SceneIndex>,
+        rest: Vec<Vector3<f64>>,
+        pallet_rest: Vector3<f64>,
+        fall_height_m: f64,
+        focus: usize,
+        goal: [f64; 3],
+    ) -> Cost {
+        Cost {
+            cfg: cfg.clone(),
+            weights: weights_of(cfg),
+            index,
+            focus,
+            goal: Vector3::from(goal),
+            rest,
+            pallet_rest,
+            fall_height_m,
+        }
+    }
+
+    /// Replaces weights and parameters (live tuning).
+    pub fn set_config(&mut self, cfg: &CostConfig) {
+        self.cfg = cfg.clone();
+        self.weights = weights_of(cfg);
+    }
+
+    /// Sets the focus box and goal (scenario change or a new goal).
+    pub fn set_task(&mut self, focus: usize, goal: [f64; 3]) {
+        self.focus = focus;
+        self.goal = Vector3::from(goal);
+    }
+
+    /// Weight of the last rollout step relative to the others.
+    pub fn terminal_scale(&self) -> f64 {
+        self.cfg.terminal_scale
+    }
+
+    /// Evaluates every term on the state in `data` (after a step: contacts listed).
+    pub fn terms(&self, data: &Data) -> Terms {
+        let idx = &*self.index;
+        let half = idx.box_size_m / 2.0;
+        let b = sim::box_pos(data, idx, self.focus);
+        let bq = sim::box_quat(data, idx, self.focus);
+        let pads = [sim::pad_pos(data, idx, 0), sim::pad_pos(data, idx, 1)];
+        let normals = [sim::pad_normal(data, idx, 0), sim::pad_normal(data, idx, 1)];
+        let mut v = [0.0; 9];
+        v[0] = box_distance(&pads[0], &b, &bq, half);
+        v[1] = box_distance(&pads[1], &b, &bq, half);
+        v[2] = (b - self.goal).norm();
+
+        // Contacts: detector senses, and unintended touches.
+        let focus_geom = idx.box_geom[self.focus];
+        let mut sensed: [Option<Vector3<f64>>; 2] = [None, None];
+        let mut sensed_dist = [f64::INFINITY; 2];
+        let mut careless = 0.0;
+        for i in 0..data.ncon() {
+            let c = data.contact(i);
+            for a in 0..2 {
+                let arm = &idx.arms[a];
+                let (is_det, other, sign) = if c.geom1 == arm.detector_geom {
+                    (true, c.geom2, 1.0)
+                } else if c.geom2 == arm.detector_geom {
+                    (true, c.geom1, -1.0)
+                } else {
+                    (false, 0, 0.0)
+                };
+                if is_det && other == focus_geom && c.dist < self.cfg.contact_range_m {
+                    let n = Vector3::new(c.normal[0], c.normal[1], c.normal[2]) * sign;
+                    // A semi-sphere: only what lies in front of the pad counts.
+                    if n.dot(&normals[a]) > 0.0 && c.dist < sensed_dist[a] {
+                        sensed[a] = Some(n);
+                        sensed_dist[a] = c.dist;
+                    }
+                }
+                if c.excluded {
+                    continue;
+                }
+                let other = if c.geom1 == arm.pad_geom {
+                    Some(c.geom2)
+                } else if c.geom2 == arm.pad_geom {
+                    Some(c.geom1)
+                } else {
+                    None
+                };
+                if let Some(o) = other {
+                    if o == idx.pallet_geom {
+                        careless += 0.5;
+                    } else if idx.geom_box[o].is_some() && o != focus_geom {
+                        careless += 1.0;
+                    }
+                }
+            }
+            if !c.excluded {
+                let (g1, g2) = (c.geom1, c.geom2);
+                let arm_box = |ga: usize, gb: usize| {
+                    idx.geom_arm[ga].is_some()
+                        && idx.geom_box[gb].is_some()
+                        && !(gb == focus_geom && self.cfg.careful_allow_arm_focus_contact)
+                };
+                if arm_box(g1, g2) || arm_box(g2, g1) {
+                    careless += 1.0;
+                }
+            }
+        }
+        v[3] = match sensed {
+            [Some(l), Some(r)] => 0.5 * (1.0 + l.dot(&r)),
+            _ => 1.0,
+        };
+        v[4] = match sensed {
+            [Some(l), Some(r)] => 0.25 * ((1.0 - normals[0].dot(&l)) + (1.0 - normals[1].dot(&r))),
+            _ => 1.0,
+        };
+        v[5] = 0.5 * (1.0 + normals[0].dot(&normals[1]));
+        v[6] = ((pads[0].y - pads[1].y + 0.02).max(0.0) / 0.1).min(1.0);
+        let mut displaced = 0.0;
+        let mut fallen = 0.0;
+        for k in 0..idx.nbox() {
+            let p = sim::box_pos(data, idx, k);
+            if p.z < self.fall_height_m {
+                fallen += 1.0;
+            }
+            if k != self.focus {
+                displaced += (p - self.rest[k]).norm();
+            }
+        }
+        v[7] = careless + self.cfg.obstacle_scale_per_m * displaced + self.cfg.fall_cost * fallen;
+        v[8] = self.cfg.pallet_scale_per_m * (sim::pallet_pos(data, idx) - self.pallet_rest).norm();
+        Terms { values: v }
+    }
+
+    /// Σ wᵢ · termᵢ.
+    pub fn weighted(&self, t: &Terms) -> f64 {
+        t.values.iter().zip(&self.weights).map(|(v, w)| v * w).sum()
+    }
+
+    /// The weighted cost of the state in `data`.
+    pub fn eval(&self, data: &Data) -> f64 {
+        self.weighted(&self.terms(data))
+    }
+}
+
+impl Cost {
+    /// The cost for a scenario from the full config: rest poses from the scene layout.
+    pub fn for_scenario(cfg: &crate::config::Config, index: Arc<SceneIndex>, focus: usize, goal: [f64; 3]) -> Cost {
+        let s = &cfg.scene;
+        let rest = (0..s.layer_rows * s.layer_cols)
+            .map(|k| Vector3::from(crate::scene::box_rest_pos(s, k)))
+            .collect();
+        let pallet = Vector3::new(s.pallet_pos_m[0], s.pallet_pos_m[1], s.pallet_pos_m[2] + s.pallet_size_m[2] / 2.0);
+        Cost::new(&cfg.cost, index, rest, pallet, cfg.episode.fall_height_m, focus, goal)
+    }
+}

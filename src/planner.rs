@@ -1,0 +1,602 @@
+//! Sampling-based MPC over spline plans: Predictive Sampling, MPPI (fixed temperature or
+//! the evolutionary temperature rule), and CEM with a diagonal refit on elites, all sharing
+//! one sampler (a mixture of two Gaussians) and one parallel rollout pool.
+
+use crate::config::{Config, PlannerConfig, PlannerKind};
+use crate::controller::Pipeline;
+use crate::cost::Cost;
+use crate::mujoco::Data;
+use crate::plant::Snapshot;
+use crate::pose::{KNOT_DIM, POSE_DIM};
+use crate::rng::Rng;
+use crate::scene::Scene;
+use crate::spline::Plan;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, RwLock};
+
+/// Cost given to a rollout whose simulation diverged (large but finite).
+pub const DIVERGED_COST: f64 = 1e6;
+
+/// Workspace bounds of pad positions `[min, max]` per axis (m) and of rotation vector
+/// components (rad): knots are clamped to them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Position lower bounds.
+    pub lo: [f64; 3],
+    /// Position upper bounds.
+    pub hi: [f64; 3],
+    /// Rotation-vector component bound.
+    pub rot: f64,
+}
+
+impl Bounds {
+    /// Bounds around the pallet from the scene config.
+    pub fn for_scene(s: &crate::config::SceneConfig) -> Bounds {
+        let c = s.pallet_pos_m;
+        Bounds {
+            lo: [c[0] - 0.45, c[1] - 0.6, c[2] + 0.02],
+            hi: [c[0] + 0.45, c[1] + 0.6, c[2] + 0.9],
+            rot: std::f64::consts::PI,
+        }
+    }
+    /// Clamps one knot (12 values) in place.
+    pub fn clamp(&self, knot: &mut [f64]) {
+        for a in 0..2 {
+            for i in 0..3 {
+                let v = &mut knot[a * POSE_DIM + i];
+                *v = v.clamp(self.lo[i], self.hi[i]);
+                let r = &mut knot[a * POSE_DIM + 3 + i];
+                *r = r.clamp(-self.rot, self.rot);
+            }
+        }
+    }
+}
+
+/// What one optimization iteration did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct IterationReport {
+    /// Cost of the nominal (candidate 0).
+    pub nominal_cost: f64,
+    /// Lowest cost among candidates.
+    pub best_cost: f64,
+    /// MPPI: η = Σ exp(−(Sᵢ − S_min)/λ) before normalization.
+    pub eta: f64,
+    /// MPPI temperature after the update.
+    pub lambda: f64,
+    /// Rollouts that diverged.
+    pub diverged: usize,
+    /// Rollout physics steps.
+    pub steps: u64,
+}
+
+/// The planner interface: build (constructor), reset, set state, optimize, current plan.
+pub trait Planner {
+    /// Starts over from `plan` (e.g. hold the current pose).
+    fn reset(&mut self, plan: &Plan);
+    /// Sets the state the next iteration plans from.
+    fn set_state(&mut self, state: &Snapshot);
+    /// One optimization iteration (sample, roll out, update).
+    fn optimize(&mut self) -> IterationReport;
+    /// The current best plan.
+    fn plan(&self) -> &Plan;
+}
+
+/// Something a rollout can be scored with: the rollout's cost model.
+pub trait RolloutCost: Send + Sync {
+    /// Cost of the state in `data` (after a step).
+    fn eval(&self, data: &Data) -> f64;
+    /// Weight of the final step.
+    fn terminal_scale(&self) -> f64;
+}
+
+impl RolloutCost for Cost {
+    fn eval(&self, data: &Data) -> f64 {
+        Cost::eval(self, data)
+    }
+    fn terminal_scale(&self) -> f64 {
+        Cost::terminal_scale(self)
+    }
+}
+
+struct Job {
+    state: Snapshot,
+    candidates: Vec<Plan>,
+    cost: Arc<dyn RolloutCost>,
+    pipeline: Option<crate::config::ControllerConfig>,
+}
+
+struct Shared {
+    job: RwLock<Job>,
+    next: AtomicUsize,
+    costs: Vec<AtomicU64>,
+    diverged: AtomicUsize,
+    n: AtomicUsize,
+    steps: usize,
+}
+
+struct Worker {
+    handle: Option<std::thread::JoinHandle<()>>,
+    go: crossbeam_channel::Sender<bool>,
+}
+
+/// Persistent rollout worker threads, each owning its own `mjData`; the model is shared.
+pub struct RolloutPool {
+    shared: Arc<Shared>,
+    workers: Vec<Worker>,
+    done_rx: crossbeam_channel::Receiver<()>,
+    /// Rollout steps per candidate.
+    pub horizon_steps: usize,
+    /// Rollout timestep (s).
+    pub dt_s: f64,
+}
+
+impl RolloutPool {
+    /// Starts `workers` threads for up to `max_candidates` candidates of `knots` knots.
+    pub fn new(
+        scene: &Scene,
+        cfg: &Config,
+        workers: usize,
+        max_candidates: usize,
+        cost: Arc<dyn RolloutCost>,
+    ) -> crate::mujoco::MjResult<RolloutPool> {
+        let pc = &cfg.planner;
+        let steps = pc.horizon_steps();
+        let d0 = Data::new(&scene.model)?;
+        let mut template = Snapshot::default();
+        template.qpos = d0.qpos().to_vec();
+        template.qvel = d0.qvel().to_vec();
+        template.act = d0.act().to_vec();
+        template.qacc_warmstart = d0.qacc_warmstart().to_vec();
+        let plan = Plan::constant(0.0, pc.horizon_s, pc.knots, pc.interpolation, &[0.0; KNOT_DIM]);
+        let shared = Arc::new(Shared {
+            job: RwLock::new(Job {
+                state: template,
+                candidates: vec![plan; max_candidates],
+                cost,
+                pipeline: None,
+            }),
+            next: AtomicUsize::new(0),
+            costs: (0..max_candidates).map(|_| AtomicU64::new(0)).collect(),
+            diverged: AtomicUsize::new(0),
+            n: AtomicUsize::new(0),
+            steps,
+        });
+        let (done_tx, done_rx) = crossbeam_channel::unbounded();
+        let mut ws = Vec::new();
+        for w in 0..workers.max(1) {
+            let (go_tx, go_rx) = crossbeam_channel::bounded::<bool>(1);
+            let mut data = Data::new(&scene.model)?;
+            let mut pipe = Pipeline::new(&cfg.controller, scene.index.clone(), scene.model.nv(), pc.dt_s);
+            let sh = shared.clone();
+            let done = done_tx.clone();
+            let dt = pc.dt_s;
+            let handle = std::thread::Builder::new()
+                .name(format!("rollout-{w}"))
+                .spawn(move || {
+                    while let Ok(true) = go_rx.recv() {
+                        let job = sh.job.read().unwrap_or_else(|e| e.into_inner());
+                        if let Some(c) = &job.pipeline {
+                            pipe.set_config(c, dt);
+                        }
+                        let n = sh.n.load(Ordering::Acquire);
+                        loop {
+                            let i = sh.next.fetch_add(1, Ordering::AcqRel);
+                            if i >= n {
+                                break;
+                            }
+                            let c = rollout(&mut data, &mut pipe, &job.state, &job.candidates[i], &*job.cost, sh.steps);
+                            let c = match c {
+                                Some(c) if c.is_finite() => c,
+                                _ => {
+                                    sh.diverged.fetch_add(1, Ordering::Relaxed);
+                                    DIVERGED_COST
+                                }
+                            };
+                            sh.costs[i].store(c.to_bits(), Ordering::Release);
+                        }
+                        drop(job);
+                        let _ = done.send(());
+                    }
+                })
+                .map_err(|e| crate::mujoco::MjError::Runtime(format!("spawn rollout worker: {e}")))?;
+            ws.push(Worker {
+                handle: Some(handle),
+                go: go_tx,
+            });
+        }
+        Ok(RolloutPool {
+            shared,
+            workers: ws,
+            done_rx,
+            horizon_steps: steps,
+            dt_s: pc.dt_s,
+        })
+    }
+
+    /// Number of worker threads.
+    pub fn workers(&self) -> usize {
+        self.workers.len()
+    }
+
+    /// Maximum candidates per batch.
+    pub fn capacity(&self) -> usize {
+        self.shared.costs.len()
+    }
+
+    /// Rolls out `n` candidates prepared by `fill` from `state`; costs into `costs`.
+    /// Returns the number of diverged rollouts.
+    pub fn evaluate(
+        &mut self,
+        state: &Snapshot,
+        n: usize,
+        fill: impl FnOnce(&mut [Plan]),
+        cost: Option<Arc<dyn RolloutCost>>,
+        controller: Option<&crate::config::ControllerConfig>,
+        costs: &mut [f64],
+    ) -> usize {
+        assert!(n <= self.capacity());
+        {
+            let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
+            job.state.assign(state);
+            fill(&mut job.candidates[..n]);
+            if let Some(c) = cost {
+                job.cost = c;
+            }
+            job.pipeline = controller.cloned();
+        }
+        self.shared.next.store(0, Ordering::Release);
+        self.shared.n.store(n, Ordering::Release);
+        self.shared.diverged.store(0, Ordering::Release);
+        for w in &self.workers {
+            let _ = w.go.send(true);
+        }
+        for _ in 0..self.workers.len() {
+            let _ = self.done_rx.recv();
+        }
+        for (i, c) in costs.iter_mut().enumerate().take(n) {
+            *c = f64::from_bits(self.shared.costs[i].load(Ordering::Acquire));
+        }
+        self.shared.diverged.load(Ordering::Acquire)
+    }
+
+    /// Reads candidate `i` of the last batch.
+    pub fn with_candidate<R>(&self, i: usize, f: impl FnOnce(&Plan) -> R) -> R {
+        let job = self.shared.job.read().unwrap_or_else(|e| e.into_inner());
+        f(&job.candidates[i])
+    }
+}
+
+impl Drop for RolloutPool {
+    fn drop(&mut self) {
+        for w in &self.workers {
+            let _ = w.go.send(false);
+        }
+        for w in &mut self.workers {
+            if let Some(h) = w.handle.take() {
+                let _ = h.join();
+            }
+        }
+    }
+}
+
+/// One rollout: set the state, play `plan` through the controller pipeline for `steps`
+/// steps, accumulate the cost. `None` if the simulation diverged.
+pub fn rollout(
+    data: &mut Data,
+    pipe: &mut Pipeline,
+    state: &Snapshot,
+    plan: &Plan,
+    cost: &dyn RolloutCost,
+    steps: usize,
+) -> Option<f64> {
+    state.write_to(data);
+    data.ctrl_mut().fill(0.0);
+    pipe.sync_filter_state(&state.filter);
+    let mut total = 0.0;
+    for k in 0..steps {
+        pipe.step(data, plan).ok()?;
+        let c = cost.eval(data);
+        total += if k + 1 == steps { c * cost.terminal_scale() } else { c };
+    }
+    Some(total)
+}
+
+/// The shared sampling planner; [`PlannerKind`] selects the update rule.
+pub struct SamplingPlanner {
+    cfg: PlannerConfig,
+    pool: RolloutPool,
+    bounds: Bounds,
+    nominal: Plan,
+    shifted: Plan,
+    state: Snapshot,
+    noise: Vec<f64>,
+    wide: Vec<bool>,
+    costs: Vec<f64>,
+    weights: Vec<f64>,
+    order: Vec<usize>,
+    /// CEM: current narrow std per knot coordinate, shape `[knots * KNOT_DIM]`.
+    sigma1: Vec<f64>,
+    /// MPPI temperature λ.
+    pub lambda: f64,
+    iteration: u64,
+    cost: Option<Arc<dyn RolloutCost>>,
+    controller: Option<crate::config::ControllerConfig>,
+}
+
+impl SamplingPlanner {
+    /// Builds a planner over `pool` with config `cfg`.
+    pub fn new(cfg: &PlannerConfig, pool: RolloutPool, bounds: Bounds, start: &Plan) -> SamplingPlanner {
+        let n = cfg.rollouts.min(pool.capacity());
+        let dim = start.knots() * KNOT_DIM;
+        let mut p = SamplingPlanner {
+            cfg: cfg.clone(),
+            pool,
+            bounds,
+            nominal: start.clone(),
+            shifted: start.clone(),
+            state: Snapshot::default(),
+            noise: vec![0.0; n * dim],
+            wide: vec![false; n],
+            costs: vec![0.0; n],
+            weights: vec![0.0; n],
+            order: (0..n).collect(),
+            sigma1: vec![0.0; dim],
+            lambda: cfg.lambda_init,
+            iteration: 0,
+            cost: None,
+            controller: None,
+        };
+        p.reset_sigma();
+        p
+    }
+
+    fn reset_sigma(&mut self) {
+        for (i, s) in self.sigma1.iter_mut().enumerate() {
+            *s = coord_sigma(&self.cfg, i % KNOT_DIM, false);
+        }
+    }
+
+    /// Replaces the planner settings (live tuning); sizes beyond the pool are clamped.
+    pub fn set_config(&mut self, cfg: &PlannerConfig) {
+        let n = cfg.rollouts.min(self.pool.capacity());
+        let dim = self.nominal.knots() * KNOT_DIM;
+        self.noise.resize(n * dim, 0.0);
+        self.wide.resize(n, false);
+        self.costs.resize(n, 0.0);
+        self.weights.resize(n, 0.0);
+        self.order = (0..n).collect();
+        let kind_changed = cfg.kind != self.cfg.kind;
+        self.cfg = cfg.clone();
+        self.lambda = self.lambda.clamp(cfg.lambda_min, cfg.lambda_max);
+        if kind_changed {
+            self.reset_sigma();
+            self.lambda = cfg.lambda_init;
+        }
+    }
+
+    /// Uses `cost` for the following rollouts (a new goal or new weights).
+    pub fn set_cost(&mut self, cost: Arc<dyn RolloutCost>) {
+        self.cost = Some(cost);
+    }
+
+    /// Uses new controller gains in the rollouts.
+    pub fn set_controller(&mut self, c: &crate::config::ControllerConfig) {
+        self.controller = Some(c.clone());
+    }
+
+    /// The settings in force.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.cfg
+    }
+
+    /// Number of rollouts per iteration.
+    pub fn rollouts(&self) -> usize {
+        self.costs.len()
+    }
+
+    /// The rollout pool.
+    pub fn pool(&self) -> &RolloutPool {
+        &self.pool
+    }
+
+    /// The CEM narrow-noise std per knot coordinate.
+    pub fn sigma1(&self) -> &[f64] {
+        &self.sigma1
+    }
+
+    /// Which candidates of the last iteration used the wide Gaussian.
+    pub fn wide_mask(&self) -> &[bool] {
+        &self.wide
+    }
+
+    /// The normalized weights of the last iteration.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Costs of the last iteration's candidates.
+    pub fn costs(&self) -> &[f64] {
+        &self.costs
+    }
+
+    fn sample_noise(&mut self) {
+        let n = self.costs.len();
+        let dim = self.nominal.knots() * KNOT_DIM;
+        let mut rng = Rng::new(self.cfg.seed, self.iteration);
+        for i in 0..n {
+            let wide = i > 0 && rng.uniform() < self.cfg.p_explore;
+            self.wide[i] = wide;
+            for c in 0..dim {
+                let z = rng.normal();
+                let s = if wide {
+                    coord_sigma(&self.cfg, c % KNOT_DIM, true)
+                } else {
+                    self.sigma1[c]
+                };
+                self.noise[i * dim + c] = if i == 0 { 0.0 } else { z * s };
+            }
+        }
+    }
+}
+
+/// The configured std of knot coordinate `j` (0..12): position or rotation, narrow or wide.
+pub fn coord_sigma(cfg: &PlannerConfig, j: usize, wide: bool) -> f64 {
+    let within = j % POSE_DIM;
+    let base = match (within < 3, wide) {
+        (true, false) => cfg.sigma1,
+        (true, true) => cfg.sigma2,
+        (false, false) => cfg.sigma1_rot,
+        (false, true) => cfg.sigma2_rot,
+    };
+    if within == 0 {
+        base * cfg.sigma_x_scale
+    } else {
+        base
+    }
+}
+
+/// MPPI weights `wᵢ ∝ exp(−(Sᵢ − S_min)/λ)`, normalized; returns η (the sum before
+/// normalization).
+pub fn mppi_weights(costs: &[f64], lambda: f64, weights: &mut [f64]) -> f64 {
+    let smin = costs.iter().cloned().fold(f64::INFINITY, f64::min);
+    let mut eta = 0.0;
+    for (w, c) in weights.iter_mut().zip(costs) {
+        *w = (-(c - smin) / lambda).exp();
+        eta += *w;
+    }
+    for w in weights.iter_mut() {
+        *w /= eta;
+    }
+    eta
+}
+
+/// The evolutionary temperature rule: η above the band → λ·decrease, below → λ·increase,
+/// inside → unchanged; then clamped to [λ_min, λ_max].
+pub fn adapt_temperature(cfg: &PlannerConfig, lambda: f64, eta: f64) -> f64 {
+    let l = if eta > cfg.eta_max {
+        lambda * cfg.lambda_decrease
+    } else if eta < cfg.eta_min {
+        lambda * cfg.lambda_increase
+    } else {
+        lambda
+    };
+    l.clamp(cfg.lambda_min, cfg.lambda_max)
+}
+
+impl Planner for SamplingPlanner {
+    fn reset(&mut self, plan: &Plan) {
+        self.nominal.assign(plan);
+        self.shifted.assign(plan);
+        self.lambda = self.cfg.lambda_init;
+        self.reset_sigma();
+    }
+
+    fn set_state(&mut self, state: &Snapshot) {
+        self.state.assign(state);
+    }
+
+    fn optimize(&mut self) -> IterationReport {
+        let n = self.costs.len();
+        let knots = self.nominal.knots();
+        let dim = knots * KNOT_DIM;
+        // Warm start: the previous plan shifted to the current time.
+        self.nominal.shifted_into(self.state.time_s, &mut self.shifted);
+        self.sample_noise();
+        let (noise, bounds, base) = (&self.noise, self.bounds, &self.shifted);
+        let diverged = self.pool.evaluate(
+            &self.state,
+            n,
+            |cands| {
+                for (i, c) in cands.iter_mut().enumerate() {
+                    c.assign(base);
+                    for k in 0..knots {
+                        let kv = c.knot_mut(k);
+                        for j in 0..KNOT_DIM {
+                            kv[j] += noise[i * dim + k * KNOT_DIM + j];
+                        }
+                        bounds.clamp(kv);
+                    }
+                }
+            },
+            self.cost.take(),
+            self.controller.take().as_ref(),
+            &mut self.costs,
+        );
+        let best = (0..n)
+            .min_by(|&a, &b| self.costs[a].total_cmp(&self.costs[b]))
+            .unwrap_or(0);
+        let mut report = IterationReport {
+            nominal_cost: self.costs[0],
+            best_cost: self.costs[best],
+            eta: 0.0,
+            lambda: self.lambda,
+            diverged,
+            steps: (n * self.pool.horizon_steps) as u64,
+        };
+        self.weights.fill(0.0);
+        match self.cfg.kind {
+            PlannerKind::Ps => {
+                self.weights[best] = 1.0;
+            }
+            PlannerKind::Mppi | PlannerKind::MppiFixed => {
+                let eta = mppi_weights(&self.costs, self.lambda, &mut self.weights);
+                report.eta = eta;
+                if self.cfg.kind == PlannerKind::Mppi {
+                    self.lambda = adapt_temperature(&self.cfg, self.lambda, eta);
+                }
+                report.lambda = self.lambda;
+            }
+            PlannerKind::Cem => {
+                let costs = &self.costs;
+                self.order.sort_by(|&a, &b| costs[a].total_cmp(&costs[b]));
+                let ne = ((self.cfg.elite_frac * n as f64).round() as usize).clamp(2, n);
+                for &i in &self.order[..ne] {
+                    self.weights[i] = 1.0 / ne as f64;
+                }
+            }
+        }
+        // New nominal = Σ wᵢ Uᵢ (candidates are base + noise, clamped).
+        let w = &self.weights;
+        let out = &mut self.nominal;
+        out.assign(&self.shifted);
+        out.values.fill(0.0);
+        for i in 0..n {
+            if w[i] == 0.0 {
+                continue;
+            }
+            self.pool.with_candidate(i, |c| {
+                for (o, v) in out.values.iter_mut().zip(&c.values) {
+                    *o += w[i] * v;
+                }
+            });
+        }
+        if self.cfg.kind == PlannerKind::Cem {
+            // Diagonal refit of Σ1 on the elites, floored at sigma_min.
+            let ne = w.iter().filter(|x| **x > 0.0).count() as f64;
+            for c in 0..dim {
+                let mean = out.values[c];
+                let mut var = 0.0;
+                for i in 0..n {
+                    if w[i] > 0.0 {
+                        let v = self.pool.with_candidate(i, |p| p.values[c]);
+                        var += (v - mean).powi(2);
+                    }
+                }
+                self.sigma1[c] = (var / ne).sqrt().max(self.cfg.sigma_min);
+            }
+        }
+        if self.cfg.kind == PlannerKind::Ps || !out.is_valid() {
+            let b = if out.is_valid() { best } else { 0 };
+            self.pool.with_candidate(b, |c| out.assign(c));
+        }
+        self.iteration += 1;
+        report
+    }
+
+    fn plan(&self) -> &Plan {
+        &self.nominal
+    }
+}
+
+/// A lock for sharing a planner across threads (the agent uses it from one thread).
+pub type SharedPlanner = Arc<Mutex<SamplingPlanner>>;
