@@ -54,11 +54,17 @@ pub struct Agent {
 impl Agent {
     /// Builds plant, rollout pool and planner for `scenario`.
     pub fn new(cfg: &Config, scenario: usize) -> MjResult<Agent> {
+        Agent::with_threads(cfg, scenario, cfg.planner.effective_workers())
+    }
+
+    /// Like [`Agent::new`] with `threads` rollout threads; the modeled compute time still
+    /// uses the configured worker count, and plans do not depend on the thread count.
+    pub fn with_threads(cfg: &Config, scenario: usize, threads: usize) -> MjResult<Agent> {
         let core = PlantCore::new(cfg, scenario)?;
         let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
         let workers = cfg.planner.effective_workers();
         let cost = Arc::new(Cost::for_scenario(cfg, plan_scene.index.clone(), scenario, core.tracker.goal));
-        let pool = RolloutPool::new(&plan_scene, cfg, workers, cfg.planner.rollouts.max(2), cost)?;
+        let pool = RolloutPool::new(&plan_scene, cfg, threads, cfg.planner.rollouts.max(2), cost)?;
         let hold = hold_plan(cfg, &core);
         let planner = SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
         let mut snap = Snapshot::default();
@@ -148,9 +154,21 @@ pub fn hold_plan(cfg: &Config, core: &PlantCore) -> Plan {
 
 /// Runs one episode of `scenario` with `seed` from a fresh agent.
 pub fn run_episode(cfg: &Config, scenario: usize, seed: u64, mode: TimingMode, progress: impl FnMut(&Progress)) -> MjResult<EpisodeResult> {
+    run_episode_threads(cfg, scenario, seed, mode, cfg.planner.effective_workers(), progress)
+}
+
+/// [`run_episode`] with an explicit rollout thread count.
+pub fn run_episode_threads(
+    cfg: &Config,
+    scenario: usize,
+    seed: u64,
+    mode: TimingMode,
+    threads: usize,
+    progress: impl FnMut(&Progress),
+) -> MjResult<EpisodeResult> {
     let mut c = cfg.clone();
     c.planner.seed = seed;
-    let mut agent = Agent::new(&c, scenario)?;
+    let mut agent = Agent::with_threads(&c, scenario, threads)?;
     agent.reset(scenario, seed)?;
     Ok(agent.run_episode(mode, progress))
 }

@@ -1,10 +1,466 @@
-use singulate::*;
-fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let cfg = config::Config::load(None, &args[1..]).unwrap();
-    let sc: usize = args[0].parse().unwrap();
-    let r = agent::run_episode(&cfg, sc, cfg.planner.seed, config::TimingMode::Modeled, |p| {
-        if p.replans % 20 == 0 { eprintln!("t={:.1} replans={} best={:.2} nom={:.2} eta={:.2} lam={:.3} goal={:.3}", p.episode_s, p.replans, p.report.best_cost, p.report.nominal_cost, p.report.eta, p.report.lambda, p.goal_dist_m); }
-    }).unwrap();
-    println!("{}", serde_json::to_string(&r).unwrap());
+//! The `singulate` command line: daemon, episodes, benches, perf, scene export, clients.
+
+use anyhow::{anyhow, Context};
+use clap::{Args, Parser, Subcommand};
+use singulate::bench::{self, Sweep, SweepConfig};
+use singulate::config::{Config, ConfigError, PlannerKind, TimingMode};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "singulate",
+    version,
+    about = "Dual-arm box singulation from a pallet layer by sampling-based MPC over MuJoCo rollouts",
+    long_about = "A simulated dual-arm robot with flat pads pulls one box out of a tightly packed pallet layer \
+and carries it to a goal, planned online by sampling-based MPC (PS, MPPI, CEM) over MuJoCo rollouts.\n\n\
+Examples:\n  singulate demo\n  singulate episode --scenario 0\n  singulate bench --rollouts 13,39 --episodes 2\n  \
+singulate perf\n  singulate run --duration-s 60\n  singulate client goal 0 0.3 0.9"
+)]
+struct Cli {
+    #[command(flatten)]
+    common: Common,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Args, Clone)]
+struct Common {
+    /// Config file (TOML) merged over the embedded defaults.
+    #[arg(long, global = true, default_value = "config/default.toml")]
+    config: PathBuf,
+    /// Override a config key, e.g. --set planner.rollouts=26 (repeatable).
+    #[arg(long = "set", global = true, value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Planner seed (overrides planner.seed).
+    #[arg(long, global = true)]
+    seed: Option<u64>,
+    /// Zenoh endpoint to listen on (overrides the Zenoh config file).
+    #[arg(long, global = true, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// Zenoh endpoint to connect to (overrides the Zenoh config file).
+    #[arg(long, global = true, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// More logging (-v debug, -vv trace).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Less logging (errors only).
+    #[arg(short, long, global = true)]
+    quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// The daemon: plant + planner + Zenoh service, until SIGINT/SIGTERM.
+    #[command(after_help = "Example: singulate run --duration-s 120 --listen tcp/127.0.0.1:7447")]
+    Run {
+        /// Stop after this many seconds.
+        #[arg(long)]
+        duration_s: Option<f64>,
+        /// Timing mode of the daemon (realtime only for now).
+        #[arg(long, default_value = "realtime")]
+        timing: String,
+    },
+    /// One episode; a progress line on stderr, the metrics as one JSON object on stdout.
+    #[command(after_help = "Example: singulate episode --scenario 2 --timing modeled --seed 3")]
+    Episode {
+        /// Scenario K: box K of the layer is the focus box.
+        #[arg(long, default_value_t = 0)]
+        scenario: usize,
+        /// modeled | measured.
+        #[arg(long, default_value = "modeled")]
+        timing: String,
+        /// Write PNG frames and a contact-sheet strip to this directory.
+        #[arg(long)]
+        render: Option<PathBuf>,
+    },
+    /// Evaluation sweeps (a markdown table in the paper's columns; JSON lines with --out).
+    #[command(after_help = "Examples:\n  singulate bench --planner mppi --rollouts 39 --eta 5,10 --episodes 10 --scenarios 0,1,2,3 --timing modeled --seed 1\n  \
+singulate bench --planner cem --rollouts 13,26 --elite-frac 0.1,0.2 --jobs 2 --out cem.jsonl\n  \
+singulate bench --shard 0/4 --out part0.jsonl ...   then   singulate bench merge part*.jsonl --out all.jsonl")]
+    Bench(BenchArgs),
+    /// Throughput figures (bare mj_step and rollout steps/s) as one JSON object.
+    Perf {
+        /// Seconds per measurement.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+    },
+    /// Writes the MJCF generated from [scene] (with --set overrides).
+    Scene {
+        /// Output file.
+        #[arg(long)]
+        write: PathBuf,
+    },
+    /// The plant alone at 500 Hz tracking a scripted pose plan; prints tracking error and
+    /// tick lateness.
+    Demo {
+        /// Seconds to run.
+        #[arg(long, default_value_t = 4.0)]
+        duration_s: f64,
+    },
+    /// Zenoh client for humans and scripts.
+    Client {
+        #[command(subcommand)]
+        cmd: ClientCmd,
+    },
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    #[command(subcommand)]
+    merge: Option<BenchSub>,
+    /// Planners: ps, mppi, mppi-fixed, cem (comma-separated).
+    #[arg(long, default_value = "mppi")]
+    planner: String,
+    /// Rollout counts N (comma-separated).
+    #[arg(long, default_value = "39")]
+    rollouts: String,
+    /// MPPI η bands, each MIN,MAX (repeatable).
+    #[arg(long)]
+    eta: Vec<String>,
+    /// CEM elite fractions (comma-separated).
+    #[arg(long)]
+    elite_frac: Option<String>,
+    /// Episodes per scenario and configuration.
+    #[arg(long, default_value_t = 1)]
+    episodes: usize,
+    /// Scenarios (comma-separated).
+    #[arg(long, default_value = "0,1,2,3")]
+    scenarios: String,
+    /// modeled | measured.
+    #[arg(long, default_value = "modeled")]
+    timing: String,
+    /// Parallel episodes.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// JSON-lines output file.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run one deterministic share I/N of the sweep (0-based I).
+    #[arg(long)]
+    shard: Option<String>,
+}
+
+#[derive(Subcommand)]
+enum BenchSub {
+    /// Combines shards' JSON lines into one table.
+    Merge {
+        /// Shard files.
+        files: Vec<PathBuf>,
+        /// Combined JSON-lines output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum ClientCmd {
+    /// Set the focus box goal.
+    Goal { x: f64, y: f64, z: f64 },
+    /// Perturb a body: a wrench for a duration, or a new pose/velocity.
+    Perturb {
+        /// Body name (e.g. box0, pallet).
+        #[arg(long)]
+        body: String,
+        /// Force FX,FY,FZ (N).
+        #[arg(long)]
+        force: Option<String>,
+        /// Torque TX,TY,TZ (N m).
+        #[arg(long)]
+        torque: Option<String>,
+        /// Wrench duration (s).
+        #[arg(long, default_value_t = 0.1)]
+        duration_s: f64,
+        /// New position X,Y,Z (m) (pose reset).
+        #[arg(long)]
+        pos: Option<String>,
+        /// New orientation W,X,Y,Z.
+        #[arg(long)]
+        quat: Option<String>,
+        /// New linear velocity (m/s).
+        #[arg(long)]
+        linvel: Option<String>,
+    },
+    /// Reset to a scenario.
+    Reset {
+        #[arg(long)]
+        scenario: Option<u32>,
+    },
+    /// Get or set live parameters.
+    Params {
+        #[command(subcommand)]
+        cmd: ParamsCmd,
+    },
+    /// Daemon status.
+    Status,
+    /// Measure command → applied latency, plan age, replan rate, tick lateness (JSON).
+    Latency {
+        #[arg(long, default_value_t = 100)]
+        count: usize,
+    },
+}
+
+#[derive(Subcommand)]
+enum ParamsCmd {
+    /// Get all values, or one dotted key.
+    Get { key: Option<String> },
+    /// Set KEY=VALUE pairs.
+    Set { pairs: Vec<String> },
+}
+
+fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<Vec<T>, String>
+where
+    T::Err: std::fmt::Display,
+{
+    s.split(',')
+        .filter(|x| !x.trim().is_empty())
+        .map(|x| x.trim().parse::<T>().map_err(|e| format!("{what}: `{x}`: {e}")))
+        .collect()
+}
+
+fn load_config(c: &Common) -> Result<Config, ConfigError> {
+    let path = if c.config.exists() {
+        Some(c.config.as_path())
+    } else if c.config == PathBuf::from("config/default.toml") {
+        None // the embedded defaults are the same file
+    } else {
+        return Err(ConfigError::Io {
+            path: c.config.display().to_string(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
+        });
+    };
+    let mut cfg = Config::load(path, &c.set)?;
+    if let Some(s) = c.seed {
+        cfg.planner.seed = s;
+    }
+    Ok(cfg)
+}
+
+fn init_tracing(c: &Common) {
+    use tracing_subscriber::EnvFilter;
+    let level = if c.quiet {
+        "error"
+    } else {
+        match c.verbose {
+            0 => "info",
+            1 => "debug",
+            _ => "trace",
+        }
+    };
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(format!("{level},zenoh=warn")));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+enum Failure {
+    Usage(String),
+    Runtime(anyhow::Error),
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Runtime(e)
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_tracing(&cli.common);
+    let cfg = match load_config(&cli.common) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match dispatch(cli, cfg) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Usage(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn timing_of(s: &str) -> Result<TimingMode, Failure> {
+    s.parse().map_err(Failure::Usage)
+}
+
+fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
+    match cli.cmd {
+        Cmd::Run { duration_s, timing } => {
+            let t = timing_of(&timing)?;
+            if t != TimingMode::Realtime {
+                return Err(Failure::Usage("the daemon runs in realtime timing; use `episode`/`bench` for lock-step modes".into()));
+            }
+            singulate::service::run_daemon(cfg, &cli.common.listen, &cli.common.connect, duration_s).map_err(Failure::Runtime)
+        }
+        Cmd::Episode { scenario, timing, render } => {
+            let t = timing_of(&timing)?;
+            if t == TimingMode::Realtime {
+                return Err(Failure::Usage("episode supports --timing modeled|measured (realtime runs in `run`)".into()));
+            }
+            let nbox = cfg.scene.layer_rows * cfg.scene.layer_cols;
+            if scenario >= nbox {
+                return Err(Failure::Usage(format!("--scenario {scenario}: the layer has {nbox} boxes (0..{})", nbox - 1)));
+            }
+            episode(&cfg, scenario, t, render).map_err(Failure::Runtime)
+        }
+        Cmd::Bench(b) => bench_cmd(&cfg, b, cli.common.seed),
+        Cmd::Perf { seconds } => {
+            let r = singulate::perf::measure(&cfg, seconds).map_err(|e| Failure::Runtime(anyhow!(e)))?;
+            println!("{}", serde_json::to_string_pretty(&r).map_err(|e| Failure::Runtime(e.into()))?);
+            Ok(())
+        }
+        Cmd::Scene { write } => {
+            let xml = singulate::scene::mjcf(&cfg.scene, cfg.scene.timestep_s);
+            singulate::mujoco::Model::from_xml_str(&xml).map_err(|e| Failure::Runtime(e.into()))?;
+            std::fs::write(&write, xml).with_context(|| format!("writing {}", write.display()))?;
+            eprintln!("wrote {}", write.display());
+            Ok(())
+        }
+        Cmd::Demo { duration_s } => singulate::demo::run(&cfg, duration_s).map_err(Failure::Runtime),
+        Cmd::Client { cmd } => client(cfg, &cli.common, cmd),
+    }
+}
+
+fn episode(cfg: &Config, scenario: usize, t: TimingMode, render: Option<PathBuf>) -> anyhow::Result<()> {
+    let seed = cfg.planner.seed;
+    let mut last = std::time::Instant::now();
+    let mut frames = render.as_ref().map(|_| Vec::new());
+    let r = if let Some(dir) = &render {
+        singulate::render::episode_with_frames(cfg, scenario, seed, t, dir, frames.as_mut().unwrap())?
+    } else {
+        singulate::agent::run_episode(cfg, scenario, seed, t, |p| {
+            if last.elapsed().as_secs_f64() > 0.5 {
+                last = std::time::Instant::now();
+                eprint!(
+                    "\r  t {:5.1}/{:.0} s  replans {:4}  best cost {:9.2}  box→goal {:.3} m   ",
+                    p.episode_s, cfg.episode.duration_s, p.replans, p.report.best_cost, p.goal_dist_m
+                );
+            }
+        })?
+    };
+    eprintln!();
+    println!("{}", serde_json::to_string(&r)?);
+    Ok(())
+}
+
+fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failure> {
+    if let Some(BenchSub::Merge { files, out }) = b.merge {
+        if files.is_empty() {
+            return Err(Failure::Usage("bench merge needs at least one file".into()));
+        }
+        let eps = bench::read_jsonl(&files)?;
+        let sums = bench::summarize_all(&eps);
+        if let Some(o) = out {
+            bench::write_jsonl(&o, &eps, &sums)?;
+        }
+        print!("{}", bench::markdown(&sums));
+        return Ok(());
+    }
+    let planners: Vec<PlannerKind> = parse_list(&b.planner, "--planner").map_err(Failure::Usage)?;
+    let rollouts: Vec<usize> = parse_list(&b.rollouts, "--rollouts").map_err(Failure::Usage)?;
+    let mut etas = Vec::new();
+    for e in &b.eta {
+        let v: Vec<f64> = parse_list(e, "--eta").map_err(Failure::Usage)?;
+        if v.len() != 2 || v[0] > v[1] || v[0] < 1.0 {
+            return Err(Failure::Usage(format!("--eta {e}: expected MIN,MAX with 1 <= MIN <= MAX")));
+        }
+        etas.push([v[0], v[1]]);
+    }
+    if etas.is_empty() {
+        etas.push([cfg.planner.eta_min, cfg.planner.eta_max]);
+    }
+    let elites: Vec<f64> = match &b.elite_frac {
+        Some(s) => parse_list(s, "--elite-frac").map_err(Failure::Usage)?,
+        None => vec![cfg.planner.elite_frac],
+    };
+    let scenarios: Vec<usize> = parse_list(&b.scenarios, "--scenarios").map_err(Failure::Usage)?;
+    let nbox = cfg.scene.layer_rows * cfg.scene.layer_cols;
+    if let Some(s) = scenarios.iter().find(|s| **s >= nbox) {
+        return Err(Failure::Usage(format!("--scenarios: {s} is not a box of the {nbox}-box layer")));
+    }
+    let timing = timing_of(&b.timing)?;
+    if timing == TimingMode::Realtime {
+        return Err(Failure::Usage("bench supports --timing modeled|measured".into()));
+    }
+    let mut configs = Vec::new();
+    for &p in &planners {
+        for &n in &rollouts {
+            if n < 2 {
+                return Err(Failure::Usage(format!("--rollouts {n}: need at least 2")));
+            }
+            match p {
+                PlannerKind::Mppi => etas.iter().for_each(|e| configs.push(SweepConfig { planner: p, rollouts: n, eta: *e, elite_frac: cfg.planner.elite_frac })),
+                PlannerKind::Cem => elites.iter().for_each(|f| configs.push(SweepConfig { planner: p, rollouts: n, eta: [cfg.planner.eta_min, cfg.planner.eta_max], elite_frac: *f })),
+                _ => configs.push(SweepConfig { planner: p, rollouts: n, eta: [cfg.planner.eta_min, cfg.planner.eta_max], elite_frac: cfg.planner.elite_frac }),
+            }
+        }
+    }
+    for c in &configs {
+        c.apply(cfg).validate().map_err(|e| Failure::Usage(e.to_string()))?;
+    }
+    let sweep = Sweep { configs, scenarios, episodes: b.episodes, seed: seed.unwrap_or(cfg.planner.seed), timing };
+    let tasks = match &b.shard {
+        Some(s) => {
+            let (i, n) = s.split_once('/').ok_or_else(|| Failure::Usage(format!("--shard {s}: expected I/N")))?;
+            let (i, n): (usize, usize) = (
+                i.parse().map_err(|_| Failure::Usage(format!("--shard {s}: bad I")))?,
+                n.parse().map_err(|_| Failure::Usage(format!("--shard {s}: bad N")))?,
+            );
+            if n == 0 || i >= n {
+                return Err(Failure::Usage(format!("--shard {s}: need 0 <= I < N")));
+            }
+            sweep.shard(i, n)
+        }
+        None => sweep.tasks(),
+    };
+    let total = tasks.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let succ = std::sync::atomic::AtomicUsize::new(0);
+    let start = std::time::Instant::now();
+    eprintln!("bench: {} episodes ({} configurations × {} scenarios × {}), {} parallel", total, sweep.configs.len(), sweep.scenarios.len(), sweep.episodes, b.jobs);
+    let eps = bench::run_tasks(cfg, &sweep, &tasks, b.jobs, |r| {
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+        let s = succ.fetch_add(r.success as usize, std::sync::atomic::Ordering::SeqCst) + r.success as usize;
+        let el = start.elapsed().as_secs_f64();
+        let eta = el / d as f64 * (total - d) as f64;
+        let w = 30;
+        let filled = w * d / total.max(1);
+        eprint!("\r[{}{}] {d}/{total}  success {s}/{d}  elapsed {el:.0}s  eta {eta:.0}s   ", "#".repeat(filled), ".".repeat(w - filled));
+        let _ = std::io::stderr().flush();
+    })?;
+    eprintln!();
+    let sums = bench::summarize_all(&eps);
+    if let Some(o) = &b.out {
+        bench::write_jsonl(o, &eps, &sums)?;
+        eprintln!("wrote {}", o.display());
+    }
+    print!("{}", bench::markdown(&sums));
+    Ok(())
+}
+
+fn client(cfg: Config, common: &Common, cmd: ClientCmd) -> Result<(), Failure> {
+    use singulate::service::client as c;
+    let conn = c::Conn::new(&cfg, &common.listen, &common.connect);
+    let r = match cmd {
+        ClientCmd::Goal { x, y, z } => c::goal(&conn, [x, y, z]),
+        ClientCmd::Perturb { body, force, torque, duration_s, pos, quat, linvel } => {
+            let v3 = |s: &Option<String>, w: &str| -> Result<Option<Vec<f64>>, Failure> {
+                s.as_ref().map(|s| parse_list::<f64>(s, w).map_err(Failure::Usage)).transpose()
+            };
+            c::perturb(&conn, &body, v3(&force, "--force")?, v3(&torque, "--torque")?, duration_s, v3(&pos, "--pos")?, v3(&quat, "--quat")?, v3(&linvel, "--linvel")?)
+        }
+        ClientCmd::Reset { scenario } => c::reset(&conn, scenario),
+        ClientCmd::Params { cmd: ParamsCmd::Get { key } } => c::params(&conn, key.as_deref().unwrap_or(""), &[]),
+        ClientCmd::Params { cmd: ParamsCmd::Set { pairs } } => c::params(&conn, "", &pairs),
+        ClientCmd::Status => c::status(&conn),
+        ClientCmd::Latency { count } => c::latency(&conn, count),
+    };
+    r.map_err(Failure::Runtime)
 }

@@ -321,6 +321,7 @@ impl Model {
         unsafe { (*self.ptr).nconmax as usize }
     }
 
+    #[allow(dead_code)]
     pub(crate) fn raw(&self) -> *const ffi::mjModel {
         self.ptr
     }
@@ -575,6 +576,7 @@ impl Data {
         self.clear_warnings();
     }
 
+    #[allow(dead_code)]
     pub(crate) fn raw_mut(&mut self) -> *mut ffi::mjData {
         self.ptr
     }

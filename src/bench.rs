@@ -1,0 +1,293 @@
+//! Evaluation sweeps in the paper's columns (S, AH, AR, F1, F2, T): configurations ×
+//! scenarios × episodes, parallel episodes, deterministic shards, JSON lines, merge.
+
+use crate::config::{Config, PlannerKind, TimingMode};
+use crate::episode::{EpisodeResult, Outcome};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// One configuration of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepConfig {
+    /// Planner.
+    pub planner: PlannerKind,
+    /// Rollouts N.
+    pub rollouts: usize,
+    /// MPPI η band.
+    pub eta: [f64; 2],
+    /// CEM elite fraction.
+    pub elite_frac: f64,
+}
+
+impl SweepConfig {
+    /// Key used to group episodes of the same configuration.
+    pub fn key(&self, timing: &str) -> String {
+        format!(
+            "{}|{}|{}|{}|{}|{}",
+            self.planner.as_str(),
+            self.rollouts,
+            self.eta[0],
+            self.eta[1],
+            self.elite_frac,
+            timing
+        )
+    }
+    /// This configuration applied to `base`.
+    pub fn apply(&self, base: &Config) -> Config {
+        let mut c = base.clone();
+        c.planner.kind = self.planner;
+        c.planner.rollouts = self.rollouts;
+        c.planner.eta_min = self.eta[0];
+        c.planner.eta_max = self.eta[1];
+        c.planner.elite_frac = self.elite_frac;
+        c
+    }
+}
+
+/// A sweep: configurations × scenarios × episodes.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// Configurations.
+    pub configs: Vec<SweepConfig>,
+    /// Scenarios (focus boxes).
+    pub scenarios: Vec<usize>,
+    /// Episodes per scenario and configuration.
+    pub episodes: usize,
+    /// Base seed.
+    pub seed: u64,
+    /// Timing mode.
+    pub timing: TimingMode,
+}
+
+/// One unit of work.
+#[derive(Debug, Clone)]
+pub struct Task {
+    /// Index into `configs`.
+    pub config: usize,
+    /// Scenario.
+    pub scenario: usize,
+    /// Seed of this episode.
+    pub seed: u64,
+}
+
+impl Sweep {
+    /// Every episode of the sweep in a fixed order; the seed depends only on the base
+    /// seed, the scenario and the episode number (paired across configurations).
+    pub fn tasks(&self) -> Vec<Task> {
+        let mut t = Vec::new();
+        for (ci, _) in self.configs.iter().enumerate() {
+            for &s in &self.scenarios {
+                for e in 0..self.episodes {
+                    t.push(Task {
+                        config: ci,
+                        scenario: s,
+                        seed: self.seed + 1000 * s as u64 + e as u64,
+                    });
+                }
+            }
+        }
+        t
+    }
+
+    /// Shard `i` of `n` (0-based): every n-th task starting at i.
+    pub fn shard(&self, i: usize, n: usize) -> Vec<Task> {
+        self.tasks()
+            .into_iter()
+            .enumerate()
+            .filter(|(k, _)| k % n == i)
+            .map(|(_, t)| t)
+            .collect()
+    }
+}
+
+/// A table row over episodes, as the contract's summary object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Always true (marks summary lines in JSON lines).
+    pub summary: bool,
+    /// Planner.
+    pub planner: String,
+    /// Rollouts.
+    pub rollouts: usize,
+    /// η band.
+    pub eta: [f64; 2],
+    /// Elite fraction.
+    pub elite_frac: f64,
+    /// Timing mode.
+    pub timing: String,
+    /// Episodes.
+    pub episodes: usize,
+    /// Success %.
+    #[serde(rename = "S")]
+    pub s: f64,
+    /// Mean held time over successes (s).
+    #[serde(rename = "AH")]
+    pub ah: f64,
+    /// Mean reach time over successes (s); null if none.
+    #[serde(rename = "AR")]
+    pub ar: Option<f64>,
+    /// Focus box fell %.
+    #[serde(rename = "F1")]
+    pub f1: f64,
+    /// Another box fell %.
+    #[serde(rename = "F2")]
+    pub f2: f64,
+    /// Time-out %.
+    #[serde(rename = "T")]
+    pub t: f64,
+    /// Mean replan rate (Hz).
+    pub replan_hz: f64,
+    /// Mean max lift of the focus box (m).
+    pub max_lift_m: f64,
+}
+
+/// Summarizes episodes of one configuration (order-independent).
+pub fn summarize(eps: &[EpisodeResult]) -> Summary {
+    let n = eps.len().max(1) as f64;
+    let pct = |o: Outcome| 100.0 * eps.iter().filter(|e| e.outcome == o).count() as f64 / n;
+    let succ: Vec<&EpisodeResult> = eps.iter().filter(|e| e.success).collect();
+    let mean = |v: Vec<f64>| if v.is_empty() { None } else { Some(v.iter().sum::<f64>() / v.len() as f64) };
+    let mut sorted: Vec<&EpisodeResult> = eps.iter().collect();
+    sorted.sort_by(|a, b| (a.scenario, a.seed).cmp(&(b.scenario, b.seed)));
+    let first = eps.first();
+    Summary {
+        summary: true,
+        planner: first.map(|e| e.planner.clone()).unwrap_or_default(),
+        rollouts: first.map(|e| e.rollouts).unwrap_or(0),
+        eta: first.map(|e| e.eta).unwrap_or([0.0; 2]),
+        elite_frac: first.map(|e| e.elite_frac).unwrap_or(0.0),
+        timing: first.map(|e| e.timing.clone()).unwrap_or_default(),
+        episodes: eps.len(),
+        s: pct(Outcome::Success),
+        ah: mean(succ.iter().map(|e| e.held_s).collect()).unwrap_or(0.0),
+        ar: mean(succ.iter().filter_map(|e| e.reached_at_s).collect()),
+        f1: pct(Outcome::FocusFell),
+        f2: pct(Outcome::OtherFell),
+        t: pct(Outcome::Timeout),
+        replan_hz: mean(sorted.iter().map(|e| e.replan_hz).collect()).unwrap_or(0.0),
+        max_lift_m: mean(sorted.iter().map(|e| e.max_lift_m).collect()).unwrap_or(0.0),
+    }
+}
+
+/// Groups episodes by configuration (in first-seen order) and summarizes each.
+pub fn summarize_all(eps: &[EpisodeResult]) -> Vec<Summary> {
+    let mut keys: Vec<String> = Vec::new();
+    let mut groups: Vec<Vec<EpisodeResult>> = Vec::new();
+    for e in eps {
+        let k = format!("{}|{}|{}|{}|{}|{}", e.planner, e.rollouts, e.eta[0], e.eta[1], e.elite_frac, e.timing);
+        match keys.iter().position(|x| *x == k) {
+            Some(i) => groups[i].push(e.clone()),
+            None => {
+                keys.push(k);
+                groups.push(vec![e.clone()]);
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..keys.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (x, y) = (&groups[a][0], &groups[b][0]);
+        (x.planner.as_str(), x.rollouts, x.eta[0].to_bits(), x.elite_frac.to_bits())
+            .cmp(&(y.planner.as_str(), y.rollouts, y.eta[0].to_bits(), y.elite_frac.to_bits()))
+    });
+    order.into_iter().map(|i| summarize(&groups[i])).collect()
+}
+
+/// The markdown table in the paper's columns.
+pub fn markdown(rows: &[Summary]) -> String {
+    let mut s = String::from(
+        "| planner | N | η band | elites | timing | episodes | S (%) | AH (s) | AR (s) | F1 (%) | F2 (%) | T (%) | replan Hz |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let ar = r.ar.map_or("inf".to_string(), |v| format!("{v:.1}"));
+        s += &format!(
+            "| {} | {} | [{}, {}] | {} | {} | {} | {:.0} | {:.1} | {} | {:.0} | {:.0} | {:.0} | {:.1} |\n",
+            r.planner, r.rollouts, r.eta[0], r.eta[1], r.elite_frac, r.timing, r.episodes, r.s, r.ah, ar, r.f1, r.f2, r.t, r.replan_hz
+        );
+    }
+    s
+}
+
+/// Runs `tasks` with `jobs` parallel episodes; each result is passed to `sink` as it
+/// completes (in completion order). Returns results sorted in task order.
+pub fn run_tasks(
+    base: &Config,
+    sweep: &Sweep,
+    tasks: &[Task],
+    jobs: usize,
+    sink: impl Fn(&EpisodeResult) + Send + Sync,
+) -> anyhow::Result<Vec<EpisodeResult>> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<EpisodeResult>>> = Mutex::new(vec![None; tasks.len()]);
+    let err: Mutex<Option<String>> = Mutex::new(None);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let jobs = jobs.clamp(1, tasks.len().max(1));
+    let sink = Arc::new(sink);
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= tasks.len() || err.lock().unwrap().is_some() {
+                    break;
+                }
+                let t = &tasks[i];
+                let mut cfg = sweep.configs[t.config].apply(base);
+                // The modeled compute time keeps the configured worker count; the threads
+                // actually used are shared out between parallel episodes (results are
+                // identical for any thread count).
+                let modeled_workers = cfg.planner.effective_workers();
+                cfg.planner.workers = modeled_workers;
+                let threads = (cores / jobs).max(1).min(modeled_workers);
+                match crate::agent::run_episode_threads(&cfg, t.scenario, t.seed, sweep.timing, threads, |_| {}) {
+                    Ok(r) => {
+                        sink(&r);
+                        results.lock().unwrap()[i] = Some(r);
+                    }
+                    Err(e) => *err.lock().unwrap() = Some(format!("episode {i}: {e}")),
+                }
+            });
+        }
+    });
+    if let Some(e) = err.into_inner().unwrap() {
+        anyhow::bail!(e);
+    }
+    Ok(results.into_inner().unwrap().into_iter().flatten().collect())
+}
+
+/// Reads episode objects from JSON-lines files (summary lines are skipped).
+pub fn read_jsonl(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<EpisodeResult>> {
+    let mut out = Vec::new();
+    for p in paths {
+        let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+        for (ln, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let v: serde_json::Value = serde_json::from_str(line)
+                .map_err(|e| anyhow::anyhow!("{}:{}: {e}", p.display(), ln + 1))?;
+            if v.get("summary").and_then(|s| s.as_bool()) == Some(true) {
+                continue;
+            }
+            out.push(
+                serde_json::from_value(v).map_err(|e| anyhow::anyhow!("{}:{}: {e}", p.display(), ln + 1))?,
+            );
+        }
+    }
+    out.sort_by(|a: &EpisodeResult, b: &EpisodeResult| {
+        (a.planner.as_str(), a.rollouts, a.scenario, a.seed).cmp(&(b.planner.as_str(), b.rollouts, b.scenario, b.seed))
+    });
+    Ok(out)
+}
+
+/// Writes episodes then summaries as JSON lines.
+pub fn write_jsonl(path: &std::path::Path, eps: &[EpisodeResult], sums: &[Summary]) -> anyhow::Result<()> {
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    for e in eps {
+        writeln!(f, "{}", serde_json::to_string(e)?)?;
+    }
+    for s in sums {
+        writeln!(f, "{}", serde_json::to_string(s)?)?;
+    }
+    Ok(())
+}
