@@ -218,6 +218,7 @@ pub struct ControllerConfig {
 pub struct PlantConfig {
     pub rate_hz: f64,
     pub spin_s: f64,
+    pub max_plan_age_s: f64,
 }
 
 /// Timing modes of the agent.
@@ -581,6 +582,7 @@ impl Config {
 
         range("plant.rate_hz", self.plant.rate_hz, 1.0, 5000.0)?;
         range("plant.spin_s", self.plant.spin_s, 0.0, 0.01)?;
+        range("plant.max_plan_age_s", self.plant.max_plan_age_s, 0.001, 1e6)?;
         range("timing.steps_per_s", self.timing.steps_per_s, 1.0, 1e9)?;
         range("timing.overhead_s", self.timing.overhead_s, 0.0, 10.0)?;
 

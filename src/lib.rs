@@ -21,6 +21,7 @@ pub mod agent;
 pub mod bench;
 pub mod demo;
 pub mod perf;
+pub mod proto;
 pub mod render;
 pub mod service;
 pub mod spline;

@@ -102,6 +102,8 @@ pub struct PlantCore {
     nwrench: usize,
     /// Id of the last applied command (0 = none).
     pub last_cmd_id: u64,
+    /// Wall clock (Unix ns) when it was applied.
+    pub last_cmd_applied_unix_ns: u64,
     /// Count of faults.
     pub faults: u64,
     /// Last tracking errors.
@@ -130,6 +132,7 @@ impl PlantCore {
             wrenches: [(0, [0.0; 6], 0.0); MAX_WRENCHES],
             nwrench: 0,
             last_cmd_id: 0,
+            last_cmd_applied_unix_ns: 0,
             faults: 0,
             tracking: Default::default(),
         };
@@ -370,6 +373,8 @@ pub struct Snapshot {
     pub plan_age_s: f64,
     /// Last applied command id.
     pub last_cmd_id: u64,
+    /// When it was applied (Unix ns).
+    pub last_cmd_applied_unix_ns: u64,
     /// Episode time (s).
     pub episode_s: f64,
     /// Episode outcome if over.
@@ -390,6 +395,7 @@ impl Snapshot {
         self.scenario = core.tracker.scenario;
         self.goal = core.tracker.goal;
         self.last_cmd_id = core.last_cmd_id;
+        self.last_cmd_applied_unix_ns = core.last_cmd_applied_unix_ns;
         self.episode_s = core.tracker.elapsed(d.time());
         self.outcome = core.tracker.outcome;
     }
@@ -408,6 +414,7 @@ impl Snapshot {
         self.plan_seq = src.plan_seq;
         self.plan_age_s = src.plan_age_s;
         self.last_cmd_id = src.last_cmd_id;
+        self.last_cmd_applied_unix_ns = src.last_cmd_applied_unix_ns;
         self.episode_s = src.episode_s;
         self.outcome = src.outcome;
     }
@@ -421,6 +428,14 @@ impl Snapshot {
         data.qacc_warmstart_mut().copy_from_slice(&self.qacc_warmstart);
         data.clear_warnings();
     }
+}
+
+/// Wall clock now, Unix nanoseconds.
+pub fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
 }
 
 fn fill_vec(dst: &mut Vec<f64>, src: &[f64]) {
@@ -590,6 +605,7 @@ pub fn spawn_realtime(
                     match core.apply(&s.cmd) {
                         Ok(()) => {
                             core.last_cmd_id = s.id;
+                            core.last_cmd_applied_unix_ns = unix_ns();
                             let _ = events.try_send(PlantEvent::Applied {
                                 id: s.id,
                                 latency_s: s.received.elapsed().as_secs_f64(),

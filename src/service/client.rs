@@ -1,12 +1,228 @@
-//! Zenoh clients.
-#![allow(missing_docs)]
-pub struct Conn;
-impl Conn { pub fn new(_c: &crate::config::Config, _l: &[String], _k: &[String]) -> Conn { Conn } }
-fn ni() -> anyhow::Result<()> { anyhow::bail!("`singulate client` is not yet implemented") }
-pub fn goal(_c: &Conn, _g: [f64; 3]) -> anyhow::Result<()> { ni() }
+//! `singulate client ...`: a Zenoh peer that talks to the daemon (connects to
+//! `tcp/127.0.0.1:7447` unless `--connect` says otherwise).
+
+use super::{codec, Keys};
+use crate::config::Config;
+use crate::proto;
+use anyhow::{anyhow, bail};
+use std::time::{Duration, Instant};
+use zenoh::bytes::Encoding;
+
+/// Connection settings of a client.
+pub struct Conn {
+    keys: Keys,
+    connect: Vec<String>,
+    listen: Vec<String>,
+}
+
+impl Conn {
+    /// From the config prefix and endpoints (default: connect to the loopback daemon).
+    pub fn new(cfg: &Config, listen: &[String], connect: &[String]) -> Conn {
+        Conn {
+            keys: Keys::new(&cfg.zenoh.prefix),
+            connect: if connect.is_empty() { vec!["tcp/127.0.0.1:7447".into()] } else { connect.to_vec() },
+            listen: listen.to_vec(),
+        }
+    }
+
+    fn block<T>(&self, f: impl std::future::Future<Output = anyhow::Result<T>>) -> anyhow::Result<T> {
+        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?.block_on(f)
+    }
+
+    async fn open(&self) -> anyhow::Result<zenoh::Session> {
+        let mut z = zenoh::Config::default();
+        let e = |e: zenoh::Error| anyhow!("zenoh config: {e}");
+        z.insert_json5("mode", "\"peer\"").map_err(e)?;
+        z.insert_json5("scouting/multicast/enabled", "false").map_err(e)?;
+        z.insert_json5("connect/endpoints", &serde_json::to_string(&self.connect)?).map_err(e)?;
+        z.insert_json5("listen/endpoints", &serde_json::to_string(&self.listen)?).map_err(e)?;
+        let s = zenoh::open(z).await.map_err(|e| anyhow!("cannot open a Zenoh session to {:?}: {e}", self.connect))?;
+        Ok(s)
+    }
+}
+
+fn hdr() -> Option<proto::Header> {
+    Some(proto::Header { schema_version: proto::SCHEMA_VERSION, seq: 0, stamp_unix_ns: crate::plant::unix_ns(), sim_time_s: 0.0 })
+}
+
+async fn put(s: &zenoh::Session, key: &str, bytes: Vec<u8>) -> anyhow::Result<()> {
+    s.put(key, bytes).encoding(Encoding::APPLICATION_PROTOBUF).await.map_err(|e| anyhow!("put {key}: {e}"))
+}
+
+/// Waits until the daemon's liveliness token is visible (or fails after `timeout`).
+async fn wait_alive(s: &zenoh::Session, keys: &Keys, timeout: Duration) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    while t0.elapsed() < timeout {
+        let r = s.liveliness().get(&keys.alive).timeout(Duration::from_millis(500)).await.map_err(|e| anyhow!("{e}"))?;
+        if r.recv_async().await.is_ok() {
+            return Ok(());
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    bail!("no singulate daemon is alive on {} (is `singulate run` up?)", keys.alive)
+}
+
+/// Sends a goal.
+pub fn goal(c: &Conn, g: [f64; 3]) -> anyhow::Result<()> {
+    c.block(async {
+        let s = c.open().await?;
+        wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
+        let m = proto::Goal { header: hdr(), id: crate::plant::unix_ns(), pos: g.to_vec() };
+        put(&s, &c.keys.goal, codec::encode(&m, false)).await?;
+        println!("{{\"sent\":\"goal\",\"id\":{},\"pos\":{:?}}}", m.id, g);
+        s.close().await.map_err(|e| anyhow!("{e}"))
+    })
+}
+
+/// Sends a perturbation.
 #[allow(clippy::too_many_arguments)]
-pub fn perturb(_c: &Conn, _b: &str, _f: Option<Vec<f64>>, _t: Option<Vec<f64>>, _d: f64, _p: Option<Vec<f64>>, _q: Option<Vec<f64>>, _v: Option<Vec<f64>>) -> anyhow::Result<()> { ni() }
-pub fn reset(_c: &Conn, _s: Option<u32>) -> anyhow::Result<()> { ni() }
-pub fn params(_c: &Conn, _k: &str, _p: &[String]) -> anyhow::Result<()> { ni() }
-pub fn status(_c: &Conn) -> anyhow::Result<()> { ni() }
-pub fn latency(_c: &Conn, _n: usize) -> anyhow::Result<()> { ni() }
+pub fn perturb(c: &Conn, body: &str, force: Option<Vec<f64>>, torque: Option<Vec<f64>>, duration_s: f64, pos: Option<Vec<f64>>, quat: Option<Vec<f64>>, linvel: Option<Vec<f64>>) -> anyhow::Result<()> {
+    if force.is_none() && torque.is_none() && pos.is_none() {
+        bail!("perturb: give --force/--torque (a wrench) or --pos (a pose reset)");
+    }
+    c.block(async {
+        let s = c.open().await?;
+        wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
+        let m = proto::Perturb {
+            header: hdr(),
+            id: crate::plant::unix_ns(),
+            body: body.into(),
+            force: force.unwrap_or_default(),
+            torque: torque.unwrap_or_default(),
+            duration_s,
+            pos: pos.unwrap_or_default(),
+            quat: quat.unwrap_or_default(),
+            linvel: linvel.unwrap_or_default(),
+            angvel: vec![],
+        };
+        put(&s, &c.keys.perturb, codec::encode(&m, false)).await?;
+        println!("{{\"sent\":\"perturb\",\"id\":{}}}", m.id);
+        s.close().await.map_err(|e| anyhow!("{e}"))
+    })
+}
+
+/// Sends a reset.
+pub fn reset(c: &Conn, scenario: Option<u32>) -> anyhow::Result<()> {
+    c.block(async {
+        let s = c.open().await?;
+        wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
+        let m = proto::Reset { header: hdr(), id: crate::plant::unix_ns(), scenario, seed: None };
+        put(&s, &c.keys.reset, codec::encode(&m, false)).await?;
+        println!("{{\"sent\":\"reset\",\"id\":{}}}", m.id);
+        s.close().await.map_err(|e| anyhow!("{e}"))
+    })
+}
+
+async fn query<T: prost::Message + Default + serde::de::DeserializeOwned>(s: &zenoh::Session, key: &str, payload: Option<Vec<u8>>) -> anyhow::Result<T> {
+    let mut g = s.get(key).timeout(Duration::from_secs(5));
+    if let Some(p) = payload {
+        g = g.payload(p).encoding(Encoding::APPLICATION_PROTOBUF);
+    }
+    let r = g.await.map_err(|e| anyhow!("query {key}: {e}"))?;
+    let reply = r.recv_async().await.map_err(|_| anyhow!("no reply on {key} (is the daemon up?)"))?;
+    match reply.result() {
+        Ok(sample) => {
+            let json = *sample.encoding() == Encoding::APPLICATION_JSON;
+            codec::decode(&sample.payload().to_bytes(), json).map_err(|e| anyhow!("reply on {key}: {e}"))
+        }
+        Err(e) => bail!("error reply on {key}: {}", String::from_utf8_lossy(&e.payload().to_bytes())),
+    }
+}
+
+/// Gets (`pairs` empty) or sets parameters; prints the reply as JSON. Fails if refused.
+pub fn params(c: &Conn, key: &str, pairs: &[String]) -> anyhow::Result<()> {
+    c.block(async {
+        let s = c.open().await?;
+        wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
+        let req = proto::ParamsRequest { key: key.into(), set: pairs.to_vec() };
+        let rep: proto::ParamsReply = query(&s, &c.keys.params, Some(codec::encode(&req, false))).await?;
+        println!("{}", serde_json::to_string(&rep)?);
+        s.close().await.map_err(|e| anyhow!("{e}"))?;
+        if rep.ok {
+            Ok(())
+        } else {
+            bail!("refused: {}", rep.reason)
+        }
+    })
+}
+
+/// Prints the daemon status as JSON.
+pub fn status(c: &Conn) -> anyhow::Result<()> {
+    c.block(async {
+        let s = c.open().await?;
+        wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
+        let st: proto::Status = query(&s, &c.keys.status, None).await?;
+        println!("{}", serde_json::to_string(&st)?);
+        s.close().await.map_err(|e| anyhow!("{e}"))
+    })
+}
+
+fn pct(v: &mut [f64]) -> serde_json::Value {
+    if v.is_empty() {
+        return serde_json::json!(null);
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() as f64 * p).ceil() as usize).clamp(1, v.len()) - 1];
+    serde_json::json!({"p50": q(0.5), "p99": q(0.99), "max": v[v.len() - 1], "n": v.len()})
+}
+
+/// Measures command → applied latency (from the state's echo), plan age at use, replan
+/// rate and tick lateness; prints one JSON object.
+pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
+    c.block(async {
+        let s = c.open().await?;
+        wait_alive(&s, &c.keys, Duration::from_secs(10)).await?;
+        let states = s.declare_subscriber(&c.keys.state).await.map_err(|e| anyhow!("{e}"))?;
+        let metrics = s.declare_subscriber(&c.keys.metrics).await.map_err(|e| anyhow!("{e}"))?;
+        let decode_state = |smp: &zenoh::sample::Sample| -> anyhow::Result<proto::State> {
+            let json = *smp.encoding() == Encoding::APPLICATION_JSON;
+            codec::decode(&smp.payload().to_bytes(), json).map_err(|e| anyhow!("state: {e}"))
+        };
+        let first = tokio::time::timeout(Duration::from_secs(5), states.recv_async()).await.map_err(|_| anyhow!("no state received in 5 s"))?.map_err(|e| anyhow!("{e}"))?;
+        let goal = decode_state(&first)?.goal;
+        let (mut applied, mut echo, mut ages) = (Vec::new(), Vec::new(), Vec::new());
+        let mut lost = 0usize;
+        let base = crate::plant::unix_ns();
+        for i in 0..count {
+            let id = base + i as u64 + 1;
+            let sent = crate::plant::unix_ns();
+            let t0 = Instant::now();
+            let m = proto::Goal { header: hdr(), id, pos: goal.clone() };
+            put(&s, &c.keys.goal, codec::encode(&m, false)).await?;
+            let deadline = t0 + Duration::from_secs(2);
+            loop {
+                let left = deadline.saturating_duration_since(Instant::now());
+                match tokio::time::timeout(left, states.recv_async()).await {
+                    Ok(Ok(smp)) => {
+                        let st = decode_state(&smp)?;
+                        ages.push(st.plan_age_s);
+                        if st.last_cmd_id >= id {
+                            applied.push((st.last_cmd_applied_unix_ns.saturating_sub(sent)) as f64 * 1e-9);
+                            echo.push(t0.elapsed().as_secs_f64());
+                            break;
+                        }
+                    }
+                    _ => {
+                        lost += 1;
+                        break;
+                    }
+                }
+            }
+        }
+        let mut last_metrics = None;
+        if let Ok(Ok(m)) = tokio::time::timeout(Duration::from_millis(1500), metrics.recv_async()).await {
+            let json = *m.encoding() == Encoding::APPLICATION_JSON;
+            last_metrics = codec::decode::<proto::Metrics>(&m.payload().to_bytes(), json).ok();
+        }
+        let out = serde_json::json!({
+            "count": count,
+            "lost": lost,
+            "command_to_applied_s": pct(&mut applied),
+            "command_to_state_echo_s": pct(&mut echo),
+            "plan_age_at_use_s": pct(&mut ages),
+            "metrics": last_metrics,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        s.close().await.map_err(|e| anyhow!("{e}"))
+    })
+}

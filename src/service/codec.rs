@@ -1,0 +1,115 @@
+//! Decoding and validating command payloads: protobuf, or JSON when the sample's encoding
+//! is `application/json`. Every failure names what was wrong.
+
+use crate::plant::Command;
+use crate::scene::SceneIndex;
+use crate::{mujoco::Model, mujoco::ObjKind, proto};
+
+/// Largest accepted command payload (bytes).
+pub const MAX_PAYLOAD: usize = 64 * 1024;
+/// Largest accepted force (N) and torque (N m) of a wrench perturbation.
+pub const MAX_FORCE_N: f64 = 500.0;
+/// Largest accepted torque (N m).
+pub const MAX_TORQUE_NM: f64 = 100.0;
+/// Longest wrench (s).
+pub const MAX_WRENCH_S: f64 = 10.0;
+
+/// Decodes `bytes` as `T`, as JSON if `json`, else protobuf.
+pub fn decode<T: prost::Message + Default + serde::de::DeserializeOwned>(bytes: &[u8], json: bool) -> Result<T, String> {
+    if bytes.len() > MAX_PAYLOAD {
+        return Err(format!("payload of {} bytes exceeds the {MAX_PAYLOAD}-byte limit", bytes.len()));
+    }
+    if json {
+        serde_json::from_slice(bytes).map_err(|e| format!("invalid JSON: {e}"))
+    } else {
+        T::decode(bytes).map_err(|e| format!("invalid protobuf: {e}"))
+    }
+}
+
+/// Encodes `m` as JSON or protobuf.
+pub fn encode<T: prost::Message + serde::Serialize>(m: &T, json: bool) -> Vec<u8> {
+    if json {
+        serde_json::to_vec(m).unwrap_or_default()
+    } else {
+        m.encode_to_vec()
+    }
+}
+
+fn vec3(v: &[f64], what: &str, max_abs: f64) -> Result<[f64; 3], String> {
+    if v.len() != 3 {
+        return Err(format!("{what}: expected 3 numbers, got {}", v.len()));
+    }
+    if let Some(x) = v.iter().find(|x| !x.is_finite() || x.abs() > max_abs) {
+        return Err(format!("{what}: {x} is not a finite number with |x| <= {max_abs}"));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+/// Validates a goal.
+pub fn goal(m: &proto::Goal) -> Result<Command, String> {
+    Ok(Command::Goal(vec3(&m.pos, "goal.pos", 5.0)?))
+}
+
+/// Validates a reset against the layer size.
+pub fn reset(m: &proto::Reset, nbox: usize, current: usize) -> Result<Command, String> {
+    let s = m.scenario.map(|s| s as usize).unwrap_or(current);
+    if s >= nbox {
+        return Err(format!("reset.scenario {s} out of range: the layer has {nbox} boxes (0..{})", nbox - 1));
+    }
+    Ok(Command::Reset { scenario: s })
+}
+
+/// Validates a perturbation: a wrench when `force`/`torque` are given, else a pose reset
+/// of a free body (a box or the pallet).
+pub fn perturb(m: &proto::Perturb, model: &Model, idx: &SceneIndex) -> Result<Command, String> {
+    let body = model
+        .id(ObjKind::Body, &m.body)
+        .map_err(|_| format!("perturb.body `{}`: no such body", m.body))?;
+    if body == 0 {
+        return Err("perturb.body: the world cannot be perturbed".into());
+    }
+    if !m.force.is_empty() || !m.torque.is_empty() {
+        let f = if m.force.is_empty() { [0.0; 3] } else { vec3(&m.force, "perturb.force", MAX_FORCE_N)? };
+        let t = if m.torque.is_empty() { [0.0; 3] } else { vec3(&m.torque, "perturb.torque", MAX_TORQUE_NM)? };
+        if !(m.duration_s.is_finite() && m.duration_s > 0.0 && m.duration_s <= MAX_WRENCH_S) {
+            return Err(format!("perturb.duration_s {} must be in (0, {MAX_WRENCH_S}]", m.duration_s));
+        }
+        return Ok(Command::Wrench { body, wrench: [f[0], f[1], f[2], t[0], t[1], t[2]], duration_s: m.duration_s });
+    }
+    if m.pos.is_empty() {
+        return Err("perturb: give force/torque (a wrench) or pos (a pose reset)".into());
+    }
+    let (qpos_adr, dof_adr) = if body == idx.pallet_body {
+        (idx.pallet_qpos, idx.pallet_dof)
+    } else if let Some(k) = idx.box_body.iter().position(|b| *b == body) {
+        (idx.box_qpos[k], idx.box_dof[k])
+    } else {
+        return Err(format!("perturb.body `{}`: pose resets apply to free bodies (boxes, pallet)", m.body));
+    };
+    let pos = vec3(&m.pos, "perturb.pos", 5.0)?;
+    let quat = if m.quat.is_empty() {
+        [1.0, 0.0, 0.0, 0.0]
+    } else {
+        if m.quat.len() != 4 || m.quat.iter().any(|x| !x.is_finite()) {
+            return Err("perturb.quat: expected 4 finite numbers (w, x, y, z)".into());
+        }
+        let n = m.quat.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if n < 1e-6 {
+            return Err("perturb.quat: zero quaternion".into());
+        }
+        [m.quat[0], m.quat[1], m.quat[2], m.quat[3]]
+    };
+    let linvel = if m.linvel.is_empty() { [0.0; 3] } else { vec3(&m.linvel, "perturb.linvel", 20.0)? };
+    let angvel = if m.angvel.is_empty() { [0.0; 3] } else { vec3(&m.angvel, "perturb.angvel", 50.0)? };
+    Ok(Command::BodyState { qpos_adr, dof_adr, pos, quat, linvel, angvel })
+}
+
+/// Keys that may be changed while the daemon runs.
+pub fn live_settable(key: &str) -> Result<(), String> {
+    let ok = key.starts_with("cost.") || key.starts_with("controller.") || (key.starts_with("planner.") && key != "planner.workers");
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, controller.*); restart with --set"))
+    }
+}
