@@ -26,6 +26,8 @@ pub struct Progress {
     pub report: IterationReport,
     /// Focus-box distance to the goal (m).
     pub goal_dist_m: f64,
+    /// First and last knot of the plan now in use.
+    pub plan_ends: [[f64; crate::pose::KNOT_DIM]; 2],
 }
 
 /// The modeled compute time of one replan: rollouts × horizon steps over
@@ -46,6 +48,8 @@ pub struct Agent {
     /// The plan the plant is following.
     pub active: Plan,
     snap: Snapshot,
+    /// The cost of the current task (phase switching is decided on the plant state).
+    pub cost: Cost,
     /// Replans in this episode.
     pub replans: u64,
     workers: usize,
@@ -63,8 +67,9 @@ impl Agent {
         let core = PlantCore::new(cfg, scenario)?;
         let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
         let workers = cfg.planner.effective_workers();
-        let cost = Arc::new(Cost::for_scenario(cfg, plan_scene.index.clone(), scenario, core.tracker.goal));
-        let pool = RolloutPool::new(&plan_scene, cfg, threads, cfg.planner.rollouts.max(2), cost)?;
+        let mut cost = Cost::for_scenario(cfg, plan_scene.index.clone(), scenario, core.tracker.goal);
+        cost.set_rest_from(core.data.qpos());
+        let pool = RolloutPool::new(&plan_scene, cfg, threads, cfg.planner.rollouts.max(2), Arc::new(cost.clone()))?;
         let hold = hold_plan(cfg, &core);
         let planner = SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
         let mut snap = Snapshot::default();
@@ -75,6 +80,7 @@ impl Agent {
             plan_scene,
             active: hold,
             snap,
+            cost,
             replans: 0,
             workers,
         })
@@ -87,8 +93,10 @@ impl Agent {
         let mut pc = self.core.cfg.planner.clone();
         pc.seed = seed;
         self.planner.set_config(&pc);
-        let cost = Cost::for_scenario(&self.core.cfg, self.plan_scene.index.clone(), scenario, self.core.tracker.goal);
-        self.planner.set_cost(Arc::new(cost));
+        let mut cost = Cost::for_scenario(&self.core.cfg, self.plan_scene.index.clone(), scenario, self.core.tracker.goal);
+        cost.set_rest_from(self.core.data.qpos());
+        self.planner.set_cost(Arc::new(cost.clone()));
+        self.cost = cost;
         self.active = hold_plan(&self.core.cfg, &self.core);
         self.planner.reset(&self.active);
         self.replans = 0;
@@ -96,11 +104,16 @@ impl Agent {
     }
 
     /// Runs one episode to its end in `measured` or `modeled` timing.
-    pub fn run_episode(&mut self, mode: TimingMode, mut progress: impl FnMut(&Progress)) -> EpisodeResult {
+    pub fn run_episode(&mut self, mode: TimingMode, mut progress: impl FnMut(&Progress, &mut crate::mujoco::Data)) -> EpisodeResult {
         let wall = Instant::now();
         let dt = self.core.cfg.scene.timestep_s;
         let n = self.planner.rollouts();
         loop {
+            if self.cost.should_switch(&self.core.data) {
+                self.cost.set_phase(2);
+                self.planner.set_cost(Arc::new(self.cost.clone()));
+                tracing::debug!(t = self.core.data.time(), "shaping: phase 2 (carry)");
+            }
             self.snap.fill(&self.core, 0);
             self.planner.set_state(&self.snap);
             let t0 = Instant::now();
@@ -126,12 +139,19 @@ impl Agent {
             self.active.assign(self.planner.plan());
             self.replans += 1;
             let b = crate::sim::box_pos(&self.core.data, &self.core.scene.index, self.core.tracker.scenario);
-            progress(&Progress {
+            let p = Progress {
                 episode_s: self.core.tracker.elapsed(self.core.data.time()),
                 replans: self.replans,
                 report,
                 goal_dist_m: (b - nalgebra::Vector3::from(self.core.tracker.goal)).norm(),
-            });
+                plan_ends: {
+                    let mut e = [[0.0; crate::pose::KNOT_DIM]; 2];
+                    e[0].copy_from_slice(self.active.knot(0));
+                    e[1].copy_from_slice(self.active.knot(self.active.knots() - 1));
+                    e
+                },
+            };
+            progress(&p, &mut self.core.data);
             if ended {
                 break;
             }
@@ -153,7 +173,7 @@ pub fn hold_plan(cfg: &Config, core: &PlantCore) -> Plan {
 }
 
 /// Runs one episode of `scenario` with `seed` from a fresh agent.
-pub fn run_episode(cfg: &Config, scenario: usize, seed: u64, mode: TimingMode, progress: impl FnMut(&Progress)) -> MjResult<EpisodeResult> {
+pub fn run_episode(cfg: &Config, scenario: usize, seed: u64, mode: TimingMode, progress: impl FnMut(&Progress, &mut crate::mujoco::Data)) -> MjResult<EpisodeResult> {
     run_episode_threads(cfg, scenario, seed, mode, cfg.planner.effective_workers(), progress)
 }
 
@@ -164,7 +184,7 @@ pub fn run_episode_threads(
     seed: u64,
     mode: TimingMode,
     threads: usize,
-    progress: impl FnMut(&Progress),
+    progress: impl FnMut(&Progress, &mut crate::mujoco::Data),
 ) -> MjResult<EpisodeResult> {
     let mut c = cfg.clone();
     c.planner.seed = seed;

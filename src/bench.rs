@@ -239,7 +239,7 @@ pub fn run_tasks(
                 let modeled_workers = cfg.planner.effective_workers();
                 cfg.planner.workers = modeled_workers;
                 let threads = (cores / jobs).max(1).min(modeled_workers);
-                match crate::agent::run_episode_threads(&cfg, t.scenario, t.seed, sweep.timing, threads, |_| {}) {
+                match crate::agent::run_episode_threads(&cfg, t.scenario, t.seed, sweep.timing, threads, |_, _| {}) {
                     Ok(r) => {
                         sink(&r);
                         results.lock().unwrap()[i] = Some(r);

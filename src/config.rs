@@ -62,6 +62,7 @@ pub struct SceneConfig {
     pub goal_mirror_y: bool,
     pub left_base_pos_m: [f64; 3],
     pub right_base_pos_m: [f64; 3],
+    pub home_q_rad: [f64; 7],
     pub pad_size_m: [f64; 3],
     pub detector_range_m: f64,
     pub timestep_s: f64,
@@ -182,6 +183,22 @@ pub struct CostWeights {
     pub pallet: f64,
 }
 
+/// `[cost.shaping]`: the optional two-phase task shaping (see `config/default.toml`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ShapingConfig {
+    pub enabled: bool,
+    pub overhang: f64,
+    pub overhang_target_m: f64,
+    pub under: f64,
+    pub tilt: f64,
+    pub phase2_bring: f64,
+    pub phase2_tilt: f64,
+    pub switch_travel_m: f64,
+    pub switch_under_m: f64,
+}
+
 /// `[cost]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -193,6 +210,7 @@ pub struct CostConfig {
     pub pallet_scale_per_m: f64,
     pub obstacle_scale_per_m: f64,
     pub fall_cost: f64,
+    pub shaping: ShapingConfig,
     pub weights: CostWeights,
 }
 
@@ -503,6 +521,9 @@ impl Config {
         finite3("scene.goal_pos_m", &s.goal_pos_m)?;
         finite3("scene.left_base_pos_m", &s.left_base_pos_m)?;
         finite3("scene.right_base_pos_m", &s.right_base_pos_m)?;
+        for (i, v) in s.home_q_rad.iter().enumerate() {
+            range(&format!("scene.home_q_rad[{i}]"), *v, -3.8, 3.8)?;
+        }
         for (i, v) in s.pad_size_m.iter().enumerate() {
             range(&format!("scene.pad_size_m[{i}]"), *v, 0.002, 0.5)?;
         }
@@ -553,6 +574,19 @@ impl Config {
         range("cost.pallet_scale_per_m", c.pallet_scale_per_m, 0.0, 1e6)?;
         range("cost.obstacle_scale_per_m", c.obstacle_scale_per_m, 0.0, 1e6)?;
         range("cost.fall_cost", c.fall_cost, 0.0, 1e6)?;
+        let sh = &c.shaping;
+        for (k, v, hi) in [
+            ("overhang", sh.overhang, 1e4),
+            ("overhang_target_m", sh.overhang_target_m, 0.5),
+            ("under", sh.under, 1e4),
+            ("tilt", sh.tilt, 1e4),
+            ("phase2_bring", sh.phase2_bring, 1e4),
+            ("phase2_tilt", sh.phase2_tilt, 1e4),
+            ("switch_travel_m", sh.switch_travel_m, 0.5),
+            ("switch_under_m", sh.switch_under_m, 0.5),
+        ] {
+            range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
+        }
         let w = &c.weights;
         for (k, v) in [
             ("reach_left", w.reach_left),

@@ -5,7 +5,7 @@
 use crate::config::ControllerConfig;
 use crate::mujoco::Data;
 use crate::pose::{rot_from_xmat, rotation_error, PadTarget, KNOT_DIM, POSE_DIM};
-use crate::scene::{SceneIndex, ARM_DOF, HOME_Q};
+use crate::scene::{SceneIndex, ARM_DOF};
 use crate::spline::Plan;
 use nalgebra::{SMatrix, SVector, Vector3};
 use std::sync::Arc;
@@ -135,7 +135,7 @@ impl Impedance {
             if let Some(inv) = jjt.try_inverse() {
                 let jpinv = j.transpose() * inv; // 7×6
                 let n = SMatrix::<f64, ARM_DOF, ARM_DOF>::identity() - j.transpose() * jpinv.transpose();
-                let home = Vec7::from_column_slice(&HOME_Q);
+                let home = Vec7::from_column_slice(&self.index.home_q);
                 let posture = (home - q) * k.nullspace_stiffness - qd * k.nullspace_damping;
                 tau += n * posture;
             }

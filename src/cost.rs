@@ -12,7 +12,16 @@
 //! | `careful` | unintended contacts (arm link–box, pad–obstacle box: 1 each; pad–pallet: 0.5) + `obstacle_scale_per_m` × obstacle displacement + `fall_cost` × fallen boxes | ≥ 0 | not disturbing other boxes |
 //! | `pallet` | `pallet_scale_per_m` × ‖pallet displacement‖ | ≥ 0 | leaving the pallet in place |
 //!
-//! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]`.
+//! Optional shaping (`[cost.shaping]`, not in the paper; switchable):
+//!
+//! | term | formula | range | encourages |
+//! |---|---|---|---|
+//! | `overhang` | 1 − clamp(outward travel of the focus box / `overhang_target_m`, 0, 1) | [0, 1] | dragging the box over the pallet edge towards the near arm |
+//! | `under` | min(1, ‖p_near − p_support‖ / 0.2) + ½(1 − n_near·z_box) | [0, 2] | the near pad below the overhanging bottom, facing up |
+//! | `tilt` | 1 − cos(tilt of the box) | [0, 2] | keeping the box upright |
+//!
+//! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
+//! the current phase).
 
 use crate::config::CostConfig;
 use crate::mujoco::Data;
@@ -21,8 +30,11 @@ use crate::sim;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
+/// Number of terms (nine of the paper, three of the shaping).
+pub const NTERMS: usize = 12;
+
 /// Names of the terms, in [`Terms::values`] order.
-pub const TERM_NAMES: [&str; 9] = [
+pub const TERM_NAMES: [&str; NTERMS] = [
     "reach_left",
     "reach_right",
     "bring",
@@ -32,13 +44,16 @@ pub const TERM_NAMES: [&str; 9] = [
     "y_difference",
     "careful",
     "pallet",
+    "overhang",
+    "under",
+    "tilt",
 ];
 
 /// Values of every term for one state.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Terms {
     /// In [`TERM_NAMES`] order.
-    pub values: [f64; 9],
+    pub values: [f64; NTERMS],
 }
 
 impl Terms {
@@ -57,7 +72,14 @@ impl Terms {
 pub struct Cost {
     cfg: CostConfig,
     index: Arc<SceneIndex>,
-    weights: [f64; 9],
+    weights: [f64; NTERMS],
+    /// Shaping phase: 1 (drag and get under) or 2 (carry).
+    pub phase: u8,
+    /// Near arm (on the focus box's side of the layer): 0 left, 1 right.
+    pub near: usize,
+    /// Sign of y pointing from the layer centre outward past the focus box.
+    pub out_sign: f64,
+    pallet_edge: f64,
     /// Focus box index.
     pub focus: usize,
     /// Goal of the focus box.
@@ -67,18 +89,24 @@ pub struct Cost {
     fall_height_m: f64,
 }
 
-fn weights_of(c: &CostConfig) -> [f64; 9] {
+fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
     let w = &c.weights;
+    let s = &c.shaping;
+    let on = if s.enabled { 1.0 } else { 0.0 };
+    let p2 = s.enabled && phase >= 2;
     [
         w.reach_left,
         w.reach_right,
-        w.bring,
+        if p2 { s.phase2_bring } else { w.bring },
         w.opposite_contact,
         w.surface_alignment,
         w.anti_parallel,
         w.y_difference,
         w.careful,
         w.pallet,
+        if p2 { 0.0 } else { on * s.overhang },
+        on * s.under,
+        on * if p2 { s.phase2_tilt } else { s.tilt },
     ]
 }
 
@@ -100,28 +128,82 @@ impl Cost {
         focus: usize,
         goal: [f64; 3],
     ) -> Cost {
-        Cost {
+        let mut c = Cost {
             cfg: cfg.clone(),
-            weights: weights_of(cfg),
+            weights: weights_of(cfg, 1),
+            phase: 1,
+            near: 1,
+            out_sign: 1.0,
+            pallet_edge: 0.0,
             index,
             focus,
             goal: Vector3::from(goal),
             rest,
             pallet_rest,
             fall_height_m,
+        };
+        c.set_task(focus, goal);
+        c
+    }
+
+    /// Takes the rest poses (obstacle boxes, pallet) from a start state's `qpos`.
+    pub fn set_rest_from(&mut self, qpos: &[f64]) {
+        for k in 0..self.index.nbox() {
+            let a = self.index.box_qpos[k];
+            self.rest[k] = Vector3::new(qpos[a], qpos[a + 1], qpos[a + 2]);
         }
+        let a = self.index.pallet_qpos;
+        self.pallet_rest = Vector3::new(qpos[a], qpos[a + 1], qpos[a + 2]);
+    }
+
+    /// Sets the shaping phase (1 or 2) and its weights.
+    pub fn set_phase(&mut self, phase: u8) {
+        self.phase = phase;
+        self.weights = weights_of(&self.cfg, phase);
+    }
+
+    /// Outward travel of the focus box since the start (m).
+    pub fn travel(&self, data: &Data) -> f64 {
+        (sim::box_pos(data, &self.index, self.focus) - self.rest[self.focus]).y * self.out_sign
+    }
+
+    /// The near pad's support point: just below the overhanging bottom of the focus box.
+    pub fn support_point(&self, data: &Data) -> Vector3<f64> {
+        let b = sim::box_pos(data, &self.index, self.focus);
+        let q = sim::box_quat(data, &self.index, self.focus);
+        let h = self.index.box_size_m / 2.0;
+        let pad_half = 0.05;
+        let y = (self.pallet_edge + self.out_sign * (pad_half + 0.005)) - b.y;
+        // In the box frame: below the bottom face, shifted outward in y to clear the pallet.
+        let local = Vector3::new(0.0, (q.inverse() * Vector3::new(0.0, y, 0.0)).y, -h - 0.005);
+        b + q * local
+    }
+
+    /// Whether the plant state satisfies the phase-2 switch (shaping on, still phase 1).
+    pub fn should_switch(&self, data: &Data) -> bool {
+        let s = &self.cfg.shaping;
+        if !s.enabled || self.phase >= 2 {
+            return false;
+        }
+        let pad = sim::pad_pos(data, &self.index, self.near);
+        self.travel(data) >= s.switch_travel_m && (pad - self.support_point(data)).norm() <= s.switch_under_m
     }
 
     /// Replaces weights and parameters (live tuning).
     pub fn set_config(&mut self, cfg: &CostConfig) {
         self.cfg = cfg.clone();
-        self.weights = weights_of(cfg);
+        self.weights = weights_of(cfg, self.phase);
     }
 
     /// Sets the focus box and goal (scenario change or a new goal).
     pub fn set_task(&mut self, focus: usize, goal: [f64; 3]) {
         self.focus = focus;
         self.goal = Vector3::from(goal);
+        let centre = self.pallet_rest.y;
+        self.out_sign = if self.rest[focus].y >= centre { 1.0 } else { -1.0 };
+        self.near = if self.out_sign > 0.0 { 1 } else { 0 };
+        let ps = self.index.pallet_half_y;
+        self.pallet_edge = centre + self.out_sign * ps;
     }
 
     /// Weight of the last rollout step relative to the others.
@@ -137,7 +219,7 @@ impl Cost {
         let bq = sim::box_quat(data, idx, self.focus);
         let pads = [sim::pad_pos(data, idx, 0), sim::pad_pos(data, idx, 1)];
         let normals = [sim::pad_normal(data, idx, 0), sim::pad_normal(data, idx, 1)];
-        let mut v = [0.0; 9];
+        let mut v = [0.0; NTERMS];
         v[0] = box_distance(&pads[0], &b, &bq, half);
         v[1] = box_distance(&pads[1], &b, &bq, half);
         v[2] = (b - self.goal).norm();
@@ -219,6 +301,15 @@ impl Cost {
         }
         v[7] = careless + self.cfg.obstacle_scale_per_m * displaced + self.cfg.fall_cost * fallen;
         v[8] = self.cfg.pallet_scale_per_m * (sim::pallet_pos(data, idx) - self.pallet_rest).norm();
+        if self.cfg.shaping.enabled {
+            let s = &self.cfg.shaping;
+            let travel = (b - self.rest[self.focus]).y * self.out_sign;
+            v[9] = 1.0 - (travel / s.overhang_target_m.max(1e-6)).clamp(0.0, 1.0);
+            let zb = bq * Vector3::z();
+            let d = (pads[self.near] - self.support_point(data)).norm();
+            v[10] = (d / 0.2).min(1.0) + 0.5 * (1.0 - normals[self.near].dot(&zb));
+            v[11] = 1.0 - zb.z;
+        }
         Terms { values: v }
     }
 

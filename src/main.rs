@@ -74,6 +74,9 @@ enum Cmd {
         /// Write PNG frames and a contact-sheet strip to this directory.
         #[arg(long)]
         render: Option<PathBuf>,
+        /// Print the plant state's cost terms, pad and box positions every 0.5 s (stderr, JSON lines).
+        #[arg(long)]
+        trace: bool,
     },
     /// Evaluation sweeps (a markdown table in the paper's columns; JSON lines with --out).
     #[command(after_help = "Examples:\n  singulate bench --planner mppi --rollouts 39 --eta 5,10 --episodes 10 --scenarios 0,1,2,3 --timing modeled --seed 1\n  \
@@ -299,7 +302,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             }
             singulate::service::run_daemon(cfg, &cli.common.listen, &cli.common.connect, duration_s).map_err(Failure::Runtime)
         }
-        Cmd::Episode { scenario, timing, render } => {
+        Cmd::Episode { scenario, timing, render, trace } => {
             let t = timing_of(&timing)?;
             if t == TimingMode::Realtime {
                 return Err(Failure::Usage("episode supports --timing modeled|measured (realtime runs in `run`)".into()));
@@ -308,7 +311,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             if scenario >= nbox {
                 return Err(Failure::Usage(format!("--scenario {scenario}: the layer has {nbox} boxes (0..{})", nbox - 1)));
             }
-            episode(&cfg, scenario, t, render).map_err(Failure::Runtime)
+            episode(&cfg, scenario, t, render, trace).map_err(Failure::Runtime)
         }
         Cmd::Bench(b) => bench_cmd(&cfg, b, cli.common.seed),
         Cmd::Perf { seconds } => {
@@ -328,15 +331,32 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
     }
 }
 
-fn episode(cfg: &Config, scenario: usize, t: TimingMode, render: Option<PathBuf>) -> anyhow::Result<()> {
+fn episode(cfg: &Config, scenario: usize, t: TimingMode, render: Option<PathBuf>, trace: bool) -> anyhow::Result<()> {
     let seed = cfg.planner.seed;
     let mut last = std::time::Instant::now();
-    let mut frames = render.as_ref().map(|_| Vec::new());
     let r = if let Some(dir) = &render {
-        singulate::render::episode_with_frames(cfg, scenario, seed, t, dir, frames.as_mut().unwrap())?
+        singulate::render::episode_with_frames(cfg, scenario, seed, t, dir)?
     } else {
-        singulate::agent::run_episode(cfg, scenario, seed, t, |p| {
-            if last.elapsed().as_secs_f64() > 0.5 {
+        let scene = singulate::scene::Scene::build(&cfg.scene, cfg.scene.timestep_s)?;
+        let cost = singulate::cost::Cost::for_scenario(cfg, scene.index.clone(), scenario, singulate::scene::goal_for(&cfg.scene, scenario));
+        let mut next_trace = 0.0;
+        singulate::agent::run_episode(cfg, scenario, seed, t, |p, data| {
+            if trace && p.episode_s >= next_trace {
+                next_trace += 0.1;
+                let terms = cost.terms(data);
+                let idx = &scene.index;
+                let v3 = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];
+                let line = serde_json::json!({
+                    "t": p.episode_s,
+                    "terms": singulate::cost::TERM_NAMES.iter().zip(terms.values).map(|(n, v)| (n.to_string(), v)).collect::<std::collections::BTreeMap<_, _>>(),
+                    "pad_l": v3(singulate::sim::pad_pos(data, idx, 0)), "pad_r": v3(singulate::sim::pad_pos(data, idx, 1)),
+                    "n_l": v3(singulate::sim::pad_normal(data, idx, 0)), "n_r": v3(singulate::sim::pad_normal(data, idx, 1)),
+                    "box": v3(singulate::sim::box_pos(data, idx, scenario)),
+                    "plan0": p.plan_ends[0], "plan1": p.plan_ends[1], "best": p.report.best_cost, "nominal": p.report.nominal_cost, "lambda": p.report.lambda, "eta": p.report.eta,
+                });
+                eprintln!("{line}");
+            }
+            if !trace && last.elapsed().as_secs_f64() > 0.5 {
                 last = std::time::Instant::now();
                 eprint!(
                     "\r  t {:5.1}/{:.0} s  replans {:4}  best cost {:9.2}  box→goal {:.3} m   ",

@@ -1,8 +1,93 @@
-//! Offscreen rendering of episodes (PNG frames and a contact-sheet strip).
+//! Episode pictures: PNG frames rendered headless (OSMesa) every 0.2 s of simulation, and a
+//! contact-sheet strip of 5 frames like the paper's Fig. 1.
+
 use crate::config::{Config, TimingMode};
 use crate::episode::EpisodeResult;
+use crate::mujoco::render::{CameraView, Renderer};
+use std::path::{Path, PathBuf};
 
-/// Runs an episode writing frames into `dir`.
-pub fn episode_with_frames(_cfg: &Config, _scenario: usize, _seed: u64, _t: TimingMode, _dir: &std::path::Path, _frames: &mut Vec<std::path::PathBuf>) -> anyhow::Result<EpisodeResult> {
-    anyhow::bail!("--render is not yet implemented")
+/// Frame size (px).
+pub const FRAME_W: usize = 640;
+/// Frame height (px).
+pub const FRAME_H: usize = 480;
+/// Simulation time between frames (s).
+pub const FRAME_DT_S: f64 = 0.2;
+
+/// The default view: from +x, slightly above, looking at the layer.
+pub fn default_view(cfg: &Config) -> CameraView {
+    let p = cfg.scene.pallet_pos_m;
+    CameraView { lookat: [p[0], p[1], p[2] + 0.35], distance: 1.25, azimuth: 180.0, elevation: -12.0 }
+}
+
+/// Writes an RGB image as PNG.
+pub fn write_png(path: &Path, rgb: &[u8], w: usize, h: usize) -> anyhow::Result<()> {
+    let f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut e = png::Encoder::new(f, w as u32, h as u32);
+    e.set_color(png::ColorType::Rgb);
+    e.set_depth(png::BitDepth::Eight);
+    e.write_header()?.write_image_data(rgb)?;
+    Ok(())
+}
+
+/// A horizontal strip of frames, each downscaled by 2.
+pub fn strip(frames: &[Vec<u8>], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
+    let (sw, sh) = (w / 2, h / 2);
+    let total_w = sw * frames.len();
+    let mut out = vec![0u8; total_w * sh * 3];
+    for (i, f) in frames.iter().enumerate() {
+        for y in 0..sh {
+            for x in 0..sw {
+                for c in 0..3 {
+                    let px = |yy: usize, xx: usize| f[(yy * w + xx) * 3 + c] as u32;
+                    let v = (px(2 * y, 2 * x) + px(2 * y + 1, 2 * x) + px(2 * y, 2 * x + 1) + px(2 * y + 1, 2 * x + 1)) / 4;
+                    out[(y * total_w + i * sw + x) * 3 + c] = v as u8;
+                }
+            }
+        }
+    }
+    (out, total_w, sh)
+}
+
+/// Runs an episode writing `frame_NNNN.png` every [`FRAME_DT_S`] and `strip.png` (5 frames
+/// evenly spread over the episode, the last one included) into `dir`.
+pub fn episode_with_frames(cfg: &Config, scenario: usize, seed: u64, t: TimingMode, dir: &Path) -> anyhow::Result<EpisodeResult> {
+    std::fs::create_dir_all(dir)?;
+    let mut agent = crate::agent::Agent::new(cfg, scenario)?;
+    agent.reset(scenario, seed)?;
+    let mut r = Renderer::new(&agent.core.scene.model, FRAME_W, FRAME_H)?;
+    r.set_camera(default_view(cfg));
+    let mut rgb = Vec::new();
+    let mut paths: Vec<PathBuf> = Vec::new();
+    let mut next_t = 0.0;
+    let mut err = None;
+    let res = agent.run_episode(t, |p, data| {
+        if p.episode_s + 1e-9 >= next_t && err.is_none() {
+            next_t += FRAME_DT_S;
+            r.render(data, &mut rgb);
+            let path = dir.join(format!("frame_{:04}.png", paths.len()));
+            if let Err(e) = write_png(&path, &rgb, FRAME_W, FRAME_H) {
+                err = Some(e);
+            }
+            paths.push(path);
+            eprint!("\r  t {:5.1} s  frames {}  box→goal {:.3} m   ", p.episode_s, paths.len(), p.goal_dist_m);
+        }
+    });
+    if let Some(e) = err {
+        return Err(e);
+    }
+    if !paths.is_empty() {
+        let n = paths.len();
+        let picks: Vec<usize> = (0..5).map(|i| i * (n - 1) / 4).collect();
+        let mut frames = Vec::new();
+        for &i in &picks {
+            let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&paths[i])?));
+            let mut reader = dec.read_info()?;
+            let mut buf = vec![0; reader.output_buffer_size()];
+            reader.next_frame(&mut buf)?;
+            frames.push(buf);
+        }
+        let (s, w, h) = strip(&frames, FRAME_W, FRAME_H);
+        write_png(&dir.join("strip.png"), &s, w, h)?;
+    }
+    Ok(res)
 }

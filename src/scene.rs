@@ -14,9 +14,6 @@ pub const ARM_DOF: usize = 7;
 /// Arm names (prefixes): index 0 = left (stands at −y), 1 = right (stands at +y).
 pub const ARMS: [&str; 2] = ["left", "right"];
 
-/// Home posture of both arms (rad): pads 24 cm either side of the layer centre, 0.97 m high,
-/// facing each other (the nominal orientation).
-pub const HOME_Q: [f64; ARM_DOF] = [0.0, -0.9, 0.0, -2.6, 0.0, 3.3, 0.785];
 
 fn fmt3(v: [f64; 3]) -> String {
     format!("{} {} {}", v[0], v[1], v[2])
@@ -184,6 +181,10 @@ pub struct SceneIndex {
     pub goal_mocap: usize,
     /// Box edge length (m).
     pub box_size_m: f64,
+    /// Half the pallet's y size (m).
+    pub pallet_half_y: f64,
+    /// Home posture of each arm (rad), `scene.home_q_rad`.
+    pub home_q: [f64; ARM_DOF],
 }
 
 impl SceneIndex {
@@ -254,6 +255,8 @@ impl SceneIndex {
             geom_box,
             goal_mocap: 0,
             box_size_m: cfg.box_size_m,
+            pallet_half_y: cfg.pallet_size_m[1] / 2.0,
+            home_q: cfg.home_q_rad,
         })
     }
 

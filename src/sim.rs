@@ -1,7 +1,7 @@
 //! Scenario state helpers: reset to the start of a scenario, read box/pallet/pad poses.
 
 use crate::mujoco::{Data, MjResult};
-use crate::scene::{SceneIndex, HOME_Q};
+use crate::scene::SceneIndex;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Resets `data` to the start state: arms at home, boxes and pallet at rest, time 0.
@@ -11,7 +11,7 @@ pub fn reset_to_start(data: &mut Data, index: &SceneIndex) -> MjResult<()> {
         let q = data.qpos_mut();
         for arm in &index.arms {
             for (j, &a) in arm.qpos.iter().enumerate() {
-                q[a] = HOME_Q[j];
+                q[a] = index.home_q[j];
             }
         }
     }

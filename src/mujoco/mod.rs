@@ -19,6 +19,8 @@
 )]
 mod bindings;
 
+pub mod render;
+
 
 
 use std::cell::RefCell;
@@ -576,7 +578,6 @@ impl Data {
         self.clear_warnings();
     }
 
-    #[allow(dead_code)]
     pub(crate) fn raw_mut(&mut self) -> *mut ffi::mjData {
         self.ptr
     }

@@ -73,6 +73,8 @@ fn planner_thread(
     let mut planner: Option<SamplingPlanner> = None;
     let mut pool = Some(pool);
     let (mut last_t, mut last_scenario, mut last_goal) = (f64::INFINITY, usize::MAX, [f64::NAN; 3]);
+    let mut task = Cost::for_scenario(&cur, scene.index.clone(), cur.episode.scenario, goal0);
+    let mut scratch = crate::mujoco::Data::new(&scene.model)?;
     let mut seq = 0u64;
     while !stop.load(Ordering::Relaxed) {
         let mut changed = false;
@@ -90,9 +92,20 @@ fn planner_thread(
             p.set_controller(&cur.controller);
         }
         let reset = snap.time_s < last_t || snap.scenario != last_scenario;
-        if reset || changed || snap.goal != last_goal {
-            let cost = Cost::for_scenario(&cur, scene.index.clone(), snap.scenario, snap.goal);
-            p.set_cost(Arc::new(cost));
+        snap.write_to(&mut scratch);
+        scratch.kinematics();
+        if reset {
+            task = Cost::for_scenario(&cur, scene.index.clone(), snap.scenario, snap.goal);
+            task.set_rest_from(&snap.qpos);
+        }
+        let switch = task.should_switch(&scratch);
+        if switch {
+            task.set_phase(2);
+        }
+        if reset || changed || switch || snap.goal != last_goal {
+            task.set_config(&cur.cost);
+            task.set_task(snap.scenario, snap.goal);
+            p.set_cost(Arc::new(task.clone()));
         }
         if reset || (changed && p.plan().knots() != cur.planner.knots) {
             let plan = Plan::constant(snap.time_s, cur.planner.horizon_s, cur.planner.knots, cur.planner.interpolation, &snap.filter);
