@@ -116,6 +116,9 @@ impl Agent {
             }
             self.snap.fill(&self.core, 0);
             self.planner.set_state(&self.snap);
+            if self.core.cfg.planner.proposals {
+                self.planner.set_proposals(&self.cost.proposals(&self.core.data));
+            }
             let t0 = Instant::now();
             let report = self.planner.optimize();
             let compute_s = match mode {
@@ -165,7 +168,7 @@ pub fn hold_plan(cfg: &Config, core: &PlantCore) -> Plan {
     let hold = current_targets(&core.data, &core.scene.index);
     Plan::constant(
         core.data.time(),
-        cfg.planner.horizon_s,
+        cfg.planner.knot_span_s(),
         cfg.planner.knots,
         cfg.planner.interpolation,
         &hold,

@@ -130,6 +130,7 @@ pub struct PlannerConfig {
     pub horizon_s: f64,
     pub dt_s: f64,
     pub knots: usize,
+    pub knot_span_frac: f64,
     pub interpolation: Interpolation,
     pub sigma1: f64,
     pub sigma1_rot: f64,
@@ -137,6 +138,8 @@ pub struct PlannerConfig {
     pub sigma2_rot: f64,
     pub p_explore: f64,
     pub sigma_x_scale: f64,
+    pub alternate_arms: bool,
+    pub proposals: bool,
     pub eta_min: f64,
     pub eta_max: f64,
     pub lambda_init: f64,
@@ -160,6 +163,11 @@ impl PlannerConfig {
         } else {
             self.workers
         }
+    }
+    /// Time spanned by the knots (s): `horizon_s × knot_span_frac`; the rollout then holds
+    /// the last knot for the rest of the horizon, so the last knot's effect is scored.
+    pub fn knot_span_s(&self) -> f64 {
+        self.horizon_s * self.knot_span_frac
     }
     /// Rollout steps per candidate.
     pub fn horizon_steps(&self) -> usize {
@@ -539,6 +547,7 @@ impl Config {
             return Err(bad("planner.dt_s", p.dt_s, "must not exceed planner.horizon_s"));
         }
         range("planner.knots", p.knots as f64, 2.0, 64.0)?;
+        range("planner.knot_span_frac", p.knot_span_frac, 0.1, 1.0)?;
         range("planner.sigma1", p.sigma1, 0.0, 1.0)?;
         range("planner.sigma1_rot", p.sigma1_rot, 0.0, 3.2)?;
         range("planner.sigma2", p.sigma2, 0.0, 2.0)?;

@@ -17,7 +17,7 @@
 //! | term | formula | range | encourages |
 //! |---|---|---|---|
 //! | `overhang` | 1 − clamp(outward travel of the focus box / `overhang_target_m`, 0, 1) | [0, 1] | dragging the box over the pallet edge towards the near arm |
-//! | `under` | min(1, ‖p_near − p_support‖ / 0.2) + ½(1 − n_near·z_box) | [0, 2] | the near pad below the overhanging bottom, facing up |
+//! | `under` | ‖p_near − p_support‖ / 0.2 + ½(1 − n_near·z_box) | ≥ 0 (distance-like) | the near pad below the overhanging bottom, facing up |
 //! | `tilt` | 1 − cos(tilt of the box) | [0, 2] | keeping the box upright |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
@@ -179,6 +179,60 @@ impl Cost {
         b + q * local
     }
 
+    /// Task proposals from the plant state (`[cost.shaping]` on): constant 12-D targets the
+    /// planner scores beside its samples. Phase 1: far pad just above the box top facing
+    /// down and near pad at its support point facing up; the same with the far pad pressing
+    /// and dragging outward. Phase 2: both pads carried 10 cm towards the goal.
+    pub fn proposals(&self, data: &Data) -> Vec<[f64; crate::pose::KNOT_DIM]> {
+        use crate::pose::{PadTarget, POSE_DIM};
+        if !self.cfg.shaping.enabled {
+            return Vec::new();
+        }
+        let idx = &*self.index;
+        let far = 1 - self.near;
+        let b = sim::box_pos(data, idx, self.focus);
+        let h = idx.box_size_m / 2.0;
+        let current = crate::controller::current_targets(data, idx);
+        // A target for `arm` at `pos` with its normal along `normal`, reached by a bounded
+        // step from the current pose (5 cm, 0.3 rad), so proposals stay trackable.
+        let facing = |arm: usize, pos: Vector3<f64>, normal: Vector3<f64>| -> PadTarget {
+            let s = idx.arms[arm].pad_site;
+            let r = crate::pose::rot_from_xmat(&data.site_xmat()[9 * s..9 * s + 9]);
+            let p = sim::pad_pos(data, idx, arm);
+            let n = r * Vector3::z();
+            let turn = nalgebra::Rotation3::rotation_between(&n, &normal)
+                .unwrap_or_else(|| nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+            let ax = nalgebra::UnitQuaternion::from_rotation_matrix(&turn).scaled_axis();
+            let ax = if ax.norm() > 0.3 { ax * (0.3 / ax.norm()) } else { ax };
+            let d = pos - p;
+            let d = if d.norm() > 0.05 { d * (0.05 / d.norm()) } else { d };
+            PadTarget::from_pose(arm, p + d, &(nalgebra::Rotation3::new(ax) * r))
+        };
+        let mut out = Vec::new();
+        if self.phase < 2 {
+            let support = self.support_point(data);
+            let near_t = facing(self.near, support, Vector3::z());
+            for (dz, dy) in [(0.02, 0.0), (-0.01, 0.03)] {
+                let mut t = current;
+                facing(far, Vector3::new(b.x, b.y, b.z + h + dz) + Vector3::y() * (self.out_sign * dy), -Vector3::z())
+                    .write(&mut t[far * POSE_DIM..]);
+                near_t.write(&mut t[self.near * POSE_DIM..]);
+                out.push(t);
+            }
+        } else {
+            let d = self.goal - b;
+            let step = if d.norm() > 0.1 { d * (0.1 / d.norm()) } else { d };
+            let mut t = current;
+            for a in 0..2 {
+                for i in 0..3 {
+                    t[a * POSE_DIM + i] += step[i];
+                }
+            }
+            out.push(t);
+        }
+        out
+    }
+
     /// Whether the plant state satisfies the phase-2 switch (shaping on, still phase 1).
     pub fn should_switch(&self, data: &Data) -> bool {
         let s = &self.cfg.shaping;
@@ -307,7 +361,7 @@ impl Cost {
             v[9] = 1.0 - (travel / s.overhang_target_m.max(1e-6)).clamp(0.0, 1.0);
             let zb = bq * Vector3::z();
             let d = (pads[self.near] - self.support_point(data)).norm();
-            v[10] = (d / 0.2).min(1.0) + 0.5 * (1.0 - normals[self.near].dot(&zb));
+            v[10] = d / 0.2 + 0.5 * (1.0 - normals[self.near].dot(&zb));
             v[11] = 1.0 - zb.z;
         }
         Terms { values: v }

@@ -14,6 +14,9 @@ use crate::spline::Plan;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 
+/// Most task proposals per iteration.
+pub const MAX_PROPOSALS: usize = 4;
+
 /// Cost given to a rollout whose simulation diverged (large but finite).
 pub const DIVERGED_COST: f64 = 1e6;
 
@@ -147,7 +150,7 @@ impl RolloutPool {
         template.qvel = d0.qvel().to_vec();
         template.act = d0.act().to_vec();
         template.qacc_warmstart = d0.qacc_warmstart().to_vec();
-        let plan = Plan::constant(0.0, pc.horizon_s, pc.knots, pc.interpolation, &[0.0; KNOT_DIM]);
+        let plan = Plan::constant(0.0, pc.knot_span_s(), pc.knots, pc.interpolation, &[0.0; KNOT_DIM]);
         let shared = Arc::new(Shared {
             job: RwLock::new(Job {
                 state: template,
@@ -319,6 +322,7 @@ pub struct SamplingPlanner {
     /// MPPI temperature λ.
     pub lambda: f64,
     iteration: u64,
+    proposals: Vec<[f64; KNOT_DIM]>,
     cost: Option<Arc<dyn RolloutCost>>,
     controller: Option<crate::config::ControllerConfig>,
 }
@@ -343,6 +347,7 @@ impl SamplingPlanner {
             sigma1: vec![0.0; dim],
             lambda: cfg.lambda_init,
             iteration: 0,
+            proposals: Vec::with_capacity(MAX_PROPOSALS),
             cost: None,
             controller: None,
         };
@@ -372,6 +377,15 @@ impl SamplingPlanner {
             self.reset_sigma();
             self.lambda = cfg.lambda_init;
         }
+    }
+
+    /// Task proposals for the next iteration: candidates 1..=k become plans that go from
+    /// the nominal's first knot straight to each proposal (no noise). They are scored like
+    /// every other candidate; at most [`MAX_PROPOSALS`] and never more than N − 2.
+    pub fn set_proposals(&mut self, proposals: &[[f64; KNOT_DIM]]) {
+        self.proposals.clear();
+        let k = proposals.len().min(MAX_PROPOSALS).min(self.costs.len().saturating_sub(2));
+        self.proposals.extend_from_slice(&proposals[..k]);
     }
 
     /// Uses `cost` for the following rollouts (a new goal or new weights).
@@ -426,6 +440,9 @@ impl SamplingPlanner {
         for i in 0..n {
             let wide = i > 0 && rng.uniform() < self.cfg.p_explore;
             self.wide[i] = wide;
+            // With `alternate_arms`, candidate i perturbs only arm i % 2, so each sample's
+            // cost difference is credited to one arm (better credit assignment).
+            let arm_only = self.cfg.alternate_arms.then_some(i % 2);
             for c in 0..dim {
                 let z = rng.normal();
                 let s = if wide {
@@ -433,7 +450,9 @@ impl SamplingPlanner {
                 } else {
                     self.sigma1[c]
                 };
-                self.noise[i * dim + c] = if i == 0 { 0.0 } else { z * s };
+                let arm = (c % KNOT_DIM) / POSE_DIM;
+                let on = i != 0 && arm_only.is_none_or(|a| a == arm);
+                self.noise[i * dim + c] = if on { z * s } else { 0.0 };
             }
         }
     }
@@ -502,13 +521,21 @@ impl Planner for SamplingPlanner {
         // Warm start: the previous plan shifted to the current time.
         self.nominal.shifted_into(self.state.time_s, &mut self.shifted);
         self.sample_noise();
-        let (noise, bounds, base) = (&self.noise, self.bounds, &self.shifted);
+        let (noise, bounds, base, props) = (&self.noise, self.bounds, &self.shifted, &self.proposals);
         let diverged = self.pool.evaluate(
             &self.state,
             n,
             |cands| {
                 for (i, c) in cands.iter_mut().enumerate() {
                     c.assign(base);
+                    if i >= 1 && i <= props.len() {
+                        for k in 1..knots {
+                            let kv = c.knot_mut(k);
+                            kv.copy_from_slice(&props[i - 1]);
+                            bounds.clamp(kv);
+                        }
+                        continue;
+                    }
                     for k in 0..knots {
                         let kv = c.knot_mut(k);
                         for j in 0..KNOT_DIM {
@@ -590,6 +617,7 @@ impl Planner for SamplingPlanner {
             self.pool.with_candidate(b, |c| out.assign(c));
         }
         self.iteration += 1;
+        self.proposals.clear();
         report
     }
 

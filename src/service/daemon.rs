@@ -84,7 +84,7 @@ fn planner_thread(
         }
         let Some(snap) = link.latest(Duration::from_millis(100)) else { continue };
         let p = planner.get_or_insert_with(|| {
-            let plan = Plan::constant(snap.time_s, cur.planner.horizon_s, cur.planner.knots, cur.planner.interpolation, &snap.filter);
+            let plan = Plan::constant(snap.time_s, cur.planner.knot_span_s(), cur.planner.knots, cur.planner.interpolation, &snap.filter);
             SamplingPlanner::new(&cur.planner, pool.take().expect("pool"), Bounds::for_scene(&cur.scene), &plan)
         });
         if changed {
@@ -108,13 +108,16 @@ fn planner_thread(
             p.set_cost(Arc::new(task.clone()));
         }
         if reset || (changed && p.plan().knots() != cur.planner.knots) {
-            let plan = Plan::constant(snap.time_s, cur.planner.horizon_s, cur.planner.knots, cur.planner.interpolation, &snap.filter);
+            let plan = Plan::constant(snap.time_s, cur.planner.knot_span_s(), cur.planner.knots, cur.planner.interpolation, &snap.filter);
             p.reset(&plan);
         }
         last_t = snap.time_s;
         last_scenario = snap.scenario;
         last_goal = snap.goal;
         p.set_state(&snap);
+        if cur.planner.proposals {
+            p.set_proposals(&task.proposals(&scratch));
+        }
         let t0 = Instant::now();
         let rep = p.optimize();
         let stall = stall_s.load(Ordering::Relaxed);
