@@ -6,8 +6,8 @@ use singulate::config::Config;
 use singulate::controller::Pipeline;
 use singulate::cost::Cost;
 use singulate::mujoco::Data;
-use singulate::plant::{PlantCore, Snapshot};
 use singulate::planner::{rollout, Bounds, Planner, RolloutPool, SamplingPlanner};
+use singulate::plant::{PlantCore, Snapshot};
 use singulate::pose::KNOT_DIM;
 use singulate::scene::Scene;
 use std::hint::black_box;
@@ -40,19 +40,42 @@ fn benches(c: &mut Criterion) {
     snap.write_to(&mut d);
     d.forward().unwrap();
     c.bench_function("cost_terms", |b| b.iter(|| black_box(cost.eval(&d))));
-    let mut pipe = Pipeline::new(&cfg.controller, scene.index.clone(), scene.model.nv(), cfg.planner.dt_s);
+    let mut pipe = Pipeline::new(
+        &cfg.controller,
+        scene.index.clone(),
+        scene.model.nv(),
+        cfg.planner.dt_s,
+    );
     c.bench_function("rollout_60_steps", |b| {
-        b.iter(|| black_box(rollout(&mut d, &mut pipe, &snap, &plan, &cost, cfg.planner.horizon_steps())))
+        b.iter(|| {
+            black_box(rollout(
+                &mut d,
+                &mut pipe,
+                &snap,
+                &plan,
+                &cost,
+                cfg.planner.horizon_steps(),
+            ))
+        })
     });
     let mut g = c.benchmark_group("planner_iteration");
     g.sample_size(10);
     for n in [13usize, 39, 78] {
         let mut pc = cfg.clone();
         pc.planner.rollouts = n;
-        let pool = RolloutPool::new(&scene, &pc, pc.planner.effective_workers(), n, Arc::new(cost.clone())).unwrap();
+        let pool = RolloutPool::new(
+            &scene,
+            &pc,
+            pc.planner.effective_workers(),
+            n,
+            Arc::new(cost.clone()),
+        )
+        .unwrap();
         let mut p = SamplingPlanner::new(&pc.planner, pool, Bounds::for_scene(&pc.scene), &plan);
         p.set_state(&snap);
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| b.iter(|| black_box(p.optimize())));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| black_box(p.optimize()))
+        });
     }
     g.finish();
 }

@@ -8,8 +8,8 @@ use crate::controller::current_targets;
 use crate::cost::Cost;
 use crate::episode::EpisodeResult;
 use crate::mujoco::MjResult;
-use crate::plant::{PlantCore, Snapshot};
 use crate::planner::{Bounds, IterationReport, Planner, RolloutPool, SamplingPlanner};
+use crate::plant::{PlantCore, Snapshot};
 use crate::scene::Scene;
 use crate::spline::Plan;
 use std::sync::Arc;
@@ -67,11 +67,19 @@ impl Agent {
         let core = PlantCore::new(cfg, scenario)?;
         let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
         let workers = cfg.planner.effective_workers();
-        let mut cost = Cost::for_scenario(cfg, plan_scene.index.clone(), scenario, core.tracker.goal);
+        let mut cost =
+            Cost::for_scenario(cfg, plan_scene.index.clone(), scenario, core.tracker.goal);
         cost.set_rest_from(core.data.qpos());
-        let pool = RolloutPool::new(&plan_scene, cfg, threads, cfg.planner.rollouts.max(2), Arc::new(cost.clone()))?;
+        let pool = RolloutPool::new(
+            &plan_scene,
+            cfg,
+            threads,
+            cfg.planner.rollouts.max(2),
+            Arc::new(cost.clone()),
+        )?;
         let hold = hold_plan(cfg, &core);
-        let planner = SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
+        let planner =
+            SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
         let mut snap = Snapshot::default();
         snap.fill(&core, 0);
         Ok(Agent {
@@ -93,7 +101,12 @@ impl Agent {
         let mut pc = self.core.cfg.planner.clone();
         pc.seed = seed;
         self.planner.set_config(&pc);
-        let mut cost = Cost::for_scenario(&self.core.cfg, self.plan_scene.index.clone(), scenario, self.core.tracker.goal);
+        let mut cost = Cost::for_scenario(
+            &self.core.cfg,
+            self.plan_scene.index.clone(),
+            scenario,
+            self.core.tracker.goal,
+        );
         cost.set_rest_from(self.core.data.qpos());
         self.planner.set_cost(Arc::new(cost.clone()));
         self.cost = cost;
@@ -104,7 +117,11 @@ impl Agent {
     }
 
     /// Runs one episode to its end in `measured` or `modeled` timing.
-    pub fn run_episode(&mut self, mode: TimingMode, mut progress: impl FnMut(&Progress, &mut crate::mujoco::Data)) -> EpisodeResult {
+    pub fn run_episode(
+        &mut self,
+        mode: TimingMode,
+        mut progress: impl FnMut(&Progress, &mut crate::mujoco::Data),
+    ) -> EpisodeResult {
         let wall = Instant::now();
         let dt = self.core.cfg.scene.timestep_s;
         let n = self.planner.rollouts();
@@ -117,7 +134,8 @@ impl Agent {
             self.snap.fill(&self.core, 0);
             self.planner.set_state(&self.snap);
             if self.core.cfg.planner.proposals {
-                self.planner.set_proposals(&self.cost.proposals(&self.core.data));
+                self.planner
+                    .set_proposals(&self.cost.proposals(&self.core.data));
             }
             let t0 = Instant::now();
             let report = self.planner.optimize();
@@ -141,7 +159,11 @@ impl Agent {
             }
             self.active.assign(self.planner.plan());
             self.replans += 1;
-            let b = crate::sim::box_pos(&self.core.data, &self.core.scene.index, self.core.tracker.scenario);
+            let b = crate::sim::box_pos(
+                &self.core.data,
+                &self.core.scene.index,
+                self.core.tracker.scenario,
+            );
             let p = Progress {
                 episode_s: self.core.tracker.elapsed(self.core.data.time()),
                 replans: self.replans,
@@ -159,7 +181,8 @@ impl Agent {
                 break;
             }
         }
-        self.core.result(self.replans, mode.as_str(), wall.elapsed().as_secs_f64())
+        self.core
+            .result(self.replans, mode.as_str(), wall.elapsed().as_secs_f64())
     }
 }
 
@@ -176,8 +199,21 @@ pub fn hold_plan(cfg: &Config, core: &PlantCore) -> Plan {
 }
 
 /// Runs one episode of `scenario` with `seed` from a fresh agent.
-pub fn run_episode(cfg: &Config, scenario: usize, seed: u64, mode: TimingMode, progress: impl FnMut(&Progress, &mut crate::mujoco::Data)) -> MjResult<EpisodeResult> {
-    run_episode_threads(cfg, scenario, seed, mode, cfg.planner.effective_workers(), progress)
+pub fn run_episode(
+    cfg: &Config,
+    scenario: usize,
+    seed: u64,
+    mode: TimingMode,
+    progress: impl FnMut(&Progress, &mut crate::mujoco::Data),
+) -> MjResult<EpisodeResult> {
+    run_episode_threads(
+        cfg,
+        scenario,
+        seed,
+        mode,
+        cfg.planner.effective_workers(),
+        progress,
+    )
 }
 
 /// [`run_episode`] with an explicit rollout thread count.

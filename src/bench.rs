@@ -148,9 +148,15 @@ pub fn summarize(eps: &[EpisodeResult]) -> Summary {
     let n = eps.len().max(1) as f64;
     let pct = |o: Outcome| 100.0 * eps.iter().filter(|e| e.outcome == o).count() as f64 / n;
     let succ: Vec<&EpisodeResult> = eps.iter().filter(|e| e.success).collect();
-    let mean = |v: Vec<f64>| if v.is_empty() { None } else { Some(v.iter().sum::<f64>() / v.len() as f64) };
+    let mean = |v: Vec<f64>| {
+        if v.is_empty() {
+            None
+        } else {
+            Some(v.iter().sum::<f64>() / v.len() as f64)
+        }
+    };
     let mut sorted: Vec<&EpisodeResult> = eps.iter().collect();
-    sorted.sort_by(|a, b| (a.scenario, a.seed).cmp(&(b.scenario, b.seed)));
+    sorted.sort_by_key(|e| (e.scenario, e.seed));
     let first = eps.first();
     Summary {
         summary: true,
@@ -176,7 +182,10 @@ pub fn summarize_all(eps: &[EpisodeResult]) -> Vec<Summary> {
     let mut keys: Vec<String> = Vec::new();
     let mut groups: Vec<Vec<EpisodeResult>> = Vec::new();
     for e in eps {
-        let k = format!("{}|{}|{}|{}|{}|{}", e.planner, e.rollouts, e.eta[0], e.eta[1], e.elite_frac, e.timing);
+        let k = format!(
+            "{}|{}|{}|{}|{}|{}",
+            e.planner, e.rollouts, e.eta[0], e.eta[1], e.elite_frac, e.timing
+        );
         match keys.iter().position(|x| *x == k) {
             Some(i) => groups[i].push(e.clone()),
             None => {
@@ -188,8 +197,18 @@ pub fn summarize_all(eps: &[EpisodeResult]) -> Vec<Summary> {
     let mut order: Vec<usize> = (0..keys.len()).collect();
     order.sort_by(|&a, &b| {
         let (x, y) = (&groups[a][0], &groups[b][0]);
-        (x.planner.as_str(), x.rollouts, x.eta[0].to_bits(), x.elite_frac.to_bits())
-            .cmp(&(y.planner.as_str(), y.rollouts, y.eta[0].to_bits(), y.elite_frac.to_bits()))
+        (
+            x.planner.as_str(),
+            x.rollouts,
+            x.eta[0].to_bits(),
+            x.elite_frac.to_bits(),
+        )
+            .cmp(&(
+                y.planner.as_str(),
+                y.rollouts,
+                y.eta[0].to_bits(),
+                y.elite_frac.to_bits(),
+            ))
     });
     order.into_iter().map(|i| summarize(&groups[i])).collect()
 }
@@ -221,7 +240,9 @@ pub fn run_tasks(
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<EpisodeResult>>> = Mutex::new(vec![None; tasks.len()]);
     let err: Mutex<Option<String>> = Mutex::new(None);
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     let jobs = jobs.clamp(1, tasks.len().max(1));
     let sink = Arc::new(sink);
     std::thread::scope(|s| {
@@ -239,7 +260,14 @@ pub fn run_tasks(
                 let modeled_workers = cfg.planner.effective_workers();
                 cfg.planner.workers = modeled_workers;
                 let threads = (cores / jobs).max(1).min(modeled_workers);
-                match crate::agent::run_episode_threads(&cfg, t.scenario, t.seed, sweep.timing, threads, |_, _| {}) {
+                match crate::agent::run_episode_threads(
+                    &cfg,
+                    t.scenario,
+                    t.seed,
+                    sweep.timing,
+                    threads,
+                    |_, _| {},
+                ) {
                     Ok(r) => {
                         sink(&r);
                         results.lock().unwrap()[i] = Some(r);
@@ -252,14 +280,20 @@ pub fn run_tasks(
     if let Some(e) = err.into_inner().unwrap() {
         anyhow::bail!(e);
     }
-    Ok(results.into_inner().unwrap().into_iter().flatten().collect())
+    Ok(results
+        .into_inner()
+        .unwrap()
+        .into_iter()
+        .flatten()
+        .collect())
 }
 
 /// Reads episode objects from JSON-lines files (summary lines are skipped).
 pub fn read_jsonl(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<EpisodeResult>> {
     let mut out = Vec::new();
     for p in paths {
-        let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+        let text =
+            std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
         for (ln, line) in text.lines().enumerate() {
             if line.trim().is_empty() {
                 continue;
@@ -270,18 +304,28 @@ pub fn read_jsonl(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<EpisodeRes
                 continue;
             }
             out.push(
-                serde_json::from_value(v).map_err(|e| anyhow::anyhow!("{}:{}: {e}", p.display(), ln + 1))?,
+                serde_json::from_value(v)
+                    .map_err(|e| anyhow::anyhow!("{}:{}: {e}", p.display(), ln + 1))?,
             );
         }
     }
     out.sort_by(|a: &EpisodeResult, b: &EpisodeResult| {
-        (a.planner.as_str(), a.rollouts, a.scenario, a.seed).cmp(&(b.planner.as_str(), b.rollouts, b.scenario, b.seed))
+        (a.planner.as_str(), a.rollouts, a.scenario, a.seed).cmp(&(
+            b.planner.as_str(),
+            b.rollouts,
+            b.scenario,
+            b.seed,
+        ))
     });
     Ok(out)
 }
 
 /// Writes episodes then summaries as JSON lines.
-pub fn write_jsonl(path: &std::path::Path, eps: &[EpisodeResult], sums: &[Summary]) -> anyhow::Result<()> {
+pub fn write_jsonl(
+    path: &std::path::Path,
+    eps: &[EpisodeResult],
+    sums: &[Summary],
+) -> anyhow::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     for e in eps {
         writeln!(f, "{}", serde_json::to_string(e)?)?;

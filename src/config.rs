@@ -446,7 +446,8 @@ impl Config {
     /// Parses a TOML string as a full or partial config over the defaults.
     pub fn from_toml_str(text: &str) -> ConfigResult<Config> {
         let mut v = default_value();
-        let user: toml::Value = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let user: toml::Value =
+            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
         merge(&mut v, user, "")?;
         Config::from_value(v)
     }
@@ -503,14 +504,22 @@ impl Config {
             if v.is_finite() && v >= lo && v <= hi {
                 Ok(())
             } else {
-                Err(bad(key, v, &format!("must be a finite number in [{lo}, {hi}]")))
+                Err(bad(
+                    key,
+                    v,
+                    &format!("must be a finite number in [{lo}, {hi}]"),
+                ))
             }
         }
         fn finite3(key: &str, v: &[f64]) -> ConfigResult<()> {
             if v.iter().all(|x| x.is_finite() && x.abs() < 100.0) {
                 Ok(())
             } else {
-                Err(bad(key, format!("{v:?}"), "every component must be finite, |x| < 100"))
+                Err(bad(
+                    key,
+                    format!("{v:?}"),
+                    "every component must be finite, |x| < 100",
+                ))
             }
         }
         let s = &self.scene;
@@ -537,14 +546,23 @@ impl Config {
         }
         range("scene.detector_range_m", s.detector_range_m, 0.001, 0.5)?;
         range("scene.timestep_s", s.timestep_s, 1e-4, 0.02)?;
-        range("scene.solver_iterations", s.solver_iterations as f64, 1.0, 200.0)?;
+        range(
+            "scene.solver_iterations",
+            s.solver_iterations as f64,
+            1.0,
+            200.0,
+        )?;
 
         let p = &self.planner;
         range("planner.rollouts", p.rollouts as f64, 2.0, 4096.0)?;
         range("planner.horizon_s", p.horizon_s, 0.01, 10.0)?;
         range("planner.dt_s", p.dt_s, 1e-4, 0.05)?;
         if p.dt_s > p.horizon_s {
-            return Err(bad("planner.dt_s", p.dt_s, "must not exceed planner.horizon_s"));
+            return Err(bad(
+                "planner.dt_s",
+                p.dt_s,
+                "must not exceed planner.horizon_s",
+            ));
         }
         range("planner.knots", p.knots as f64, 2.0, 64.0)?;
         range("planner.knot_span_frac", p.knot_span_frac, 0.1, 1.0)?;
@@ -556,21 +574,38 @@ impl Config {
             return Err(bad("planner.sigma2", p.sigma2, "must be >= planner.sigma1"));
         }
         if p.sigma2_rot < p.sigma1_rot {
-            return Err(bad("planner.sigma2_rot", p.sigma2_rot, "must be >= planner.sigma1_rot"));
+            return Err(bad(
+                "planner.sigma2_rot",
+                p.sigma2_rot,
+                "must be >= planner.sigma1_rot",
+            ));
         }
         range("planner.p_explore", p.p_explore, 0.0, 1.0)?;
         range("planner.sigma_x_scale", p.sigma_x_scale, 0.0, 10.0)?;
         range("planner.eta_min", p.eta_min, 1.0, 1e6)?;
         range("planner.eta_max", p.eta_max, 1.0, 1e6)?;
         if p.eta_max < p.eta_min {
-            return Err(bad("planner.eta_max", p.eta_max, "must be >= planner.eta_min"));
+            return Err(bad(
+                "planner.eta_max",
+                p.eta_max,
+                "must be >= planner.eta_min",
+            ));
         }
         range("planner.lambda_min", p.lambda_min, 1e-12, 1e12)?;
         range("planner.lambda_max", p.lambda_max, 1e-12, 1e12)?;
         if p.lambda_max < p.lambda_min {
-            return Err(bad("planner.lambda_max", p.lambda_max, "must be >= planner.lambda_min"));
+            return Err(bad(
+                "planner.lambda_max",
+                p.lambda_max,
+                "must be >= planner.lambda_min",
+            ));
         }
-        range("planner.lambda_init", p.lambda_init, p.lambda_min, p.lambda_max)?;
+        range(
+            "planner.lambda_init",
+            p.lambda_init,
+            p.lambda_min,
+            p.lambda_max,
+        )?;
         range("planner.lambda_decrease", p.lambda_decrease, 0.01, 0.999)?;
         range("planner.lambda_increase", p.lambda_increase, 1.001, 100.0)?;
         range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
@@ -581,7 +616,12 @@ impl Config {
         range("cost.terminal_scale", c.terminal_scale, 0.0, 1e4)?;
         range("cost.contact_range_m", c.contact_range_m, 0.0, 0.5)?;
         range("cost.pallet_scale_per_m", c.pallet_scale_per_m, 0.0, 1e6)?;
-        range("cost.obstacle_scale_per_m", c.obstacle_scale_per_m, 0.0, 1e6)?;
+        range(
+            "cost.obstacle_scale_per_m",
+            c.obstacle_scale_per_m,
+            0.0,
+            1e6,
+        )?;
         range("cost.fall_cost", c.fall_cost, 0.0, 1e6)?;
         let sh = &c.shaping;
         for (k, v, hi) in [
@@ -616,16 +656,36 @@ impl Config {
         range("controller.damping_pos", k.damping_pos, 0.0, 1e4)?;
         range("controller.stiffness_rot", k.stiffness_rot, 0.0, 1e4)?;
         range("controller.damping_rot", k.damping_rot, 0.0, 1e3)?;
-        range("controller.nullspace_stiffness", k.nullspace_stiffness, 0.0, 1e3)?;
-        range("controller.nullspace_damping", k.nullspace_damping, 0.0, 1e3)?;
+        range(
+            "controller.nullspace_stiffness",
+            k.nullspace_stiffness,
+            0.0,
+            1e3,
+        )?;
+        range(
+            "controller.nullspace_damping",
+            k.nullspace_damping,
+            0.0,
+            1e3,
+        )?;
         for (i, v) in k.torque_limits.iter().enumerate() {
             range(&format!("controller.torque_limits[{i}]"), *v, 0.0, 1000.0)?;
         }
-        range("controller.filter_cutoff_hz", k.filter_cutoff_hz, 0.01, 1000.0)?;
+        range(
+            "controller.filter_cutoff_hz",
+            k.filter_cutoff_hz,
+            0.01,
+            1000.0,
+        )?;
 
         range("plant.rate_hz", self.plant.rate_hz, 1.0, 5000.0)?;
         range("plant.spin_s", self.plant.spin_s, 0.0, 0.01)?;
-        range("plant.max_plan_age_s", self.plant.max_plan_age_s, 0.001, 1e6)?;
+        range(
+            "plant.max_plan_age_s",
+            self.plant.max_plan_age_s,
+            0.001,
+            1e6,
+        )?;
         range("timing.steps_per_s", self.timing.steps_per_s, 1.0, 1e9)?;
         range("timing.overhead_s", self.timing.overhead_s, 0.0, 10.0)?;
 
@@ -635,14 +695,27 @@ impl Config {
         range("episode.fall_height_m", e.fall_height_m, -10.0, 10.0)?;
         let nbox = s.layer_rows * s.layer_cols;
         if e.scenario >= nbox {
-            return Err(bad("episode.scenario", e.scenario, &format!("must be < {nbox} (boxes in the layer)")));
+            return Err(bad(
+                "episode.scenario",
+                e.scenario,
+                &format!("must be < {nbox} (boxes in the layer)"),
+            ));
         }
         let z = &self.zenoh;
-        if z.prefix.is_empty() || z.prefix.contains(['*', '$', '#', '?']) || z.prefix.ends_with('/') {
-            return Err(bad("zenoh.prefix", &z.prefix, "must be a non-empty key expression without wildcards or a trailing /"));
+        if z.prefix.is_empty() || z.prefix.contains(['*', '$', '#', '?']) || z.prefix.ends_with('/')
+        {
+            return Err(bad(
+                "zenoh.prefix",
+                &z.prefix,
+                "must be a non-empty key expression without wildcards or a trailing /",
+            ));
         }
         if z.encoding != "protobuf" && z.encoding != "json" {
-            return Err(bad("zenoh.encoding", &z.encoding, "must be protobuf or json"));
+            return Err(bad(
+                "zenoh.encoding",
+                &z.encoding,
+                "must be protobuf or json",
+            ));
         }
         range("zenoh.state_rate_hz", z.state_rate_hz, 0.1, 1000.0)?;
         Ok(())
@@ -662,7 +735,11 @@ mod tests {
 
     #[test]
     fn overrides_apply_and_unknown_keys_are_named() {
-        let c = Config::load(None, &["planner.rollouts=13".into(), "cost.weights.bring=7".into()]).unwrap();
+        let c = Config::load(
+            None,
+            &["planner.rollouts=13".into(), "cost.weights.bring=7".into()],
+        )
+        .unwrap();
         assert_eq!(c.planner.rollouts, 13);
         assert_eq!(c.cost.weights.bring, 7.0);
         let e = Config::load(None, &["planner.nope=1".into()]).unwrap_err();
@@ -678,7 +755,10 @@ mod tests {
         let e = Config::load(None, &["scene.box_size_m=nan".into()]).unwrap_err();
         assert!(e.to_string().contains("scene.box_size_m"), "{e}");
         let e = Config::load(None, &["planner.kind=\"fast\"".into()]).unwrap_err();
-        assert!(e.to_string().contains("kind") || e.to_string().contains("fast"), "{e}");
+        assert!(
+            e.to_string().contains("kind") || e.to_string().contains("fast"),
+            "{e}"
+        );
     }
 
     #[test]

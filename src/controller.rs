@@ -134,7 +134,8 @@ impl Impedance {
             let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * 1e-4;
             if let Some(inv) = jjt.try_inverse() {
                 let jpinv = j.transpose() * inv; // 7×6
-                let n = SMatrix::<f64, ARM_DOF, ARM_DOF>::identity() - j.transpose() * jpinv.transpose();
+                let n = SMatrix::<f64, ARM_DOF, ARM_DOF>::identity()
+                    - j.transpose() * jpinv.transpose();
                 let home = Vec7::from_column_slice(&self.index.home_q);
                 let posture = (home - q) * k.nullspace_stiffness - qd * k.nullspace_damping;
                 tau += n * posture;
@@ -144,7 +145,11 @@ impl Impedance {
             for i in 0..ARM_DOF {
                 let lim = arm.torque_limit[i].min(k.torque_limits[i]);
                 let v = tau[i] + bias[arm.dof[i]];
-                out[i] = if v.is_finite() { v.clamp(-lim, lim) } else { 0.0 };
+                out[i] = if v.is_finite() {
+                    v.clamp(-lim, lim)
+                } else {
+                    0.0
+                };
             }
             let ctrl = data.ctrl_mut();
             for i in 0..ARM_DOF {
@@ -205,7 +210,11 @@ impl Pipeline {
 
     /// One physics step following `plan` at the data's current time:
     /// `mj_step1`, sample, filter, impedance → ctrl, `mj_step2`.
-    pub fn step(&mut self, data: &mut Data, plan: &Plan) -> crate::mujoco::MjResult<[TrackingError; 2]> {
+    pub fn step(
+        &mut self,
+        data: &mut Data,
+        plan: &Plan,
+    ) -> crate::mujoco::MjResult<[TrackingError; 2]> {
         data.step1();
         plan.eval(data.time(), &mut self.scratch);
         let target = *self.filter.update(&self.scratch);
@@ -215,7 +224,11 @@ impl Pipeline {
     }
 
     /// Like [`Pipeline::step`] but tracking a fixed target (no plan).
-    pub fn step_to(&mut self, data: &mut Data, target: &[f64; KNOT_DIM]) -> crate::mujoco::MjResult<[TrackingError; 2]> {
+    pub fn step_to(
+        &mut self,
+        data: &mut Data,
+        target: &[f64; KNOT_DIM],
+    ) -> crate::mujoco::MjResult<[TrackingError; 2]> {
         data.step1();
         let t = *self.filter.update(target);
         let e = self.impedance.control(data, &t);

@@ -111,7 +111,12 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
 }
 
 /// Distance from `p` to the surface of an axis-aligned-in-its-frame box (0 inside).
-fn box_distance(p: &Vector3<f64>, center: &Vector3<f64>, rot: &nalgebra::UnitQuaternion<f64>, half: f64) -> f64 {
+fn box_distance(
+    p: &Vector3<f64>,
+    center: &Vector3<f64>,
+    rot: &nalgebra::UnitQuaternion<f64>,
+    half: f64,
+) -> f64 {
     let local = rot.inverse() * (p - center);
     let clamped = local.map(|v| v.clamp(-half, half));
     (local - clamped).norm()
@@ -200,12 +205,21 @@ impl Cost {
             let r = crate::pose::rot_from_xmat(&data.site_xmat()[9 * s..9 * s + 9]);
             let p = sim::pad_pos(data, idx, arm);
             let n = r * Vector3::z();
-            let turn = nalgebra::Rotation3::rotation_between(&n, &normal)
-                .unwrap_or_else(|| nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+            let turn = nalgebra::Rotation3::rotation_between(&n, &normal).unwrap_or_else(|| {
+                nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+            });
             let ax = nalgebra::UnitQuaternion::from_rotation_matrix(&turn).scaled_axis();
-            let ax = if ax.norm() > 0.3 { ax * (0.3 / ax.norm()) } else { ax };
+            let ax = if ax.norm() > 0.3 {
+                ax * (0.3 / ax.norm())
+            } else {
+                ax
+            };
             let d = pos - p;
-            let d = if d.norm() > 0.05 { d * (0.05 / d.norm()) } else { d };
+            let d = if d.norm() > 0.05 {
+                d * (0.05 / d.norm())
+            } else {
+                d
+            };
             PadTarget::from_pose(arm, p + d, &(nalgebra::Rotation3::new(ax) * r))
         };
         let mut out = Vec::new();
@@ -214,14 +228,22 @@ impl Cost {
             let near_t = facing(self.near, support, Vector3::z());
             for (dz, dy) in [(0.02, 0.0), (-0.01, 0.03)] {
                 let mut t = current;
-                facing(far, Vector3::new(b.x, b.y, b.z + h + dz) + Vector3::y() * (self.out_sign * dy), -Vector3::z())
-                    .write(&mut t[far * POSE_DIM..]);
+                facing(
+                    far,
+                    Vector3::new(b.x, b.y, b.z + h + dz) + Vector3::y() * (self.out_sign * dy),
+                    -Vector3::z(),
+                )
+                .write(&mut t[far * POSE_DIM..]);
                 near_t.write(&mut t[self.near * POSE_DIM..]);
                 out.push(t);
             }
         } else {
             let d = self.goal - b;
-            let step = if d.norm() > 0.1 { d * (0.1 / d.norm()) } else { d };
+            let step = if d.norm() > 0.1 {
+                d * (0.1 / d.norm())
+            } else {
+                d
+            };
             let mut t = current;
             for a in 0..2 {
                 for i in 0..3 {
@@ -240,7 +262,8 @@ impl Cost {
             return false;
         }
         let pad = sim::pad_pos(data, &self.index, self.near);
-        self.travel(data) >= s.switch_travel_m && (pad - self.support_point(data)).norm() <= s.switch_under_m
+        self.travel(data) >= s.switch_travel_m
+            && (pad - self.support_point(data)).norm() <= s.switch_under_m
     }
 
     /// Replaces weights and parameters (live tuning).
@@ -254,7 +277,11 @@ impl Cost {
         self.focus = focus;
         self.goal = Vector3::from(goal);
         let centre = self.pallet_rest.y;
-        self.out_sign = if self.rest[focus].y >= centre { 1.0 } else { -1.0 };
+        self.out_sign = if self.rest[focus].y >= centre {
+            1.0
+        } else {
+            -1.0
+        };
         self.near = if self.out_sign > 0.0 { 1 } else { 0 };
         let ps = self.index.pallet_half_y;
         self.pallet_edge = centre + self.out_sign * ps;
@@ -380,12 +407,29 @@ impl Cost {
 
 impl Cost {
     /// The cost for a scenario from the full config: rest poses from the scene layout.
-    pub fn for_scenario(cfg: &crate::config::Config, index: Arc<SceneIndex>, focus: usize, goal: [f64; 3]) -> Cost {
+    pub fn for_scenario(
+        cfg: &crate::config::Config,
+        index: Arc<SceneIndex>,
+        focus: usize,
+        goal: [f64; 3],
+    ) -> Cost {
         let s = &cfg.scene;
         let rest = (0..s.layer_rows * s.layer_cols)
             .map(|k| Vector3::from(crate::scene::box_rest_pos(s, k)))
             .collect();
-        let pallet = Vector3::new(s.pallet_pos_m[0], s.pallet_pos_m[1], s.pallet_pos_m[2] + s.pallet_size_m[2] / 2.0);
-        Cost::new(&cfg.cost, index, rest, pallet, cfg.episode.fall_height_m, focus, goal)
+        let pallet = Vector3::new(
+            s.pallet_pos_m[0],
+            s.pallet_pos_m[1],
+            s.pallet_pos_m[2] + s.pallet_size_m[2] / 2.0,
+        );
+        Cost::new(
+            &cfg.cost,
+            index,
+            rest,
+            pallet,
+            cfg.episode.fall_height_m,
+            focus,
+            goal,
+        )
     }
 }

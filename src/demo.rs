@@ -18,17 +18,31 @@ pub fn scripted_plan(cfg: &Config, core: &PlantCore) -> Plan {
     let h = idx.box_size_m / 2.0;
     let home = core.hold_target();
     let mut knots: Vec<(f64, [f64; KNOT_DIM])> = vec![(0.0, home)];
-    let sign = if b.y > cfg.scene.pallet_pos_m[1] { 1.0 } else { -1.0 };
+    let sign = if b.y > cfg.scene.pallet_pos_m[1] {
+        1.0
+    } else {
+        -1.0
+    };
     let mk = |above: f64, side: f64| {
         let mut t = home;
         // Far pad above the box facing down; near pad at the box's outer side facing in.
         let far = if sign > 0.0 { 0 } else { 1 };
         let near = 1 - far;
-        let down = if far == 0 { -std::f64::consts::FRAC_PI_2 } else { std::f64::consts::FRAC_PI_2 };
-        PadTarget { pos_m: Vector3::new(b.x, b.y, b.z + h + above), rotvec: Vector3::new(down, 0.0, 0.0) }
-            .write(&mut t[far * POSE_DIM..]);
-        PadTarget { pos_m: Vector3::new(b.x, b.y + sign * (h + side), b.z), rotvec: Vector3::zeros() }
-            .write(&mut t[near * POSE_DIM..]);
+        let down = if far == 0 {
+            -std::f64::consts::FRAC_PI_2
+        } else {
+            std::f64::consts::FRAC_PI_2
+        };
+        PadTarget {
+            pos_m: Vector3::new(b.x, b.y, b.z + h + above),
+            rotvec: Vector3::new(down, 0.0, 0.0),
+        }
+        .write(&mut t[far * POSE_DIM..]);
+        PadTarget {
+            pos_m: Vector3::new(b.x, b.y + sign * (h + side), b.z),
+            rotvec: Vector3::zeros(),
+        }
+        .write(&mut t[near * POSE_DIM..]);
         t
     };
     knots.push((1.5, mk(0.08, 0.08)));
@@ -69,14 +83,20 @@ pub fn run(cfg: &Config, duration_s: f64) -> anyhow::Result<()> {
             auto_reset: false,
         },
     )?;
-    eprintln!("demo: plant at {} Hz for {duration_s} s tracking a scripted approach of box {}", cfg.plant.rate_hz, cfg.episode.scenario);
+    eprintln!(
+        "demo: plant at {} Hz for {duration_s} s tracking a scripted approach of box {}",
+        cfg.plant.rate_hz, cfg.episode.scenario
+    );
     while !rt.handle.is_finished() {
         if let Some(s) = link.latest(Duration::from_millis(500)) {
             eprint!("\r  t {:5.2} s  tick {:6}  ", s.time_s, s.tick);
             link.recycle(s);
         }
     }
-    let (core, hist) = rt.handle.join().map_err(|_| anyhow::anyhow!("plant thread panicked"))?;
+    let (core, hist) = rt
+        .handle
+        .join()
+        .map_err(|_| anyhow::anyhow!("plant thread panicked"))?;
     eprintln!();
     for e in ev_rx.try_iter() {
         if let crate::plant::PlantEvent::Fault(f) = e {

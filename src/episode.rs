@@ -57,7 +57,13 @@ pub struct EpisodeTracker {
 
 impl EpisodeTracker {
     /// A tracker for `scenario` starting at simulation time `start_s`.
-    pub fn new(cfg: &EpisodeConfig, scenario: usize, goal: [f64; 3], start_s: f64, start_z: f64) -> Self {
+    pub fn new(
+        cfg: &EpisodeConfig,
+        scenario: usize,
+        goal: [f64; 3],
+        start_s: f64,
+        start_z: f64,
+    ) -> Self {
         EpisodeTracker {
             scenario,
             goal,

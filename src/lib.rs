@@ -5,23 +5,25 @@
 //! PS/MPPI/CEM over [`spline`] plans, [`cost`] terms) ⇄ `service` (Zenoh). See
 //! `docs/architecture.md`.
 #![warn(missing_docs)]
+// Numerical code indexes several parallel arrays by the same index; loops say it plainly.
+#![allow(clippy::needless_range_loop)]
 
-pub mod config;
-pub mod controller;
-pub mod mujoco;
-pub mod pose;
-pub mod scene;
-pub mod sim;
-pub mod plant;
-pub mod episode;
-pub mod cost;
-pub mod planner;
-pub mod rng;
 pub mod agent;
 pub mod bench;
+pub mod config;
+pub mod controller;
+pub mod cost;
 pub mod demo;
+pub mod episode;
+pub mod mujoco;
 pub mod perf;
+pub mod planner;
+pub mod plant;
+pub mod pose;
 pub mod proto;
 pub mod render;
+pub mod rng;
+pub mod scene;
 pub mod service;
+pub mod sim;
 pub mod spline;

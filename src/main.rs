@@ -79,9 +79,11 @@ enum Cmd {
         trace: bool,
     },
     /// Evaluation sweeps (a markdown table in the paper's columns; JSON lines with --out).
-    #[command(after_help = "Examples:\n  singulate bench --planner mppi --rollouts 39 --eta 5,10 --episodes 10 --scenarios 0,1,2,3 --timing modeled --seed 1\n  \
+    #[command(
+        after_help = "Examples:\n  singulate bench --planner mppi --rollouts 39 --eta 5,10 --episodes 10 --scenarios 0,1,2,3 --timing modeled --seed 1\n  \
 singulate bench --planner cem --rollouts 13,26 --elite-frac 0.1,0.2 --jobs 2 --out cem.jsonl\n  \
-singulate bench --shard 0/4 --out part0.jsonl ...   then   singulate bench merge part*.jsonl --out all.jsonl")]
+singulate bench --shard 0/4 --out part0.jsonl ...   then   singulate bench merge part*.jsonl --out all.jsonl"
+    )]
     Bench(BenchArgs),
     /// Throughput figures (bare mj_step and rollout steps/s) as one JSON object.
     Perf {
@@ -218,14 +220,18 @@ where
 {
     s.split(',')
         .filter(|x| !x.trim().is_empty())
-        .map(|x| x.trim().parse::<T>().map_err(|e| format!("{what}: `{x}`: {e}")))
+        .map(|x| {
+            x.trim()
+                .parse::<T>()
+                .map_err(|e| format!("{what}: `{x}`: {e}"))
+        })
         .collect()
 }
 
 fn load_config(c: &Common) -> Result<Config, ConfigError> {
     let path = if c.config.exists() {
         Some(c.config.as_path())
-    } else if c.config == PathBuf::from("config/default.toml") {
+    } else if c.config.as_os_str() == "config/default.toml" {
         None // the embedded defaults are the same file
     } else {
         return Err(ConfigError::Io {
@@ -251,8 +257,12 @@ fn init_tracing(c: &Common) {
             _ => "trace",
         }
     };
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(format!("{level},zenoh=warn")));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new(format!("{level},zenoh=warn")));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
 }
 
 enum Failure {
@@ -298,25 +308,43 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
         Cmd::Run { duration_s, timing } => {
             let t = timing_of(&timing)?;
             if t != TimingMode::Realtime {
-                return Err(Failure::Usage("the daemon runs in realtime timing; use `episode`/`bench` for lock-step modes".into()));
+                return Err(Failure::Usage(
+                    "the daemon runs in realtime timing; use `episode`/`bench` for lock-step modes"
+                        .into(),
+                ));
             }
-            singulate::service::run_daemon(cfg, &cli.common.listen, &cli.common.connect, duration_s).map_err(Failure::Runtime)
+            singulate::service::run_daemon(cfg, &cli.common.listen, &cli.common.connect, duration_s)
+                .map_err(Failure::Runtime)
         }
-        Cmd::Episode { scenario, timing, render, trace } => {
+        Cmd::Episode {
+            scenario,
+            timing,
+            render,
+            trace,
+        } => {
             let t = timing_of(&timing)?;
             if t == TimingMode::Realtime {
-                return Err(Failure::Usage("episode supports --timing modeled|measured (realtime runs in `run`)".into()));
+                return Err(Failure::Usage(
+                    "episode supports --timing modeled|measured (realtime runs in `run`)".into(),
+                ));
             }
             let nbox = cfg.scene.layer_rows * cfg.scene.layer_cols;
             if scenario >= nbox {
-                return Err(Failure::Usage(format!("--scenario {scenario}: the layer has {nbox} boxes (0..{})", nbox - 1)));
+                return Err(Failure::Usage(format!(
+                    "--scenario {scenario}: the layer has {nbox} boxes (0..{})",
+                    nbox - 1
+                )));
             }
             episode(&cfg, scenario, t, render, trace).map_err(Failure::Runtime)
         }
         Cmd::Bench(b) => bench_cmd(&cfg, b, cli.common.seed),
         Cmd::Perf { seconds } => {
-            let r = singulate::perf::measure(&cfg, seconds).map_err(|e| Failure::Runtime(anyhow!(e)))?;
-            println!("{}", serde_json::to_string_pretty(&r).map_err(|e| Failure::Runtime(e.into()))?);
+            let r = singulate::perf::measure(&cfg, seconds)
+                .map_err(|e| Failure::Runtime(anyhow!(e)))?;
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&r).map_err(|e| Failure::Runtime(e.into()))?
+            );
             Ok(())
         }
         Cmd::Scene { write } => {
@@ -326,19 +354,32 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             eprintln!("wrote {}", write.display());
             Ok(())
         }
-        Cmd::Demo { duration_s } => singulate::demo::run(&cfg, duration_s).map_err(Failure::Runtime),
+        Cmd::Demo { duration_s } => {
+            singulate::demo::run(&cfg, duration_s).map_err(Failure::Runtime)
+        }
         Cmd::Client { cmd } => client(cfg, &cli.common, cmd),
     }
 }
 
-fn episode(cfg: &Config, scenario: usize, t: TimingMode, render: Option<PathBuf>, trace: bool) -> anyhow::Result<()> {
+fn episode(
+    cfg: &Config,
+    scenario: usize,
+    t: TimingMode,
+    render: Option<PathBuf>,
+    trace: bool,
+) -> anyhow::Result<()> {
     let seed = cfg.planner.seed;
     let mut last = std::time::Instant::now();
     let r = if let Some(dir) = &render {
         singulate::render::episode_with_frames(cfg, scenario, seed, t, dir)?
     } else {
         let scene = singulate::scene::Scene::build(&cfg.scene, cfg.scene.timestep_s)?;
-        let cost = singulate::cost::Cost::for_scenario(cfg, scene.index.clone(), scenario, singulate::scene::goal_for(&cfg.scene, scenario));
+        let cost = singulate::cost::Cost::for_scenario(
+            cfg,
+            scene.index.clone(),
+            scenario,
+            singulate::scene::goal_for(&cfg.scene, scenario),
+        );
         let mut next_trace = 0.0;
         singulate::agent::run_episode(cfg, scenario, seed, t, |p, data| {
             if trace && p.episode_s >= next_trace {
@@ -360,7 +401,11 @@ fn episode(cfg: &Config, scenario: usize, t: TimingMode, render: Option<PathBuf>
                 last = std::time::Instant::now();
                 eprint!(
                     "\r  t {:5.1}/{:.0} s  replans {:4}  best cost {:9.2}  box→goal {:.3} m   ",
-                    p.episode_s, cfg.episode.duration_s, p.replans, p.report.best_cost, p.goal_dist_m
+                    p.episode_s,
+                    cfg.episode.duration_s,
+                    p.replans,
+                    p.report.best_cost,
+                    p.goal_dist_m
                 );
             }
         })?
@@ -389,7 +434,9 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
     for e in &b.eta {
         let v: Vec<f64> = parse_list(e, "--eta").map_err(Failure::Usage)?;
         if v.len() != 2 || v[0] > v[1] || v[0] < 1.0 {
-            return Err(Failure::Usage(format!("--eta {e}: expected MIN,MAX with 1 <= MIN <= MAX")));
+            return Err(Failure::Usage(format!(
+                "--eta {e}: expected MIN,MAX with 1 <= MIN <= MAX"
+            )));
         }
         etas.push([v[0], v[1]]);
     }
@@ -403,11 +450,15 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
     let scenarios: Vec<usize> = parse_list(&b.scenarios, "--scenarios").map_err(Failure::Usage)?;
     let nbox = cfg.scene.layer_rows * cfg.scene.layer_cols;
     if let Some(s) = scenarios.iter().find(|s| **s >= nbox) {
-        return Err(Failure::Usage(format!("--scenarios: {s} is not a box of the {nbox}-box layer")));
+        return Err(Failure::Usage(format!(
+            "--scenarios: {s} is not a box of the {nbox}-box layer"
+        )));
     }
     let timing = timing_of(&b.timing)?;
     if timing == TimingMode::Realtime {
-        return Err(Failure::Usage("bench supports --timing modeled|measured".into()));
+        return Err(Failure::Usage(
+            "bench supports --timing modeled|measured".into(),
+        ));
     }
     let mut configs = Vec::new();
     for &p in &planners {
@@ -416,22 +467,53 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
                 return Err(Failure::Usage(format!("--rollouts {n}: need at least 2")));
             }
             match p {
-                PlannerKind::Mppi => etas.iter().for_each(|e| configs.push(SweepConfig { planner: p, rollouts: n, eta: *e, elite_frac: cfg.planner.elite_frac })),
-                PlannerKind::Cem => elites.iter().for_each(|f| configs.push(SweepConfig { planner: p, rollouts: n, eta: [cfg.planner.eta_min, cfg.planner.eta_max], elite_frac: *f })),
-                _ => configs.push(SweepConfig { planner: p, rollouts: n, eta: [cfg.planner.eta_min, cfg.planner.eta_max], elite_frac: cfg.planner.elite_frac }),
+                PlannerKind::Mppi => etas.iter().for_each(|e| {
+                    configs.push(SweepConfig {
+                        planner: p,
+                        rollouts: n,
+                        eta: *e,
+                        elite_frac: cfg.planner.elite_frac,
+                    })
+                }),
+                PlannerKind::Cem => elites.iter().for_each(|f| {
+                    configs.push(SweepConfig {
+                        planner: p,
+                        rollouts: n,
+                        eta: [cfg.planner.eta_min, cfg.planner.eta_max],
+                        elite_frac: *f,
+                    })
+                }),
+                _ => configs.push(SweepConfig {
+                    planner: p,
+                    rollouts: n,
+                    eta: [cfg.planner.eta_min, cfg.planner.eta_max],
+                    elite_frac: cfg.planner.elite_frac,
+                }),
             }
         }
     }
     for c in &configs {
-        c.apply(cfg).validate().map_err(|e| Failure::Usage(e.to_string()))?;
+        c.apply(cfg)
+            .validate()
+            .map_err(|e| Failure::Usage(e.to_string()))?;
     }
-    let sweep = Sweep { configs, scenarios, episodes: b.episodes, seed: seed.unwrap_or(cfg.planner.seed), timing };
+    let sweep = Sweep {
+        configs,
+        scenarios,
+        episodes: b.episodes,
+        seed: seed.unwrap_or(cfg.planner.seed),
+        timing,
+    };
     let tasks = match &b.shard {
         Some(s) => {
-            let (i, n) = s.split_once('/').ok_or_else(|| Failure::Usage(format!("--shard {s}: expected I/N")))?;
+            let (i, n) = s
+                .split_once('/')
+                .ok_or_else(|| Failure::Usage(format!("--shard {s}: expected I/N")))?;
             let (i, n): (usize, usize) = (
-                i.parse().map_err(|_| Failure::Usage(format!("--shard {s}: bad I")))?,
-                n.parse().map_err(|_| Failure::Usage(format!("--shard {s}: bad N")))?,
+                i.parse()
+                    .map_err(|_| Failure::Usage(format!("--shard {s}: bad I")))?,
+                n.parse()
+                    .map_err(|_| Failure::Usage(format!("--shard {s}: bad N")))?,
             );
             if n == 0 || i >= n {
                 return Err(Failure::Usage(format!("--shard {s}: need 0 <= I < N")));
@@ -444,15 +526,27 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
     let done = std::sync::atomic::AtomicUsize::new(0);
     let succ = std::sync::atomic::AtomicUsize::new(0);
     let start = std::time::Instant::now();
-    eprintln!("bench: {} episodes ({} configurations × {} scenarios × {}), {} parallel", total, sweep.configs.len(), sweep.scenarios.len(), sweep.episodes, b.jobs);
+    eprintln!(
+        "bench: {} episodes ({} configurations × {} scenarios × {}), {} parallel",
+        total,
+        sweep.configs.len(),
+        sweep.scenarios.len(),
+        sweep.episodes,
+        b.jobs
+    );
     let eps = bench::run_tasks(cfg, &sweep, &tasks, b.jobs, |r| {
         let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-        let s = succ.fetch_add(r.success as usize, std::sync::atomic::Ordering::SeqCst) + r.success as usize;
+        let s = succ.fetch_add(r.success as usize, std::sync::atomic::Ordering::SeqCst)
+            + r.success as usize;
         let el = start.elapsed().as_secs_f64();
         let eta = el / d as f64 * (total - d) as f64;
         let w = 30;
         let filled = w * d / total.max(1);
-        eprint!("\r[{}{}] {d}/{total}  success {s}/{d}  elapsed {el:.0}s  eta {eta:.0}s   ", "#".repeat(filled), ".".repeat(w - filled));
+        eprint!(
+            "\r[{}{}] {d}/{total}  success {s}/{d}  elapsed {el:.0}s  eta {eta:.0}s   ",
+            "#".repeat(filled),
+            ".".repeat(w - filled)
+        );
         let _ = std::io::stderr().flush();
     })?;
     eprintln!();
@@ -470,15 +564,38 @@ fn client(cfg: Config, common: &Common, cmd: ClientCmd) -> Result<(), Failure> {
     let conn = c::Conn::new(&cfg, &common.listen, &common.connect);
     let r = match cmd {
         ClientCmd::Goal { x, y, z } => c::goal(&conn, [x, y, z]),
-        ClientCmd::Perturb { body, force, torque, duration_s, pos, quat, linvel } => {
+        ClientCmd::Perturb {
+            body,
+            force,
+            torque,
+            duration_s,
+            pos,
+            quat,
+            linvel,
+        } => {
             let v3 = |s: &Option<String>, w: &str| -> Result<Option<Vec<f64>>, Failure> {
-                s.as_ref().map(|s| parse_list::<f64>(s, w).map_err(Failure::Usage)).transpose()
+                s.as_ref()
+                    .map(|s| parse_list::<f64>(s, w).map_err(Failure::Usage))
+                    .transpose()
             };
-            c::perturb(&conn, &body, v3(&force, "--force")?, v3(&torque, "--torque")?, duration_s, v3(&pos, "--pos")?, v3(&quat, "--quat")?, v3(&linvel, "--linvel")?)
+            c::perturb(
+                &conn,
+                &body,
+                v3(&force, "--force")?,
+                v3(&torque, "--torque")?,
+                duration_s,
+                v3(&pos, "--pos")?,
+                v3(&quat, "--quat")?,
+                v3(&linvel, "--linvel")?,
+            )
         }
         ClientCmd::Reset { scenario } => c::reset(&conn, scenario),
-        ClientCmd::Params { cmd: ParamsCmd::Get { key } } => c::params(&conn, key.as_deref().unwrap_or(""), &[]),
-        ClientCmd::Params { cmd: ParamsCmd::Set { pairs } } => c::params(&conn, "", &pairs),
+        ClientCmd::Params {
+            cmd: ParamsCmd::Get { key },
+        } => c::params(&conn, key.as_deref().unwrap_or(""), &[]),
+        ClientCmd::Params {
+            cmd: ParamsCmd::Set { pairs },
+        } => c::params(&conn, "", &pairs),
         ClientCmd::Status => c::status(&conn),
         ClientCmd::Latency { count } => c::latency(&conn, count),
     };

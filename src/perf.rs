@@ -4,8 +4,8 @@ use crate::config::Config;
 use crate::controller::current_targets;
 use crate::cost::Cost;
 use crate::mujoco::{Data, MjResult};
-use crate::plant::{PlantCore, Snapshot};
 use crate::planner::{Bounds, Planner, RolloutPool, SamplingPlanner};
+use crate::plant::{PlantCore, Snapshot};
 use crate::scene::Scene;
 use crate::spline::Plan;
 use serde::Serialize;
@@ -62,10 +62,27 @@ fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
     Ok(n as f64 / t0.elapsed().as_secs_f64())
 }
 
-fn pool_rate(scene: &Scene, cfg: &Config, start: &Snapshot, threads: usize, seconds: f64) -> MjResult<(f64, f64)> {
-    let cost = Arc::new(Cost::for_scenario(cfg, scene.index.clone(), 0, crate::scene::goal_for(&cfg.scene, 0)));
+fn pool_rate(
+    scene: &Scene,
+    cfg: &Config,
+    start: &Snapshot,
+    threads: usize,
+    seconds: f64,
+) -> MjResult<(f64, f64)> {
+    let cost = Arc::new(Cost::for_scenario(
+        cfg,
+        scene.index.clone(),
+        0,
+        crate::scene::goal_for(&cfg.scene, 0),
+    ));
     let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
-    let plan = Plan::constant(start.time_s, cfg.planner.knot_span_s(), cfg.planner.knots, cfg.planner.interpolation, &start.filter);
+    let plan = Plan::constant(
+        start.time_s,
+        cfg.planner.knot_span_s(),
+        cfg.planner.knots,
+        cfg.planner.interpolation,
+        &start.filter,
+    );
     let mut p = SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &plan);
     p.set_state(start);
     let t0 = Instant::now();

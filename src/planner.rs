@@ -145,12 +145,20 @@ impl RolloutPool {
         let pc = &cfg.planner;
         let steps = pc.horizon_steps();
         let d0 = Data::new(&scene.model)?;
-        let mut template = Snapshot::default();
-        template.qpos = d0.qpos().to_vec();
-        template.qvel = d0.qvel().to_vec();
-        template.act = d0.act().to_vec();
-        template.qacc_warmstart = d0.qacc_warmstart().to_vec();
-        let plan = Plan::constant(0.0, pc.knot_span_s(), pc.knots, pc.interpolation, &[0.0; KNOT_DIM]);
+        let template = Snapshot {
+            qpos: d0.qpos().to_vec(),
+            qvel: d0.qvel().to_vec(),
+            act: d0.act().to_vec(),
+            qacc_warmstart: d0.qacc_warmstart().to_vec(),
+            ..Default::default()
+        };
+        let plan = Plan::constant(
+            0.0,
+            pc.knot_span_s(),
+            pc.knots,
+            pc.interpolation,
+            &[0.0; KNOT_DIM],
+        );
         let shared = Arc::new(Shared {
             job: RwLock::new(Job {
                 state: template,
@@ -169,7 +177,12 @@ impl RolloutPool {
         for w in 0..workers.max(1) {
             let (go_tx, go_rx) = crossbeam_channel::bounded::<bool>(1);
             let mut data = Data::new(&scene.model)?;
-            let mut pipe = Pipeline::new(&cfg.controller, scene.index.clone(), scene.model.nv(), pc.dt_s);
+            let mut pipe = Pipeline::new(
+                &cfg.controller,
+                scene.index.clone(),
+                scene.model.nv(),
+                pc.dt_s,
+            );
             let sh = shared.clone();
             let done = done_tx.clone();
             let dt = pc.dt_s;
@@ -187,7 +200,14 @@ impl RolloutPool {
                             if i >= n {
                                 break;
                             }
-                            let c = rollout(&mut data, &mut pipe, &job.state, &job.candidates[i], &*job.cost, sh.steps);
+                            let c = rollout(
+                                &mut data,
+                                &mut pipe,
+                                &job.state,
+                                &job.candidates[i],
+                                &*job.cost,
+                                sh.steps,
+                            );
                             let c = match c {
                                 Some(c) if c.is_finite() => c,
                                 _ => {
@@ -201,7 +221,9 @@ impl RolloutPool {
                         let _ = done.send(());
                     }
                 })
-                .map_err(|e| crate::mujoco::MjError::Runtime(format!("spawn rollout worker: {e}")))?;
+                .map_err(|e| {
+                    crate::mujoco::MjError::Runtime(format!("spawn rollout worker: {e}"))
+                })?;
             ws.push(Worker {
                 handle: Some(handle),
                 go: go_tx,
@@ -299,7 +321,11 @@ pub fn rollout(
     for k in 0..steps {
         pipe.step(data, plan).ok()?;
         let c = cost.eval(data);
-        total += if k + 1 == steps { c * cost.terminal_scale() } else { c };
+        total += if k + 1 == steps {
+            c * cost.terminal_scale()
+        } else {
+            c
+        };
     }
     Some(total)
 }
@@ -329,7 +355,12 @@ pub struct SamplingPlanner {
 
 impl SamplingPlanner {
     /// Builds a planner over `pool` with config `cfg`.
-    pub fn new(cfg: &PlannerConfig, pool: RolloutPool, bounds: Bounds, start: &Plan) -> SamplingPlanner {
+    pub fn new(
+        cfg: &PlannerConfig,
+        pool: RolloutPool,
+        bounds: Bounds,
+        start: &Plan,
+    ) -> SamplingPlanner {
         let n = cfg.rollouts.min(pool.capacity());
         let dim = start.knots() * KNOT_DIM;
         let mut p = SamplingPlanner {
@@ -384,7 +415,10 @@ impl SamplingPlanner {
     /// every other candidate; at most [`MAX_PROPOSALS`] and never more than N − 2.
     pub fn set_proposals(&mut self, proposals: &[[f64; KNOT_DIM]]) {
         self.proposals.clear();
-        let k = proposals.len().min(MAX_PROPOSALS).min(self.costs.len().saturating_sub(2));
+        let k = proposals
+            .len()
+            .min(MAX_PROPOSALS)
+            .min(self.costs.len().saturating_sub(2));
         self.proposals.extend_from_slice(&proposals[..k]);
     }
 
@@ -519,9 +553,11 @@ impl Planner for SamplingPlanner {
         let knots = self.nominal.knots();
         let dim = knots * KNOT_DIM;
         // Warm start: the previous plan shifted to the current time.
-        self.nominal.shifted_into(self.state.time_s, &mut self.shifted);
+        self.nominal
+            .shifted_into(self.state.time_s, &mut self.shifted);
         self.sample_noise();
-        let (noise, bounds, base, props) = (&self.noise, self.bounds, &self.shifted, &self.proposals);
+        let (noise, bounds, base, props) =
+            (&self.noise, self.bounds, &self.shifted, &self.proposals);
         let diverged = self.pool.evaluate(
             &self.state,
             n,

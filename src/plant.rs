@@ -425,7 +425,8 @@ impl Snapshot {
         data.qpos_mut().copy_from_slice(&self.qpos);
         data.qvel_mut().copy_from_slice(&self.qvel);
         data.act_mut().copy_from_slice(&self.act);
-        data.qacc_warmstart_mut().copy_from_slice(&self.qacc_warmstart);
+        data.qacc_warmstart_mut()
+            .copy_from_slice(&self.qacc_warmstart);
         data.clear_warnings();
     }
 }
@@ -612,14 +613,17 @@ pub fn spawn_realtime(
                             });
                         }
                         Err(e) => {
-                            let _ = events.try_send(PlantEvent::Fault(format!("command {}: {e}", s.id)));
+                            let _ = events
+                                .try_send(PlantEvent::Fault(format!("command {}: {e}", s.id)));
                         }
                     }
                 }
                 let guard = plans.current.load();
                 let (seq, t_plan, ref plan) = **guard;
                 let age = (core.data.time() - t_plan).max(0.0);
-                stats2.plan_age_ns.store((age * 1e9) as u64, Ordering::Relaxed);
+                stats2
+                    .plan_age_ns
+                    .store((age * 1e9) as u64, Ordering::Relaxed);
                 let use_plan = age <= opts.max_plan_age_s;
                 match core.step(use_plan.then_some(plan)) {
                     Ok(Some(_)) => {
@@ -645,7 +649,7 @@ pub fn spawn_realtime(
                 stats2.ticks.store(tick, Ordering::Relaxed);
                 planner_link.publish(&core, tick, seq, age);
                 if let Some(l) = &state_link {
-                    if tick % opts.state_every == 0 {
+                    if tick.is_multiple_of(opts.state_every) {
                         l.publish(&core, tick, seq, age);
                     }
                 }
@@ -668,9 +672,15 @@ pub fn spawn_realtime(
                 hist.record(late);
                 window.record(late);
                 if window.count() >= 500 {
-                    stats2.late_p50_ns.store((window.quantile_s(0.5) * 1e9) as u64, Ordering::Relaxed);
-                    stats2.late_p99_ns.store((window.quantile_s(0.99) * 1e9) as u64, Ordering::Relaxed);
-                    stats2.late_max_ns.store((window.max_s() * 1e9) as u64, Ordering::Relaxed);
+                    stats2
+                        .late_p50_ns
+                        .store((window.quantile_s(0.5) * 1e9) as u64, Ordering::Relaxed);
+                    stats2
+                        .late_p99_ns
+                        .store((window.quantile_s(0.99) * 1e9) as u64, Ordering::Relaxed);
+                    stats2
+                        .late_max_ns
+                        .store((window.max_s() * 1e9) as u64, Ordering::Relaxed);
                     window.clear();
                 }
             }

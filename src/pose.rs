@@ -53,7 +53,7 @@ impl PadTarget {
 
     /// The target that matches a measured pad pose (position and world rotation).
     pub fn from_pose(arm: usize, pos_m: Vector3<f64>, rot: &Rotation3<f64>) -> PadTarget {
-            let rel = rot * nominal_rotation(arm).inverse();
+        let rel = rot * nominal_rotation(arm).inverse();
         PadTarget {
             pos_m,
             rotvec: UnitQuaternion::from_rotation_matrix(&rel).scaled_axis(),

@@ -16,7 +16,12 @@ pub const FRAME_DT_S: f64 = 0.2;
 /// The default view: from +x, slightly above, looking at the layer.
 pub fn default_view(cfg: &Config) -> CameraView {
     let p = cfg.scene.pallet_pos_m;
-    CameraView { lookat: [p[0], p[1], p[2] + 0.35], distance: 1.25, azimuth: 180.0, elevation: -12.0 }
+    CameraView {
+        lookat: [p[0], p[1], p[2] + 0.35],
+        distance: 1.25,
+        azimuth: 180.0,
+        elevation: -12.0,
+    }
 }
 
 /// Writes an RGB image as PNG.
@@ -39,7 +44,11 @@ pub fn strip(frames: &[Vec<u8>], w: usize, h: usize) -> (Vec<u8>, usize, usize) 
             for x in 0..sw {
                 for c in 0..3 {
                     let px = |yy: usize, xx: usize| f[(yy * w + xx) * 3 + c] as u32;
-                    let v = (px(2 * y, 2 * x) + px(2 * y + 1, 2 * x) + px(2 * y, 2 * x + 1) + px(2 * y + 1, 2 * x + 1)) / 4;
+                    let v = (px(2 * y, 2 * x)
+                        + px(2 * y + 1, 2 * x)
+                        + px(2 * y, 2 * x + 1)
+                        + px(2 * y + 1, 2 * x + 1))
+                        / 4;
                     out[(y * total_w + i * sw + x) * 3 + c] = v as u8;
                 }
             }
@@ -50,7 +59,13 @@ pub fn strip(frames: &[Vec<u8>], w: usize, h: usize) -> (Vec<u8>, usize, usize) 
 
 /// Runs an episode writing `frame_NNNN.png` every [`FRAME_DT_S`] and `strip.png` (5 frames
 /// evenly spread over the episode, the last one included) into `dir`.
-pub fn episode_with_frames(cfg: &Config, scenario: usize, seed: u64, t: TimingMode, dir: &Path) -> anyhow::Result<EpisodeResult> {
+pub fn episode_with_frames(
+    cfg: &Config,
+    scenario: usize,
+    seed: u64,
+    t: TimingMode,
+    dir: &Path,
+) -> anyhow::Result<EpisodeResult> {
     std::fs::create_dir_all(dir)?;
     let mut agent = crate::agent::Agent::new(cfg, scenario)?;
     agent.reset(scenario, seed)?;
@@ -69,7 +84,12 @@ pub fn episode_with_frames(cfg: &Config, scenario: usize, seed: u64, t: TimingMo
                 err = Some(e);
             }
             paths.push(path);
-            eprint!("\r  t {:5.1} s  frames {}  box→goal {:.3} m   ", p.episode_s, paths.len(), p.goal_dist_m);
+            eprint!(
+                "\r  t {:5.1} s  frames {}  box→goal {:.3} m   ",
+                p.episode_s,
+                paths.len(),
+                p.goal_dist_m
+            );
         }
     });
     if let Some(e) = err {

@@ -14,7 +14,6 @@ pub const ARM_DOF: usize = 7;
 /// Arm names (prefixes): index 0 = left (stands at −y), 1 = right (stands at +y).
 pub const ARMS: [&str; 2] = ["left", "right"];
 
-
 fn fmt3(v: [f64; 3]) -> String {
     format!("{} {} {}", v[0], v[1], v[2])
 }
@@ -124,7 +123,10 @@ pub fn mjcf_with(cfg: &SceneConfig, timestep_s: f64, detectors: bool) -> String 
         .replace("{PEDESTAL_HALF}", &fmt3([ps[0] / 2.0, ps[1] / 2.0, ped_h]))
         .replace("{GOAL_POS}", &fmt3(cfg.goal_pos_m))
         .replace("{PALLET_POS}", &fmt3(pallet_center))
-        .replace("{PALLET_HALF}", &fmt3([ps[0] / 2.0, ps[1] / 2.0, ps[2] / 2.0]))
+        .replace(
+            "{PALLET_HALF}",
+            &fmt3([ps[0] / 2.0, ps[1] / 2.0, ps[2] / 2.0]),
+        )
         .replace("{PALLET_MASS}", &cfg.pallet_mass_kg.to_string())
         .replace("{BOXES}", boxes.trim_end())
         .replace("{ARMS}", arms.trim_end())

@@ -35,7 +35,12 @@ pub fn box_pos(data: &Data, index: &SceneIndex, k: usize) -> Vector3<f64> {
 pub fn box_quat(data: &Data, index: &SceneIndex, k: usize) -> UnitQuaternion<f64> {
     let a = index.box_qpos[k] + 3;
     let q = data.qpos();
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[a], q[a + 1], q[a + 2], q[a + 3]))
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        q[a],
+        q[a + 1],
+        q[a + 2],
+        q[a + 3],
+    ))
 }
 
 /// Pallet position from qpos.

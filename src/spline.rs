@@ -156,7 +156,11 @@ impl Plan {
         self.values.len() == self.times.len() * KNOT_DIM
             && !self.times.is_empty()
             && self.times.windows(2).all(|w| w[1] > w[0])
-            && self.times.iter().chain(self.values.iter()).all(|v| v.is_finite())
+            && self
+                .times
+                .iter()
+                .chain(self.values.iter())
+                .all(|v| v.is_finite())
     }
 }
 
@@ -177,13 +181,21 @@ mod tests {
 
     #[test]
     fn exact_at_knots_for_every_interpolation() {
-        for interp in [Interpolation::Zero, Interpolation::Linear, Interpolation::Cubic] {
+        for interp in [
+            Interpolation::Zero,
+            Interpolation::Linear,
+            Interpolation::Cubic,
+        ] {
             let p = ramp(interp);
             let mut v = [0.0; KNOT_DIM];
             for k in 0..4 {
                 p.eval(k as f64, &mut v);
                 for j in 0..KNOT_DIM {
-                    assert_eq!(v[j], (k * k) as f64 * (j + 1) as f64, "{interp:?} k={k} j={j}");
+                    assert_eq!(
+                        v[j],
+                        (k * k) as f64 * (j + 1) as f64,
+                        "{interp:?} k={k} j={j}"
+                    );
                 }
             }
         }

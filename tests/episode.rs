@@ -5,7 +5,14 @@ use singulate::config::{Config, TimingMode};
 use singulate::sim;
 
 fn short(duration_s: f64) -> Config {
-    Config::load(None, &[format!("episode.duration_s={duration_s}"), "planner.workers=2".into()]).unwrap()
+    Config::load(
+        None,
+        &[
+            format!("episode.duration_s={duration_s}"),
+            "planner.workers=2".into(),
+        ],
+    )
+    .unwrap()
 }
 
 #[test]
@@ -17,17 +24,36 @@ fn closed_loop_reaches_the_focus_box_without_knocking_anything_over() {
     let start = agent.cost.terms(&agent.core.data);
     let r = agent.run_episode(TimingMode::Modeled, |_, _| {});
     let end = agent.cost.terms(&agent.core.data);
-    assert!(r.outcome != singulate::episode::Outcome::OtherFell && r.outcome != singulate::episode::Outcome::FocusFell, "{r:?}");
+    assert!(
+        r.outcome != singulate::episode::Outcome::OtherFell
+            && r.outcome != singulate::episode::Outcome::FocusFell,
+        "{r:?}"
+    );
     assert!(r.replans > 20, "replanned {} times", r.replans);
     // Both pads close in on the focus box (from 31 / 21 cm to within 10 cm).
     assert!(start.get("reach_left") > 0.25 && start.get("reach_right") > 0.15);
-    assert!(end.get("reach_left") < 0.10, "left pad {:.3} m from the box", end.get("reach_left"));
-    assert!(end.get("reach_right") < 0.10, "right pad {:.3} m from the box", end.get("reach_right"));
+    assert!(
+        end.get("reach_left") < 0.10,
+        "left pad {:.3} m from the box",
+        end.get("reach_left")
+    );
+    assert!(
+        end.get("reach_right") < 0.10,
+        "right pad {:.3} m from the box",
+        end.get("reach_right")
+    );
     // The near (right) pad has moved towards its support point below the box edge.
-    assert!(end.get("under") < 0.6 * start.get("under"), "under {:.2} → {:.2}", start.get("under"), end.get("under"));
+    assert!(
+        end.get("under") < 0.6 * start.get("under"),
+        "under {:.2} → {:.2}",
+        start.get("under"),
+        end.get("under")
+    );
     // The obstacles and the pallet stay put (careful/pallet terms near their start values).
     for k in [0, 1, 2] {
-        let d = (sim::box_pos(&agent.core.data, &agent.core.scene.index, k) - nalgebra::Vector3::from(singulate::scene::box_rest_pos(&cfg.scene, k))).norm();
+        let d = (sim::box_pos(&agent.core.data, &agent.core.scene.index, k)
+            - nalgebra::Vector3::from(singulate::scene::box_rest_pos(&cfg.scene, k)))
+        .norm();
         assert!(d < 0.02, "obstacle box {k} moved {d:.3} m");
     }
 }
@@ -39,7 +65,11 @@ fn modeled_episodes_are_bit_reproducible_for_a_seed() {
         let mut a = Agent::new(&cfg, 0).unwrap();
         a.reset(0, seed).unwrap();
         let r = a.run_episode(TimingMode::Modeled, |_, _| {});
-        (a.core.data.qpos().to_vec(), a.active.values.clone(), r.replans)
+        (
+            a.core.data.qpos().to_vec(),
+            a.active.values.clone(),
+            r.replans,
+        )
     };
     let (q1, p1, n1) = run(5);
     let (q2, p2, n2) = run(5);
@@ -53,10 +83,21 @@ fn modeled_episodes_are_bit_reproducible_for_a_seed() {
 #[test]
 fn episode_runs_through_the_cli_and_prints_json() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_singulate"))
-        .args(["episode", "--scenario", "1", "--set", "episode.duration_s=0.5", "-q"])
+        .args([
+            "episode",
+            "--scenario",
+            "1",
+            "--set",
+            "episode.duration_s=0.5",
+            "-q",
+        ])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["scenario"], 1);
     assert_eq!(v["outcome"], "timeout");

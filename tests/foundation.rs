@@ -1,4 +1,5 @@
 //! Foundation: the scene, the controller, detector spheres and the plant, on real MuJoCo.
+#![allow(clippy::needless_range_loop)]
 
 use singulate::config::Config;
 use singulate::controller::{current_targets, Pipeline};
@@ -13,7 +14,12 @@ fn start(cfg: &Config) -> (Scene, Data, Pipeline) {
     let s = Scene::build(&cfg.scene, cfg.scene.timestep_s).expect("scene builds");
     let mut d = Data::new(&s.model).unwrap();
     sim::reset_to_start(&mut d, &s.index).unwrap();
-    let mut p = Pipeline::new(&cfg.controller, s.index.clone(), s.model.nv(), cfg.scene.timestep_s);
+    let mut p = Pipeline::new(
+        &cfg.controller,
+        s.index.clone(),
+        s.model.nv(),
+        cfg.scene.timestep_s,
+    );
     p.sync_filter_state(&current_targets(&d, &s.index));
     (s, d, p)
 }
@@ -26,7 +32,11 @@ fn scene_loads_from_default_and_changed_config() {
     assert_eq!(s.model.nu(), 14);
     let cfg = Config::load(
         None,
-        &["scene.box_size_m=0.12".into(), "scene.layer_rows=3".into(), "scene.layer_cols=2".into()],
+        &[
+            "scene.box_size_m=0.12".into(),
+            "scene.layer_rows=3".into(),
+            "scene.layer_cols=2".into(),
+        ],
     )
     .unwrap();
     let s = Scene::build(&cfg.scene, 0.002).unwrap();
@@ -35,7 +45,10 @@ fn scene_loads_from_default_and_changed_config() {
     sim::reset_to_start(&mut d, &s.index).unwrap();
     let p0 = sim::box_pos(&d, &s.index, 0);
     let p1 = sim::box_pos(&d, &s.index, 1);
-    assert!(((p1 - p0).norm() - 0.121).abs() < 1e-9, "pitch = size + gap");
+    assert!(
+        ((p1 - p0).norm() - 0.121).abs() < 1e-9,
+        "pitch = size + gap"
+    );
 }
 
 #[test]
@@ -43,8 +56,13 @@ fn broken_model_and_bad_config_name_the_problem() {
     let e = Model::from_xml_str("<mujoco><worldbody><geom type='box'/></worldbody>").unwrap_err();
     let msg = e.to_string();
     assert!(msg.contains("MuJoCo could not load"), "{msg}");
-    assert!(msg.to_lowercase().contains("xml") || msg.contains("line"), "MuJoCo's own message: {msg}");
-    let e = Model::from_xml_str("<mujoco><worldbody><geom type='box' size='-1 1 1'/></worldbody></mujoco>");
+    assert!(
+        msg.to_lowercase().contains("xml") || msg.contains("line"),
+        "MuJoCo's own message: {msg}"
+    );
+    let e = Model::from_xml_str(
+        "<mujoco><worldbody><geom type='box' size='-1 1 1'/></worldbody></mujoco>",
+    );
     assert!(e.is_err());
     let e = Model::from_xml_file(std::path::Path::new("/nonexistent/scene.xml")).unwrap_err();
     assert!(e.to_string().contains("could not load"), "{e}");
@@ -101,7 +119,11 @@ fn pad_errors(d: &Data, idx: &SceneIndex, target: &[f64; KNOT_DIM]) -> [(f64, f6
 #[test]
 fn controller_tracks_a_10cm_step_within_5mm_and_3deg_in_1_5s() {
     let cfg = Config::default();
-    for (dir, label) in [([0.0, 0.0, 0.1], "up"), ([0.1, 0.0, 0.0], "sideways"), ([0.0, 0.0, -0.1], "down")] {
+    for (dir, label) in [
+        ([0.0, 0.0, 0.1], "up"),
+        ([0.1, 0.0, 0.0], "sideways"),
+        ([0.0, 0.0, -0.1], "down"),
+    ] {
         let (s, mut d, mut p) = start(&cfg);
         let mut target = current_targets(&d, &s.index);
         for a in 0..2 {
@@ -115,19 +137,30 @@ fn controller_tracks_a_10cm_step_within_5mm_and_3deg_in_1_5s() {
             p.step_to(&mut d, &target).unwrap();
             for arm in &s.index.arms {
                 for j in 0..7 {
-                    max_tau_ratio = max_tau_ratio.max(d.ctrl()[arm.act[j]].abs() / arm.torque_limit[j]);
+                    max_tau_ratio =
+                        max_tau_ratio.max(d.ctrl()[arm.act[j]].abs() / arm.torque_limit[j]);
                 }
             }
             let e = pad_errors(&d, &s.index, &target);
-            let ok = e.iter().all(|(pe, re)| *pe < 0.005 && *re < 3f64.to_radians());
+            let ok = e
+                .iter()
+                .all(|(pe, re)| *pe < 0.005 && *re < 3f64.to_radians());
             if ok && settled_at.is_none() && step as f64 * 0.002 <= 1.5 {
                 settled_at = Some(step);
             }
         }
-        assert!(settled_at.is_some(), "{label}: not within 5 mm / 3° by 1.5 s: {:?}", pad_errors(&d, &s.index, &target));
+        assert!(
+            settled_at.is_some(),
+            "{label}: not within 5 mm / 3° by 1.5 s: {:?}",
+            pad_errors(&d, &s.index, &target)
+        );
         // ... and holds it for the remaining time.
         let e = pad_errors(&d, &s.index, &target);
-        assert!(e.iter().all(|(pe, re)| *pe < 0.005 && *re < 3f64.to_radians()), "{label}: drifted {e:?}");
+        assert!(
+            e.iter()
+                .all(|(pe, re)| *pe < 0.005 && *re < 3f64.to_radians()),
+            "{label}: drifted {e:?}"
+        );
         assert!(max_tau_ratio <= 1.0 + 1e-12, "{label}: torque over limit");
     }
 }
@@ -163,12 +196,23 @@ fn detector_lists_a_contact_with_the_right_normal_and_no_force() {
         }
     }
     let (i, c) = found.expect("detector contact with box 3 listed");
-    assert!(c.excluded, "detector contact must be excluded from the solver");
+    assert!(
+        c.excluded,
+        "detector contact must be excluded from the solver"
+    );
     assert!(c.efc_address.is_none());
     assert_eq!(d.contact_normal_force(i), 0.0);
-    assert!(c.dist > 0.015 && c.dist < 0.045, "pad–box distance {}", c.dist);
+    assert!(
+        c.dist > 0.015 && c.dist < 0.045,
+        "pad–box distance {}",
+        c.dist
+    );
     let sign = if c.geom1 == det { 1.0 } else { -1.0 };
-    assert!(sign * c.normal[2] < -0.99, "normal from pad into box points down: {:?}", c.normal);
+    assert!(
+        sign * c.normal[2] < -0.99,
+        "normal from pad into box points down: {:?}",
+        c.normal
+    );
 }
 
 #[test]

@@ -1,17 +1,19 @@
 //! Planners, temperature rule, CEM refit, noise mixture, cost terms and determinism, on the
 //! real scene with real MuJoCo rollouts.
 
+use nalgebra::Vector3;
 use singulate::config::{Config, PlannerKind};
 use singulate::controller::{current_targets, Pipeline};
 use singulate::cost::Cost;
 use singulate::mujoco::Data;
+use singulate::planner::{
+    adapt_temperature, mppi_weights, Bounds, Planner, RolloutCost, RolloutPool, SamplingPlanner,
+};
 use singulate::plant::{PlantCore, Snapshot};
-use singulate::planner::{adapt_temperature, mppi_weights, Bounds, Planner, RolloutCost, RolloutPool, SamplingPlanner};
 use singulate::pose::{PadTarget, KNOT_DIM, POSE_DIM};
 use singulate::scene::Scene;
 use singulate::sim;
 use singulate::spline::Plan;
-use nalgebra::Vector3;
 use std::sync::Arc;
 
 /// Known-optimum problem: the right pad to a point 5 cm below and 3 cm in from its start.
@@ -56,19 +58,33 @@ fn setup(cfg: &Config, threads: usize) -> Setup {
     let mut state = Snapshot::default();
     state.fill(&core, 0);
     let target = sim::pad_pos(&core.data, &core.scene.index, 1) + Vector3::new(0.0, -0.03, -0.05);
-    let cost = Arc::new(PadToPoint { index: scene.index.clone(), target });
+    let cost = Arc::new(PadToPoint {
+        index: scene.index.clone(),
+        target,
+    });
     let pool = RolloutPool::new(&scene, cfg, threads, cfg.planner.rollouts, cost).unwrap();
     let hold = singulate::agent::hold_plan(cfg, &core);
-    let mut planner = SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
+    let mut planner =
+        SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
     planner.set_state(&state);
-    Setup { planner, state, target, scene }
+    Setup {
+        planner,
+        state,
+        target,
+        scene,
+    }
 }
 
 /// Final pad position when the plant-equivalent pipeline plays `plan` from `state`.
 fn play(s: &Setup, cfg: &Config, plan: &Plan, seconds: f64) -> Vector3<f64> {
     let mut d = Data::new(&s.scene.model).unwrap();
     s.state.write_to(&mut d);
-    let mut p = Pipeline::new(&cfg.controller, s.scene.index.clone(), s.scene.model.nv(), cfg.planner.dt_s);
+    let mut p = Pipeline::new(
+        &cfg.controller,
+        s.scene.index.clone(),
+        s.scene.model.nv(),
+        cfg.planner.dt_s,
+    );
     p.sync_filter_state(&s.state.filter);
     for _ in 0..(seconds / cfg.planner.dt_s) as usize {
         p.step(&mut d, plan).unwrap();
@@ -78,7 +94,12 @@ fn play(s: &Setup, cfg: &Config, plan: &Plan, seconds: f64) -> Vector3<f64> {
 
 #[test]
 fn every_planner_lowers_the_cost_and_reaches_the_point() {
-    for kind in [PlannerKind::Ps, PlannerKind::Mppi, PlannerKind::MppiFixed, PlannerKind::Cem] {
+    for kind in [
+        PlannerKind::Ps,
+        PlannerKind::Mppi,
+        PlannerKind::MppiFixed,
+        PlannerKind::Cem,
+    ] {
         let mut cfg = small_cfg(kind);
         cfg.planner.horizon_s = 0.6;
         let mut s = setup(&cfg, 2);
@@ -87,15 +108,29 @@ fn every_planner_lowers_the_cost_and_reaches_the_point() {
         for _ in 0..50 {
             last = s.planner.optimize();
             if kind == PlannerKind::Ps {
-                assert!(last.best_cost <= last.nominal_cost, "PS: best includes the nominal");
+                assert!(
+                    last.best_cost <= last.nominal_cost,
+                    "PS: best includes the nominal"
+                );
             }
         }
-        assert!(last.nominal_cost < 0.5 * first.nominal_cost, "{kind:?}: cost {} -> {}", first.nominal_cost, last.nominal_cost);
+        assert!(
+            last.nominal_cost < 0.5 * first.nominal_cost,
+            "{kind:?}: cost {} -> {}",
+            first.nominal_cost,
+            last.nominal_cost
+        );
         let end = play(&s, &cfg, s.planner.plan(), cfg.planner.horizon_s);
         let err = (end - s.target).norm();
-        eprintln!("{kind:?}: cost {:.3} -> {:.3}, final error {err:.4} m", first.nominal_cost, last.nominal_cost);
+        eprintln!(
+            "{kind:?}: cost {:.3} -> {:.3}, final error {err:.4} m",
+            first.nominal_cost, last.nominal_cost
+        );
         // The start is 5.8 cm away; 16 samples in a 48-D plan space get within 3 cm in 50 iterations.
-        assert!(err < 0.03, "{kind:?}: pad ends {err:.3} m from the optimum at the horizon");
+        assert!(
+            err < 0.03,
+            "{kind:?}: pad ends {err:.3} m from the optimum at the horizon"
+        );
     }
 }
 
@@ -107,7 +142,11 @@ fn ps_never_returns_a_plan_worse_than_the_nominal() {
     let mut prev = s.planner.optimize().best_cost;
     for _ in 0..15 {
         let r = s.planner.optimize();
-        assert!(r.nominal_cost <= prev + 1e-12, "nominal {} vs previous best {prev}", r.nominal_cost);
+        assert!(
+            r.nominal_cost <= prev + 1e-12,
+            "nominal {} vs previous best {prev}",
+            r.nominal_cost
+        );
         assert!(r.best_cost <= r.nominal_cost);
         prev = r.best_cost;
     }
@@ -120,7 +159,7 @@ fn mppi_weights_sum_to_one_and_favour_low_cost() {
     for lambda in [0.01, 0.5, 1.0, 100.0] {
         let eta = mppi_weights(&costs, lambda, &mut w);
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-        assert!(eta >= 1.0 && eta <= 5.0);
+        assert!((1.0..=5.0).contains(&eta));
         assert!(w[1] >= w[4] && w[4] >= w[2] && w[2] >= w[0] && w[0] >= w[3]);
     }
 }
@@ -132,9 +171,15 @@ fn temperature_rule_moves_lambda_the_right_way_and_respects_clamps() {
     p.eta_max = 10.0;
     p.lambda_min = 0.5;
     p.lambda_max = 2.0;
-    assert!((adapt_temperature(&p, 1.0, 20.0) - 0.9).abs() < 1e-12, "η above the band → λ·0.9");
+    assert!(
+        (adapt_temperature(&p, 1.0, 20.0) - 0.9).abs() < 1e-12,
+        "η above the band → λ·0.9"
+    );
     assert_eq!(adapt_temperature(&p, 1.0, 7.0), 1.0, "inside → unchanged");
-    assert!((adapt_temperature(&p, 1.0, 2.0) - 1.2).abs() < 1e-12, "η below → λ·1.2");
+    assert!(
+        (adapt_temperature(&p, 1.0, 2.0) - 1.2).abs() < 1e-12,
+        "η below → λ·1.2"
+    );
     assert_eq!(adapt_temperature(&p, 0.51, 20.0), 0.5, "clamped at λ_min");
     assert_eq!(adapt_temperature(&p, 1.9, 1.0), 2.0, "clamped at λ_max");
 }
@@ -148,7 +193,11 @@ fn cem_variance_shrinks_and_stays_above_sigma_min() {
     let mean0: f64 = s.planner.sigma1().iter().sum::<f64>() / s.planner.sigma1().len() as f64;
     for _ in 0..25 {
         s.planner.optimize();
-        assert!(s.planner.sigma1().iter().all(|v| *v >= cfg.planner.sigma_min - 1e-15));
+        assert!(s
+            .planner
+            .sigma1()
+            .iter()
+            .all(|v| *v >= cfg.planner.sigma_min - 1e-15));
     }
     let mean: f64 = s.planner.sigma1().iter().sum::<f64>() / s.planner.sigma1().len() as f64;
     assert!(mean < 0.6 * mean0, "σ1 {mean0} → {mean}");
@@ -207,7 +256,12 @@ fn pose_pads(w: &mut World, box_pos: Vector3<f64>, targets: [PadTarget; 2]) {
     let mut t = current_targets(&w.core.data, &idx);
     targets[0].write(&mut t[..POSE_DIM]);
     targets[1].write(&mut t[POSE_DIM..]);
-    let mut p = Pipeline::new(&w.cfg.controller, idx.clone(), w.core.scene.model.nv(), 0.002);
+    let mut p = Pipeline::new(
+        &w.cfg.controller,
+        idx.clone(),
+        w.core.scene.model.nv(),
+        0.002,
+    );
     p.sync_filter_state(&current_targets(&w.core.data, &idx));
     let a = idx.box_qpos[3];
     let v = idx.box_dof[3];
@@ -222,7 +276,8 @@ fn pose_pads(w: &mut World, box_pos: Vector3<f64>, targets: [PadTarget; 2]) {
 
 fn facing(arm: usize, pos: Vector3<f64>, normal: Vector3<f64>) -> PadTarget {
     let n0 = singulate::pose::nominal_rotation(arm) * Vector3::z();
-    let r = nalgebra::Rotation3::rotation_between(&n0, &normal).unwrap() * singulate::pose::nominal_rotation(arm);
+    let r = nalgebra::Rotation3::rotation_between(&n0, &normal).unwrap()
+        * singulate::pose::nominal_rotation(arm);
     PadTarget::from_pose(arm, pos, &r)
 }
 
@@ -231,18 +286,48 @@ fn opposite_contact_is_low_on_opposite_faces_and_high_on_the_same_face() {
     let mut w = world();
     let c = Vector3::new(0.0, 0.0, 1.0);
     let h = 0.07 + 0.01;
-    pose_pads(&mut w, c, [facing(0, c - Vector3::y() * h, Vector3::y()), facing(1, c + Vector3::y() * h, -Vector3::y())]);
+    pose_pads(
+        &mut w,
+        c,
+        [
+            facing(0, c - Vector3::y() * h, Vector3::y()),
+            facing(1, c + Vector3::y() * h, -Vector3::y()),
+        ],
+    );
     let t = w.cost.terms(&w.core.data);
-    assert!(t.get("opposite_contact") < 0.1, "opposite faces: {}", t.get("opposite_contact"));
-    assert!(t.get("surface_alignment") < 0.1, "facing the surfaces: {}", t.get("surface_alignment"));
+    assert!(
+        t.get("opposite_contact") < 0.1,
+        "opposite faces: {}",
+        t.get("opposite_contact")
+    );
+    assert!(
+        t.get("surface_alignment") < 0.1,
+        "facing the surfaces: {}",
+        t.get("surface_alignment")
+    );
     assert!(t.get("anti_parallel") < 0.1);
 
     let mut w = world();
     let top = c + Vector3::z() * h;
-    pose_pads(&mut w, c, [facing(0, top - Vector3::x() * 0.02, -Vector3::z()), facing(1, top + Vector3::x() * 0.02, -Vector3::z())]);
+    pose_pads(
+        &mut w,
+        c,
+        [
+            facing(0, top - Vector3::x() * 0.02, -Vector3::z()),
+            facing(1, top + Vector3::x() * 0.02, -Vector3::z()),
+        ],
+    );
     let t = w.cost.terms(&w.core.data);
-    assert!(t.get("opposite_contact") > 0.9, "same face: {}", t.get("opposite_contact"));
-    assert!(t.get("anti_parallel") > 0.9, "parallel pads: {}", t.get("anti_parallel"));
+    assert!(
+        t.get("opposite_contact") > 0.9,
+        "same face: {}",
+        t.get("opposite_contact")
+    );
+    assert!(
+        t.get("anti_parallel") > 0.9,
+        "parallel pads: {}",
+        t.get("anti_parallel")
+    );
 }
 
 #[test]
@@ -251,9 +336,20 @@ fn crossed_arms_raise_y_difference() {
     let t0 = w.cost.terms(&w.core.data);
     assert_eq!(t0.get("y_difference"), 0.0, "home: left at -y, right at +y");
     let c = Vector3::new(0.0, 0.0, 1.1);
-    pose_pads(&mut w, Vector3::new(0.0, 0.0, 1.6), [facing(0, c + Vector3::y() * 0.06, Vector3::y()), facing(1, c - Vector3::y() * 0.06, -Vector3::y())]);
+    pose_pads(
+        &mut w,
+        Vector3::new(0.0, 0.0, 1.6),
+        [
+            facing(0, c + Vector3::y() * 0.06, Vector3::y()),
+            facing(1, c - Vector3::y() * 0.06, -Vector3::y()),
+        ],
+    );
     let t = w.cost.terms(&w.core.data);
-    assert!(t.get("y_difference") > 0.9, "crossed: {}", t.get("y_difference"));
+    assert!(
+        t.get("y_difference") > 0.9,
+        "crossed: {}",
+        t.get("y_difference")
+    );
 }
 
 #[test]
@@ -266,14 +362,23 @@ fn knocked_obstacle_and_moved_pallet_are_penalized() {
     d.qpos_mut()[idx.box_qpos[0]] += 0.05; // obstacle box 0 knocked 5 cm
     d.forward().unwrap();
     let t = w.cost.terms(&d);
-    assert!(t.get("careful") > base.get("careful") + 10.0, "careful {} → {}", base.get("careful"), t.get("careful"));
+    assert!(
+        t.get("careful") > base.get("careful") + 10.0,
+        "careful {} → {}",
+        base.get("careful"),
+        t.get("careful")
+    );
     let mut d = Data::new(&w.core.scene.model).unwrap();
     d.copy_state_from(&w.core.data);
     d.qpos_mut()[idx.pallet_qpos + 1] += 0.03; // pallet moved 3 cm
     d.forward().unwrap();
     let t = w.cost.terms(&d);
     assert!(t.get("pallet") > 5.0, "pallet {}", t.get("pallet"));
-    assert!(base.get("pallet") < 0.01 && base.get("careful") < 0.01, "start state is clean: {:?}", base.values);
+    assert!(
+        base.get("pallet") < 0.01 && base.get("careful") < 0.01,
+        "start state is clean: {:?}",
+        base.values
+    );
 }
 
 #[test]
@@ -296,7 +401,16 @@ fn diverged_rollouts_score_a_large_finite_cost() {
     let mut pool = RolloutPool::new(&scene, &cfg, 2, 4, Arc::new(Nan)).unwrap();
     let plan = Plan::constant(0.0, 0.2, 3, cfg.planner.interpolation, &[0.5; KNOT_DIM]);
     let mut costs = [0.0; 4];
-    let n = pool.evaluate(&st, 4, |c| c.iter_mut().for_each(|p| p.assign(&plan)), None, None, &mut costs);
+    let n = pool.evaluate(
+        &st,
+        4,
+        |c| c.iter_mut().for_each(|p| p.assign(&plan)),
+        None,
+        None,
+        &mut costs,
+    );
     assert_eq!(n, 4);
-    assert!(costs.iter().all(|c| *c == singulate::planner::DIVERGED_COST));
+    assert!(costs
+        .iter()
+        .all(|c| *c == singulate::planner::DIVERGED_COST));
 }

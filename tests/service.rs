@@ -35,8 +35,18 @@ impl Daemon {
             "-q".into(),
         ];
         args.extend(extra.iter().map(|s| s.to_string()));
-        let child = Command::new(env!("CARGO_BIN_EXE_singulate")).args(&args).stdout(Stdio::null()).stderr(Stdio::inherit()).spawn().unwrap();
-        Daemon { _serial: serial, child, endpoint, prefix }
+        let child = Command::new(env!("CARGO_BIN_EXE_singulate"))
+            .args(&args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap();
+        Daemon {
+            _serial: serial,
+            child,
+            endpoint,
+            prefix,
+        }
     }
     fn key(&self, k: &str) -> String {
         format!("{}/{k}", self.prefix)
@@ -53,30 +63,50 @@ impl Drop for Daemon {
 async fn session(d: &Daemon) -> zenoh::Session {
     let mut c = zenoh::Config::default();
     c.insert_json5("mode", "\"peer\"").unwrap();
-    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
     c.insert_json5("listen/endpoints", "[]").unwrap();
-    c.insert_json5("connect/endpoints", &format!("[\"{}\"]", d.endpoint)).unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{}\"]", d.endpoint))
+        .unwrap();
     let s = zenoh::open(c).await.unwrap();
     // Wait for the daemon's liveliness token.
     let t0 = Instant::now();
     loop {
-        let r = s.liveliness().get(d.key("alive")).timeout(Duration::from_millis(300)).await.unwrap();
+        let r = s
+            .liveliness()
+            .get(d.key("alive"))
+            .timeout(Duration::from_millis(300))
+            .await
+            .unwrap();
         if r.recv_async().await.is_ok() {
             break;
         }
-        assert!(t0.elapsed() < Duration::from_secs(30), "daemon not alive within 30 s");
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "daemon not alive within 30 s"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     s
 }
 
 fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap()
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
 }
 
-async fn next_state(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>, deadline: Instant) -> proto::State {
+async fn next_state(
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    deadline: Instant,
+) -> proto::State {
     let left = deadline.saturating_duration_since(Instant::now());
-    let s = tokio::time::timeout(left, sub.recv_async()).await.expect("state before the deadline").unwrap();
+    let s = tokio::time::timeout(left, sub.recv_async())
+        .await
+        .expect("state before the deadline")
+        .unwrap();
     proto::State::decode(&*s.payload().to_bytes()).unwrap()
 }
 
@@ -116,31 +146,55 @@ fn state_and_plan_streams_goal_and_perturbations() {
         assert!(n >= 80, "{n} states in 1 s (configured 100 Hz)");
         assert!(last_tick > first_tick.unwrap(), "ticks advance");
         // Plans on every replan.
-        let p = tokio::time::timeout(Duration::from_secs(5), plans.recv_async()).await.expect("a plan").unwrap();
+        let p = tokio::time::timeout(Duration::from_secs(5), plans.recv_async())
+            .await
+            .expect("a plan")
+            .unwrap();
         let plan = proto::Plan::decode(&*p.payload().to_bytes()).unwrap();
         assert_eq!(plan.knot_values.len(), plan.knot_times.len() * 12);
         assert!(plan.rollouts >= 2 && plan.compute_s > 0.0);
 
         // A goal changes the planner's goal, echoed in state.
-        let g = proto::Goal { header: None, id: 42, pos: vec![0.05, 0.30, 0.95] };
-        s.put(d.key("cmd/goal"), g.encode_to_vec()).encoding(Encoding::APPLICATION_PROTOBUF).await.unwrap();
+        let g = proto::Goal {
+            header: None,
+            id: 42,
+            pos: vec![0.05, 0.30, 0.95],
+        };
+        s.put(d.key("cmd/goal"), g.encode_to_vec())
+            .encoding(Encoding::APPLICATION_PROTOBUF)
+            .await
+            .unwrap();
         let st = wait_state(&states, Duration::from_secs(3), |st| st.last_cmd_id == 42).await;
         assert_eq!(st.goal, vec![0.05, 0.30, 0.95]);
 
         // An impulse (wrench) is applied within one tick of arrival (plus transport).
         let sent = singulate::plant::unix_ns();
-        let w = proto::Perturb { id: 43, body: "box0".into(), force: vec![0.0, 0.0, 5.0], duration_s: 0.02, ..Default::default() };
-        s.put(d.key("cmd/perturb"), w.encode_to_vec()).await.unwrap();
+        let w = proto::Perturb {
+            id: 43,
+            body: "box0".into(),
+            force: vec![0.0, 0.0, 5.0],
+            duration_s: 0.02,
+            ..Default::default()
+        };
+        s.put(d.key("cmd/perturb"), w.encode_to_vec())
+            .await
+            .unwrap();
         let st = wait_state(&states, Duration::from_secs(3), |st| st.last_cmd_id == 43).await;
         let lat = (st.last_cmd_applied_unix_ns - sent) as f64 * 1e-9;
         assert!(lat < 0.05, "applied {lat:.4} s after sending");
 
         // A mid-air pose reset of the focus box (JSON, as from a script).
         let json = serde_json::json!({"id": 44, "body": "box3", "pos": [0.0, 0.0, 1.3]});
-        s.put(d.key("cmd/perturb"), serde_json::to_vec(&json).unwrap()).encoding(Encoding::APPLICATION_JSON).await.unwrap();
+        s.put(d.key("cmd/perturb"), serde_json::to_vec(&json).unwrap())
+            .encoding(Encoding::APPLICATION_JSON)
+            .await
+            .unwrap();
         let st = wait_state(&states, Duration::from_secs(3), |st| st.last_cmd_id == 44).await;
         let z = st.boxes[3].pos[2];
-        assert!(z > 1.2 && z <= 1.3 + 1e-9, "box3 released at 1.3 m, seen at {z}");
+        assert!(
+            z > 1.2 && z <= 1.3 + 1e-9,
+            "box3 released at 1.3 m, seen at {z}"
+        );
         s.close().await.unwrap();
     });
 }
@@ -154,35 +208,93 @@ fn params_round_trip_and_bad_values_change_nothing() {
             let s = &s;
             let key = d.key("params");
             async move {
-                let r = s.get(&key).payload(req.encode_to_vec()).timeout(Duration::from_secs(5)).await.unwrap();
+                let r = s
+                    .get(&key)
+                    .payload(req.encode_to_vec())
+                    .timeout(Duration::from_secs(5))
+                    .await
+                    .unwrap();
                 let rep = r.recv_async().await.unwrap();
                 proto::ParamsReply::decode(&*rep.result().unwrap().payload().to_bytes()).unwrap()
             }
         };
-        let r = ask(proto::ParamsRequest { key: "cost.weights.bring".into(), set: vec![] }).await;
+        let r = ask(proto::ParamsRequest {
+            key: "cost.weights.bring".into(),
+            set: vec![],
+        })
+        .await;
         assert!(r.ok);
         assert_eq!(r.values_toml, "cost.weights.bring = 5.0");
-        let r = ask(proto::ParamsRequest { key: String::new(), set: vec!["cost.weights.bring=7.5".into(), "planner.eta_max=12".into()] }).await;
+        let r = ask(proto::ParamsRequest {
+            key: String::new(),
+            set: vec!["cost.weights.bring=7.5".into(), "planner.eta_max=12".into()],
+        })
+        .await;
         assert!(r.ok, "{}", r.reason);
-        let r = ask(proto::ParamsRequest { key: "cost.weights.bring".into(), set: vec![] }).await;
+        let r = ask(proto::ParamsRequest {
+            key: "cost.weights.bring".into(),
+            set: vec![],
+        })
+        .await;
         assert_eq!(r.values_toml, "cost.weights.bring = 7.5");
-        for bad in ["planner.rollouts=1", "cost.weights.nope=1", "scene.box_size_m=0.2", "planner.eta_min=nan", "no-equals-sign"] {
-            let r = ask(proto::ParamsRequest { key: String::new(), set: vec!["cost.weights.bring=9".into(), bad.into()] }).await;
+        for bad in [
+            "planner.rollouts=1",
+            "cost.weights.nope=1",
+            "scene.box_size_m=0.2",
+            "planner.eta_min=nan",
+            "no-equals-sign",
+        ] {
+            let r = ask(proto::ParamsRequest {
+                key: String::new(),
+                set: vec!["cost.weights.bring=9".into(), bad.into()],
+            })
+            .await;
             assert!(!r.ok, "{bad} accepted");
             assert!(!r.reason.is_empty(), "{bad}: no reason");
         }
-        let r = ask(proto::ParamsRequest { key: "cost.weights.bring".into(), set: vec![] }).await;
-        assert_eq!(r.values_toml, "cost.weights.bring = 7.5", "rejected requests change nothing (atomic)");
-        let r = ask(proto::ParamsRequest { key: "cost.weights.nope".into(), set: vec![] }).await;
+        let r = ask(proto::ParamsRequest {
+            key: "cost.weights.bring".into(),
+            set: vec![],
+        })
+        .await;
+        assert_eq!(
+            r.values_toml, "cost.weights.bring = 7.5",
+            "rejected requests change nothing (atomic)"
+        );
+        let r = ask(proto::ParamsRequest {
+            key: "cost.weights.nope".into(),
+            set: vec![],
+        })
+        .await;
         assert!(!r.ok && r.reason.contains("cost.weights.nope"));
         // JSON works too.
-        let q = s.get(d.key("params")).payload(br#"{"key":"planner.eta_max"}"#.to_vec()).encoding(Encoding::APPLICATION_JSON).timeout(Duration::from_secs(5)).await.unwrap();
+        let q = s
+            .get(d.key("params"))
+            .payload(br#"{"key":"planner.eta_max"}"#.to_vec())
+            .encoding(Encoding::APPLICATION_JSON)
+            .timeout(Duration::from_secs(5))
+            .await
+            .unwrap();
         let rep = q.recv_async().await.unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&rep.result().unwrap().payload().to_bytes()).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_slice(&rep.result().unwrap().payload().to_bytes()).unwrap();
         assert_eq!(v["values_toml"], "planner.eta_max = 12.0");
         // Status.
-        let q = s.get(d.key("status")).timeout(Duration::from_secs(5)).await.unwrap();
-        let st = proto::Status::decode(&*q.recv_async().await.unwrap().result().unwrap().payload().to_bytes()).unwrap();
+        let q = s
+            .get(d.key("status"))
+            .timeout(Duration::from_secs(5))
+            .await
+            .unwrap();
+        let st = proto::Status::decode(
+            &*q.recv_async()
+                .await
+                .unwrap()
+                .result()
+                .unwrap()
+                .payload()
+                .to_bytes(),
+        )
+        .unwrap();
         assert_eq!(st.timing, "realtime");
         assert!(st.errors >= 5);
         s.close().await.unwrap();
@@ -197,22 +309,72 @@ fn malformed_payloads_are_reported_and_the_daemon_keeps_publishing() {
         let states = s.declare_subscriber(d.key("state")).await.unwrap();
         let errors = s.declare_subscriber(d.key("errors")).await.unwrap();
         wait_state(&states, Duration::from_secs(10), |_| true).await;
-        let huge = proto::Goal { header: None, id: 1, pos: vec![0.0; 100_000] }.encode_to_vec();
-        let nan_goal = proto::Goal { header: None, id: 2, pos: vec![f64::NAN, 0.0, 1.0] }.encode_to_vec();
-        let bad_body = proto::Perturb { id: 3, body: "nonexistent".into(), force: vec![1.0, 0.0, 0.0], duration_s: 0.1, ..Default::default() }.encode_to_vec();
-        let huge_force = proto::Perturb { id: 4, body: "box0".into(), force: vec![1e9, 0.0, 0.0], duration_s: 0.1, ..Default::default() }.encode_to_vec();
-        let bad_scenario = proto::Reset { header: None, id: 5, scenario: Some(99), seed: None }.encode_to_vec();
+        let huge = proto::Goal {
+            header: None,
+            id: 1,
+            pos: vec![0.0; 100_000],
+        }
+        .encode_to_vec();
+        let nan_goal = proto::Goal {
+            header: None,
+            id: 2,
+            pos: vec![f64::NAN, 0.0, 1.0],
+        }
+        .encode_to_vec();
+        let bad_body = proto::Perturb {
+            id: 3,
+            body: "nonexistent".into(),
+            force: vec![1.0, 0.0, 0.0],
+            duration_s: 0.1,
+            ..Default::default()
+        }
+        .encode_to_vec();
+        let huge_force = proto::Perturb {
+            id: 4,
+            body: "box0".into(),
+            force: vec![1e9, 0.0, 0.0],
+            duration_s: 0.1,
+            ..Default::default()
+        }
+        .encode_to_vec();
+        let bad_scenario = proto::Reset {
+            header: None,
+            id: 5,
+            scenario: Some(99),
+            seed: None,
+        }
+        .encode_to_vec();
         let cases: Vec<(&str, Vec<u8>, Encoding)> = vec![
-            ("cmd/goal", vec![0xff, 0x13, 0x37, 0x00, 0x42], Encoding::APPLICATION_PROTOBUF),
-            ("cmd/goal", b"{\"pos\": \"three\"}".to_vec(), Encoding::APPLICATION_JSON),
+            (
+                "cmd/goal",
+                vec![0xff, 0x13, 0x37, 0x00, 0x42],
+                Encoding::APPLICATION_PROTOBUF,
+            ),
+            (
+                "cmd/goal",
+                b"{\"pos\": \"three\"}".to_vec(),
+                Encoding::APPLICATION_JSON,
+            ),
             ("cmd/goal", nan_goal, Encoding::APPLICATION_PROTOBUF),
             ("cmd/goal", huge, Encoding::APPLICATION_PROTOBUF),
-            ("cmd/goal", b"{\"pos\": [1, 2]}".to_vec(), Encoding::APPLICATION_JSON),
+            (
+                "cmd/goal",
+                b"{\"pos\": [1, 2]}".to_vec(),
+                Encoding::APPLICATION_JSON,
+            ),
             ("cmd/perturb", bad_body, Encoding::APPLICATION_PROTOBUF),
             ("cmd/perturb", huge_force, Encoding::APPLICATION_PROTOBUF),
-            ("cmd/perturb", b"not json".to_vec(), Encoding::APPLICATION_JSON),
+            (
+                "cmd/perturb",
+                b"not json".to_vec(),
+                Encoding::APPLICATION_JSON,
+            ),
             ("cmd/reset", bad_scenario, Encoding::APPLICATION_PROTOBUF),
-            ("cmd/reset", vec![0x08, 0x96], Encoding::APPLICATION_PROTOBUF),
+            (
+                "cmd/reset",
+                vec![0x08, 0x96],
+                Encoding::APPLICATION_PROTOBUF,
+            ),
         ];
         let n = cases.len();
         for (k, p, e) in cases {
@@ -222,13 +384,19 @@ fn malformed_payloads_are_reported_and_the_daemon_keeps_publishing() {
         let deadline = Instant::now() + Duration::from_secs(5);
         while reasons.len() < n {
             let left = deadline.saturating_duration_since(Instant::now());
-            let e = tokio::time::timeout(left, errors.recv_async()).await.expect("an error per bad command").unwrap();
+            let e = tokio::time::timeout(left, errors.recv_async())
+                .await
+                .expect("an error per bad command")
+                .unwrap();
             let m = proto::Error::decode(&*e.payload().to_bytes()).unwrap();
             assert!(!m.reason.is_empty());
             reasons.push(format!("{}: {}", m.key, m.reason));
         }
         assert!(reasons.iter().any(|r| r.contains("limit")), "{reasons:?}");
-        assert!(reasons.iter().any(|r| r.contains("nonexistent")), "{reasons:?}");
+        assert!(
+            reasons.iter().any(|r| r.contains("nonexistent")),
+            "{reasons:?}"
+        );
         // Still publishing at rate.
         let t0 = Instant::now();
         let mut k = 0;
@@ -247,34 +415,52 @@ fn sigterm_stops_the_daemon_within_a_second_and_the_token_goes() {
     let pid = d.child.id();
     rt().block_on(async {
         let s = session(&d).await;
-        let alive = s.liveliness().declare_subscriber(d.key("alive")).await.unwrap();
+        let alive = s
+            .liveliness()
+            .declare_subscriber(d.key("alive"))
+            .await
+            .unwrap();
         unsafe_free_kill(pid);
         let t0 = Instant::now();
         let exit = loop {
             if let Some(st) = d.child.try_wait().unwrap() {
                 break st;
             }
-            assert!(t0.elapsed() < Duration::from_secs(3), "not stopped within 3 s");
+            assert!(
+                t0.elapsed() < Duration::from_secs(3),
+                "not stopped within 3 s"
+            );
             tokio::time::sleep(Duration::from_millis(10)).await;
         };
         let took = t0.elapsed();
         assert!(exit.success(), "clean exit: {exit:?}");
         assert!(took < Duration::from_millis(1500), "stopped in {took:?}");
         // The token's removal is delivered as a DELETE sample.
-        let sample = tokio::time::timeout(Duration::from_secs(3), alive.recv_async()).await.expect("token removal").unwrap();
+        let sample = tokio::time::timeout(Duration::from_secs(3), alive.recv_async())
+            .await
+            .expect("token removal")
+            .unwrap();
         assert_eq!(sample.kind(), zenoh::sample::SampleKind::Delete);
         s.close().await.unwrap();
     });
 }
 
 fn unsafe_free_kill(pid: u32) {
-    let st = Command::new("kill").args(["-TERM", &pid.to_string()]).status().unwrap();
+    let st = Command::new("kill")
+        .args(["-TERM", &pid.to_string()])
+        .status()
+        .unwrap();
     assert!(st.success());
 }
 
 #[test]
 fn python_example_runs_against_the_daemon() {
-    if Command::new("python3").args(["-c", "import zenoh"]).status().map(|s| !s.success()).unwrap_or(true) {
+    if Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .status()
+        .map(|s| !s.success())
+        .unwrap_or(true)
+    {
         panic!("python3 with eclipse-zenoh is required (scripts/setup-debian.sh installs it)");
     }
     let d = Daemon::start(17465, &["--set", "zenoh.encoding=\"json\""]);
@@ -283,10 +469,22 @@ fn python_example_runs_against_the_daemon() {
         s.close().await.unwrap();
     });
     let out = Command::new("python3")
-        .args(["examples/python/client.py", "--connect", &d.endpoint, "--prefix", &d.prefix, "--count", "10"])
+        .args([
+            "examples/python/client.py",
+            "--connect",
+            &d.endpoint,
+            "--prefix",
+            &d.prefix,
+            "--count",
+            "10",
+        ])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "python client failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "python client failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("\"ok\": true"), "{stdout}");
 }

@@ -21,8 +21,6 @@ mod bindings;
 
 pub mod render;
 
-
-
 use std::cell::RefCell;
 use std::ffi::{CStr, CString};
 use std::os::raw::{c_char, c_int};
@@ -67,7 +65,9 @@ unsafe extern "C" fn on_error(msg: *const c_char) {
     let s = if msg.is_null() {
         String::from("(null)")
     } else {
-        unsafe { CStr::from_ptr(msg) }.to_string_lossy().into_owned()
+        unsafe { CStr::from_ptr(msg) }
+            .to_string_lossy()
+            .into_owned()
     };
     let _ = LAST_ERROR.try_with(|e| {
         if let Ok(mut e) = e.try_borrow_mut() {
@@ -80,7 +80,9 @@ unsafe extern "C" fn on_warning(msg: *const c_char) {
     let s = if msg.is_null() {
         String::from("(null)")
     } else {
-        unsafe { CStr::from_ptr(msg) }.to_string_lossy().into_owned()
+        unsafe { CStr::from_ptr(msg) }
+            .to_string_lossy()
+            .into_owned()
     };
     if let Ok(mut w) = LAST_WARNING.try_lock() {
         *w = Some(s);

@@ -12,8 +12,20 @@ const OSMESA_RGBA: c_uint = 0x1908;
 const GL_UNSIGNED_BYTE: c_uint = 0x1401;
 
 unsafe extern "C" {
-    fn OSMesaCreateContextExt(format: c_uint, depth: c_int, stencil: c_int, accum: c_int, share: OSMesaContext) -> OSMesaContext;
-    fn OSMesaMakeCurrent(ctx: OSMesaContext, buffer: *mut c_void, ty: c_uint, width: c_int, height: c_int) -> u8;
+    fn OSMesaCreateContextExt(
+        format: c_uint,
+        depth: c_int,
+        stencil: c_int,
+        accum: c_int,
+        share: OSMesaContext,
+    ) -> OSMesaContext;
+    fn OSMesaMakeCurrent(
+        ctx: OSMesaContext,
+        buffer: *mut c_void,
+        ty: c_uint,
+        width: c_int,
+        height: c_int,
+    ) -> u8;
     fn OSMesaDestroyContext(ctx: OSMesaContext);
 }
 
@@ -51,7 +63,9 @@ impl Renderer {
     pub fn new(model: &Arc<Model>, width: usize, height: usize) -> MjResult<Renderer> {
         let (bw, bh) = (1280usize, 960usize);
         if width > bw || height > bh {
-            return Err(MjError::Runtime(format!("frame {width}x{height} exceeds the offscreen buffer {bw}x{bh}")));
+            return Err(MjError::Runtime(format!(
+                "frame {width}x{height} exceeds the offscreen buffer {bw}x{bh}"
+            )));
         }
         unsafe {
             let ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 0, std::ptr::null_mut());
@@ -59,7 +73,14 @@ impl Renderer {
                 return Err(MjError::Runtime("OSMesaCreateContextExt failed".into()));
             }
             let mut buf = vec![0u8; bw * bh * 4];
-            if OSMesaMakeCurrent(ctx, buf.as_mut_ptr() as *mut c_void, GL_UNSIGNED_BYTE, bw as c_int, bh as c_int) == 0 {
+            if OSMesaMakeCurrent(
+                ctx,
+                buf.as_mut_ptr() as *mut c_void,
+                GL_UNSIGNED_BYTE,
+                bw as c_int,
+                bh as c_int,
+            ) == 0
+            {
                 OSMesaDestroyContext(ctx);
                 return Err(MjError::Runtime("OSMesaMakeCurrent failed".into()));
             }
@@ -78,7 +99,17 @@ impl Renderer {
                 return Err(MjError::Runtime(format!("render context: {e}")));
             }
             cam.type_ = ffi::mjCAMERA_FREE as c_int;
-            Ok(Renderer { ctx, _buf: buf, scn, con, cam, opt, model: model.clone(), width, height })
+            Ok(Renderer {
+                ctx,
+                _buf: buf,
+                scn,
+                con,
+                cam,
+                opt,
+                model: model.clone(),
+                width,
+                height,
+            })
         }
     }
 
@@ -96,9 +127,28 @@ impl Renderer {
         rgb.resize(w * h * 3, 0);
         let mut tmp = vec![0u8; w * h * 3];
         unsafe {
-            OSMesaMakeCurrent(self.ctx, self._buf.as_mut_ptr() as *mut c_void, GL_UNSIGNED_BYTE, 1280, 960);
-            ffi::mjv_updateScene(self.model.ptr, data.raw_mut(), &self.opt, std::ptr::null(), &mut self.cam, ffi::mjCAT_ALL as c_int, &mut *self.scn);
-            let vp = ffi::mjrRect { left: 0, bottom: 0, width: w as c_int, height: h as c_int };
+            OSMesaMakeCurrent(
+                self.ctx,
+                self._buf.as_mut_ptr() as *mut c_void,
+                GL_UNSIGNED_BYTE,
+                1280,
+                960,
+            );
+            ffi::mjv_updateScene(
+                self.model.ptr,
+                data.raw_mut(),
+                &self.opt,
+                std::ptr::null(),
+                &mut self.cam,
+                ffi::mjCAT_ALL as c_int,
+                &mut *self.scn,
+            );
+            let vp = ffi::mjrRect {
+                left: 0,
+                bottom: 0,
+                width: w as c_int,
+                height: h as c_int,
+            };
             ffi::mjr_render(vp, &mut *self.scn, &*self.con);
             ffi::mjr_readPixels(tmp.as_mut_ptr(), std::ptr::null_mut(), vp, &*self.con);
         }

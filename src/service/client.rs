@@ -20,46 +20,78 @@ impl Conn {
     pub fn new(cfg: &Config, listen: &[String], connect: &[String]) -> Conn {
         Conn {
             keys: Keys::new(&cfg.zenoh.prefix),
-            connect: if connect.is_empty() { vec!["tcp/127.0.0.1:7447".into()] } else { connect.to_vec() },
+            connect: if connect.is_empty() {
+                vec!["tcp/127.0.0.1:7447".into()]
+            } else {
+                connect.to_vec()
+            },
             listen: listen.to_vec(),
         }
     }
 
-    fn block<T>(&self, f: impl std::future::Future<Output = anyhow::Result<T>>) -> anyhow::Result<T> {
-        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?.block_on(f)
+    fn block<T>(
+        &self,
+        f: impl std::future::Future<Output = anyhow::Result<T>>,
+    ) -> anyhow::Result<T> {
+        tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()?
+            .block_on(f)
     }
 
     async fn open(&self) -> anyhow::Result<zenoh::Session> {
         let mut z = zenoh::Config::default();
         let e = |e: zenoh::Error| anyhow!("zenoh config: {e}");
         z.insert_json5("mode", "\"peer\"").map_err(e)?;
-        z.insert_json5("scouting/multicast/enabled", "false").map_err(e)?;
-        z.insert_json5("connect/endpoints", &serde_json::to_string(&self.connect)?).map_err(e)?;
-        z.insert_json5("listen/endpoints", &serde_json::to_string(&self.listen)?).map_err(e)?;
-        let s = zenoh::open(z).await.map_err(|e| anyhow!("cannot open a Zenoh session to {:?}: {e}", self.connect))?;
+        z.insert_json5("scouting/multicast/enabled", "false")
+            .map_err(e)?;
+        z.insert_json5("connect/endpoints", &serde_json::to_string(&self.connect)?)
+            .map_err(e)?;
+        z.insert_json5("listen/endpoints", &serde_json::to_string(&self.listen)?)
+            .map_err(e)?;
+        let s = zenoh::open(z)
+            .await
+            .map_err(|e| anyhow!("cannot open a Zenoh session to {:?}: {e}", self.connect))?;
         Ok(s)
     }
 }
 
 fn hdr() -> Option<proto::Header> {
-    Some(proto::Header { schema_version: proto::SCHEMA_VERSION, seq: 0, stamp_unix_ns: crate::plant::unix_ns(), sim_time_s: 0.0 })
+    Some(proto::Header {
+        schema_version: proto::SCHEMA_VERSION,
+        seq: 0,
+        stamp_unix_ns: crate::plant::unix_ns(),
+        sim_time_s: 0.0,
+    })
 }
 
 async fn put(s: &zenoh::Session, key: &str, bytes: Vec<u8>) -> anyhow::Result<()> {
-    s.put(key, bytes).encoding(Encoding::APPLICATION_PROTOBUF).await.map_err(|e| anyhow!("put {key}: {e}"))
+    s.put(key, bytes)
+        .encoding(Encoding::APPLICATION_PROTOBUF)
+        .await
+        .map_err(|e| anyhow!("put {key}: {e}"))
 }
 
 /// Waits until the daemon's liveliness token is visible (or fails after `timeout`).
 async fn wait_alive(s: &zenoh::Session, keys: &Keys, timeout: Duration) -> anyhow::Result<()> {
     let t0 = Instant::now();
     while t0.elapsed() < timeout {
-        let r = s.liveliness().get(&keys.alive).timeout(Duration::from_millis(500)).await.map_err(|e| anyhow!("{e}"))?;
+        let r = s
+            .liveliness()
+            .get(&keys.alive)
+            .timeout(Duration::from_millis(500))
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
         if r.recv_async().await.is_ok() {
             return Ok(());
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    bail!("no singulate daemon is alive on {} (is `singulate run` up?)", keys.alive)
+    bail!(
+        "no singulate daemon is alive on {} (is `singulate run` up?)",
+        keys.alive
+    )
 }
 
 /// Sends a goal.
@@ -67,7 +99,11 @@ pub fn goal(c: &Conn, g: [f64; 3]) -> anyhow::Result<()> {
     c.block(async {
         let s = c.open().await?;
         wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
-        let m = proto::Goal { header: hdr(), id: crate::plant::unix_ns(), pos: g.to_vec() };
+        let m = proto::Goal {
+            header: hdr(),
+            id: crate::plant::unix_ns(),
+            pos: g.to_vec(),
+        };
         put(&s, &c.keys.goal, codec::encode(&m, false)).await?;
         println!("{{\"sent\":\"goal\",\"id\":{},\"pos\":{:?}}}", m.id, g);
         s.close().await.map_err(|e| anyhow!("{e}"))
@@ -76,7 +112,16 @@ pub fn goal(c: &Conn, g: [f64; 3]) -> anyhow::Result<()> {
 
 /// Sends a perturbation.
 #[allow(clippy::too_many_arguments)]
-pub fn perturb(c: &Conn, body: &str, force: Option<Vec<f64>>, torque: Option<Vec<f64>>, duration_s: f64, pos: Option<Vec<f64>>, quat: Option<Vec<f64>>, linvel: Option<Vec<f64>>) -> anyhow::Result<()> {
+pub fn perturb(
+    c: &Conn,
+    body: &str,
+    force: Option<Vec<f64>>,
+    torque: Option<Vec<f64>>,
+    duration_s: f64,
+    pos: Option<Vec<f64>>,
+    quat: Option<Vec<f64>>,
+    linvel: Option<Vec<f64>>,
+) -> anyhow::Result<()> {
     if force.is_none() && torque.is_none() && pos.is_none() {
         bail!("perturb: give --force/--torque (a wrench) or --pos (a pose reset)");
     }
@@ -106,26 +151,42 @@ pub fn reset(c: &Conn, scenario: Option<u32>) -> anyhow::Result<()> {
     c.block(async {
         let s = c.open().await?;
         wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
-        let m = proto::Reset { header: hdr(), id: crate::plant::unix_ns(), scenario, seed: None };
+        let m = proto::Reset {
+            header: hdr(),
+            id: crate::plant::unix_ns(),
+            scenario,
+            seed: None,
+        };
         put(&s, &c.keys.reset, codec::encode(&m, false)).await?;
         println!("{{\"sent\":\"reset\",\"id\":{}}}", m.id);
         s.close().await.map_err(|e| anyhow!("{e}"))
     })
 }
 
-async fn query<T: prost::Message + Default + serde::de::DeserializeOwned>(s: &zenoh::Session, key: &str, payload: Option<Vec<u8>>) -> anyhow::Result<T> {
+async fn query<T: prost::Message + Default + serde::de::DeserializeOwned>(
+    s: &zenoh::Session,
+    key: &str,
+    payload: Option<Vec<u8>>,
+) -> anyhow::Result<T> {
     let mut g = s.get(key).timeout(Duration::from_secs(5));
     if let Some(p) = payload {
         g = g.payload(p).encoding(Encoding::APPLICATION_PROTOBUF);
     }
     let r = g.await.map_err(|e| anyhow!("query {key}: {e}"))?;
-    let reply = r.recv_async().await.map_err(|_| anyhow!("no reply on {key} (is the daemon up?)"))?;
+    let reply = r
+        .recv_async()
+        .await
+        .map_err(|_| anyhow!("no reply on {key} (is the daemon up?)"))?;
     match reply.result() {
         Ok(sample) => {
             let json = *sample.encoding() == Encoding::APPLICATION_JSON;
-            codec::decode(&sample.payload().to_bytes(), json).map_err(|e| anyhow!("reply on {key}: {e}"))
+            codec::decode(&sample.payload().to_bytes(), json)
+                .map_err(|e| anyhow!("reply on {key}: {e}"))
         }
-        Err(e) => bail!("error reply on {key}: {}", String::from_utf8_lossy(&e.payload().to_bytes())),
+        Err(e) => bail!(
+            "error reply on {key}: {}",
+            String::from_utf8_lossy(&e.payload().to_bytes())
+        ),
     }
 }
 
@@ -134,8 +195,12 @@ pub fn params(c: &Conn, key: &str, pairs: &[String]) -> anyhow::Result<()> {
     c.block(async {
         let s = c.open().await?;
         wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
-        let req = proto::ParamsRequest { key: key.into(), set: pairs.to_vec() };
-        let rep: proto::ParamsReply = query(&s, &c.keys.params, Some(codec::encode(&req, false))).await?;
+        let req = proto::ParamsRequest {
+            key: key.into(),
+            set: pairs.to_vec(),
+        };
+        let rep: proto::ParamsReply =
+            query(&s, &c.keys.params, Some(codec::encode(&req, false))).await?;
         println!("{}", serde_json::to_string(&rep)?);
         s.close().await.map_err(|e| anyhow!("{e}"))?;
         if rep.ok {
@@ -172,13 +237,22 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
     c.block(async {
         let s = c.open().await?;
         wait_alive(&s, &c.keys, Duration::from_secs(10)).await?;
-        let states = s.declare_subscriber(&c.keys.state).await.map_err(|e| anyhow!("{e}"))?;
-        let metrics = s.declare_subscriber(&c.keys.metrics).await.map_err(|e| anyhow!("{e}"))?;
+        let states = s
+            .declare_subscriber(&c.keys.state)
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
+        let metrics = s
+            .declare_subscriber(&c.keys.metrics)
+            .await
+            .map_err(|e| anyhow!("{e}"))?;
         let decode_state = |smp: &zenoh::sample::Sample| -> anyhow::Result<proto::State> {
             let json = *smp.encoding() == Encoding::APPLICATION_JSON;
             codec::decode(&smp.payload().to_bytes(), json).map_err(|e| anyhow!("state: {e}"))
         };
-        let first = tokio::time::timeout(Duration::from_secs(5), states.recv_async()).await.map_err(|_| anyhow!("no state received in 5 s"))?.map_err(|e| anyhow!("{e}"))?;
+        let first = tokio::time::timeout(Duration::from_secs(5), states.recv_async())
+            .await
+            .map_err(|_| anyhow!("no state received in 5 s"))?
+            .map_err(|e| anyhow!("{e}"))?;
         let goal = decode_state(&first)?.goal;
         let (mut applied, mut echo, mut ages) = (Vec::new(), Vec::new(), Vec::new());
         let mut lost = 0usize;
@@ -187,7 +261,11 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
             let id = base + i as u64 + 1;
             let sent = crate::plant::unix_ns();
             let t0 = Instant::now();
-            let m = proto::Goal { header: hdr(), id, pos: goal.clone() };
+            let m = proto::Goal {
+                header: hdr(),
+                id,
+                pos: goal.clone(),
+            };
             put(&s, &c.keys.goal, codec::encode(&m, false)).await?;
             let deadline = t0 + Duration::from_secs(2);
             loop {
@@ -197,7 +275,9 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
                         let st = decode_state(&smp)?;
                         ages.push(st.plan_age_s);
                         if st.last_cmd_id >= id {
-                            applied.push((st.last_cmd_applied_unix_ns.saturating_sub(sent)) as f64 * 1e-9);
+                            applied.push(
+                                (st.last_cmd_applied_unix_ns.saturating_sub(sent)) as f64 * 1e-9,
+                            );
                             echo.push(t0.elapsed().as_secs_f64());
                             break;
                         }
@@ -210,7 +290,9 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
             }
         }
         let mut last_metrics = None;
-        if let Ok(Ok(m)) = tokio::time::timeout(Duration::from_millis(1500), metrics.recv_async()).await {
+        if let Ok(Ok(m)) =
+            tokio::time::timeout(Duration::from_millis(1500), metrics.recv_async()).await
+        {
             let json = *m.encoding() == Encoding::APPLICATION_JSON;
             last_metrics = codec::decode::<proto::Metrics>(&m.payload().to_bytes(), json).ok();
         }

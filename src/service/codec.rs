@@ -15,9 +15,15 @@ pub const MAX_TORQUE_NM: f64 = 100.0;
 pub const MAX_WRENCH_S: f64 = 10.0;
 
 /// Decodes `bytes` as `T`, as JSON if `json`, else protobuf.
-pub fn decode<T: prost::Message + Default + serde::de::DeserializeOwned>(bytes: &[u8], json: bool) -> Result<T, String> {
+pub fn decode<T: prost::Message + Default + serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    json: bool,
+) -> Result<T, String> {
     if bytes.len() > MAX_PAYLOAD {
-        return Err(format!("payload of {} bytes exceeds the {MAX_PAYLOAD}-byte limit", bytes.len()));
+        return Err(format!(
+            "payload of {} bytes exceeds the {MAX_PAYLOAD}-byte limit",
+            bytes.len()
+        ));
     }
     if json {
         serde_json::from_slice(bytes).map_err(|e| format!("invalid JSON: {e}"))
@@ -40,7 +46,9 @@ fn vec3(v: &[f64], what: &str, max_abs: f64) -> Result<[f64; 3], String> {
         return Err(format!("{what}: expected 3 numbers, got {}", v.len()));
     }
     if let Some(x) = v.iter().find(|x| !x.is_finite() || x.abs() > max_abs) {
-        return Err(format!("{what}: {x} is not a finite number with |x| <= {max_abs}"));
+        return Err(format!(
+            "{what}: {x} is not a finite number with |x| <= {max_abs}"
+        ));
     }
     Ok([v[0], v[1], v[2]])
 }
@@ -54,7 +62,10 @@ pub fn goal(m: &proto::Goal) -> Result<Command, String> {
 pub fn reset(m: &proto::Reset, nbox: usize, current: usize) -> Result<Command, String> {
     let s = m.scenario.map(|s| s as usize).unwrap_or(current);
     if s >= nbox {
-        return Err(format!("reset.scenario {s} out of range: the layer has {nbox} boxes (0..{})", nbox - 1));
+        return Err(format!(
+            "reset.scenario {s} out of range: the layer has {nbox} boxes (0..{})",
+            nbox - 1
+        ));
     }
     Ok(Command::Reset { scenario: s })
 }
@@ -69,12 +80,27 @@ pub fn perturb(m: &proto::Perturb, model: &Model, idx: &SceneIndex) -> Result<Co
         return Err("perturb.body: the world cannot be perturbed".into());
     }
     if !m.force.is_empty() || !m.torque.is_empty() {
-        let f = if m.force.is_empty() { [0.0; 3] } else { vec3(&m.force, "perturb.force", MAX_FORCE_N)? };
-        let t = if m.torque.is_empty() { [0.0; 3] } else { vec3(&m.torque, "perturb.torque", MAX_TORQUE_NM)? };
+        let f = if m.force.is_empty() {
+            [0.0; 3]
+        } else {
+            vec3(&m.force, "perturb.force", MAX_FORCE_N)?
+        };
+        let t = if m.torque.is_empty() {
+            [0.0; 3]
+        } else {
+            vec3(&m.torque, "perturb.torque", MAX_TORQUE_NM)?
+        };
         if !(m.duration_s.is_finite() && m.duration_s > 0.0 && m.duration_s <= MAX_WRENCH_S) {
-            return Err(format!("perturb.duration_s {} must be in (0, {MAX_WRENCH_S}]", m.duration_s));
+            return Err(format!(
+                "perturb.duration_s {} must be in (0, {MAX_WRENCH_S}]",
+                m.duration_s
+            ));
         }
-        return Ok(Command::Wrench { body, wrench: [f[0], f[1], f[2], t[0], t[1], t[2]], duration_s: m.duration_s });
+        return Ok(Command::Wrench {
+            body,
+            wrench: [f[0], f[1], f[2], t[0], t[1], t[2]],
+            duration_s: m.duration_s,
+        });
     }
     if m.pos.is_empty() {
         return Err("perturb: give force/torque (a wrench) or pos (a pose reset)".into());
@@ -84,7 +110,10 @@ pub fn perturb(m: &proto::Perturb, model: &Model, idx: &SceneIndex) -> Result<Co
     } else if let Some(k) = idx.box_body.iter().position(|b| *b == body) {
         (idx.box_qpos[k], idx.box_dof[k])
     } else {
-        return Err(format!("perturb.body `{}`: pose resets apply to free bodies (boxes, pallet)", m.body));
+        return Err(format!(
+            "perturb.body `{}`: pose resets apply to free bodies (boxes, pallet)",
+            m.body
+        ));
     };
     let pos = vec3(&m.pos, "perturb.pos", 5.0)?;
     let quat = if m.quat.is_empty() {
@@ -99,14 +128,31 @@ pub fn perturb(m: &proto::Perturb, model: &Model, idx: &SceneIndex) -> Result<Co
         }
         [m.quat[0], m.quat[1], m.quat[2], m.quat[3]]
     };
-    let linvel = if m.linvel.is_empty() { [0.0; 3] } else { vec3(&m.linvel, "perturb.linvel", 20.0)? };
-    let angvel = if m.angvel.is_empty() { [0.0; 3] } else { vec3(&m.angvel, "perturb.angvel", 50.0)? };
-    Ok(Command::BodyState { qpos_adr, dof_adr, pos, quat, linvel, angvel })
+    let linvel = if m.linvel.is_empty() {
+        [0.0; 3]
+    } else {
+        vec3(&m.linvel, "perturb.linvel", 20.0)?
+    };
+    let angvel = if m.angvel.is_empty() {
+        [0.0; 3]
+    } else {
+        vec3(&m.angvel, "perturb.angvel", 50.0)?
+    };
+    Ok(Command::BodyState {
+        qpos_adr,
+        dof_adr,
+        pos,
+        quat,
+        linvel,
+        angvel,
+    })
 }
 
 /// Keys that may be changed while the daemon runs.
 pub fn live_settable(key: &str) -> Result<(), String> {
-    let ok = key.starts_with("cost.") || key.starts_with("controller.") || (key.starts_with("planner.") && key != "planner.workers");
+    let ok = key.starts_with("cost.")
+        || key.starts_with("controller.")
+        || (key.starts_with("planner.") && key != "planner.workers");
     if ok {
         Ok(())
     } else {

@@ -6,8 +6,11 @@ use super::{codec, zenoh_config, Keys};
 use crate::agent::hold_plan;
 use crate::config::Config;
 use crate::cost::Cost;
-use crate::plant::{self, Command, PlanSlot, PlantCore, PlantEvent, RealtimeOptions, Snapshot, SnapshotLink, Stamped};
 use crate::planner::{Bounds, Planner, RolloutPool, SamplingPlanner};
+use crate::plant::{
+    self, Command, PlanSlot, PlantCore, PlantEvent, RealtimeOptions, Snapshot, SnapshotLink,
+    Stamped,
+};
 use crate::proto;
 use crate::scene::Scene;
 use crate::spline::Plan;
@@ -19,7 +22,12 @@ use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
 
 /// Runs the daemon until SIGINT/SIGTERM or `duration_s`.
-pub fn run_daemon(cfg: Config, listen: &[String], connect: &[String], duration_s: Option<f64>) -> anyhow::Result<()> {
+pub fn run_daemon(
+    cfg: Config,
+    listen: &[String],
+    connect: &[String],
+    duration_s: Option<f64>,
+) -> anyhow::Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
@@ -45,7 +53,12 @@ struct PlannerStats {
 }
 
 fn header(seq: u64, sim_time_s: f64) -> Option<proto::Header> {
-    Some(proto::Header { schema_version: proto::SCHEMA_VERSION, seq, stamp_unix_ns: plant::unix_ns(), sim_time_s })
+    Some(proto::Header {
+        schema_version: proto::SCHEMA_VERSION,
+        seq,
+        stamp_unix_ns: plant::unix_ns(),
+        sim_time_s,
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -68,7 +81,12 @@ fn planner_thread(
     };
     let mut cur = cfg;
     let goal0 = crate::scene::goal_for(&cur.scene, cur.episode.scenario);
-    let cost = Arc::new(Cost::for_scenario(&cur, scene.index.clone(), cur.episode.scenario, goal0));
+    let cost = Arc::new(Cost::for_scenario(
+        &cur,
+        scene.index.clone(),
+        cur.episode.scenario,
+        goal0,
+    ));
     let pool = RolloutPool::new(&scene, &cur, workers, 512, cost)?;
     let mut planner: Option<SamplingPlanner> = None;
     let mut pool = Some(pool);
@@ -82,10 +100,23 @@ fn planner_thread(
             cur = c;
             changed = true;
         }
-        let Some(snap) = link.latest(Duration::from_millis(100)) else { continue };
+        let Some(snap) = link.latest(Duration::from_millis(100)) else {
+            continue;
+        };
         let p = planner.get_or_insert_with(|| {
-            let plan = Plan::constant(snap.time_s, cur.planner.knot_span_s(), cur.planner.knots, cur.planner.interpolation, &snap.filter);
-            SamplingPlanner::new(&cur.planner, pool.take().expect("pool"), Bounds::for_scene(&cur.scene), &plan)
+            let plan = Plan::constant(
+                snap.time_s,
+                cur.planner.knot_span_s(),
+                cur.planner.knots,
+                cur.planner.interpolation,
+                &snap.filter,
+            );
+            SamplingPlanner::new(
+                &cur.planner,
+                pool.take().expect("pool"),
+                Bounds::for_scene(&cur.scene),
+                &plan,
+            )
         });
         if changed {
             p.set_config(&cur.planner);
@@ -108,7 +139,13 @@ fn planner_thread(
             p.set_cost(Arc::new(task.clone()));
         }
         if reset || (changed && p.plan().knots() != cur.planner.knots) {
-            let plan = Plan::constant(snap.time_s, cur.planner.knot_span_s(), cur.planner.knots, cur.planner.interpolation, &snap.filter);
+            let plan = Plan::constant(
+                snap.time_s,
+                cur.planner.knot_span_s(),
+                cur.planner.knots,
+                cur.planner.interpolation,
+                &snap.filter,
+            );
             p.reset(&plan);
         }
         last_t = snap.time_s;
@@ -132,7 +169,14 @@ fn planner_thread(
         if let Ok(mut l) = stats.latency.lock() {
             l.push(compute_s);
         }
-        let _ = out.try_send(PlanInfo { seq, start_s: snap.time_s, plan: p.plan().clone(), best_cost: rep.best_cost, compute_s, rollouts: p.rollouts() });
+        let _ = out.try_send(PlanInfo {
+            seq,
+            start_s: snap.time_s,
+            plan: p.plan().clone(),
+            best_cost: rep.best_cost,
+            compute_s,
+            rollouts: p.rollouts(),
+        });
         link.recycle(snap);
     }
     Ok(())
@@ -146,8 +190,17 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() as f64 * q).ceil() as usize).clamp(1, v.len()) - 1]
 }
 
-fn state_msg(s: &Snapshot, core_idx: &crate::scene::SceneIndex, seq: u64, uptime: f64, pads: &[[f64; 7]; 2]) -> proto::State {
-    let pose = |a: usize| proto::Pose { pos: s.qpos[a..a + 3].to_vec(), quat: s.qpos[a + 3..a + 7].to_vec() };
+fn state_msg(
+    s: &Snapshot,
+    core_idx: &crate::scene::SceneIndex,
+    seq: u64,
+    uptime: f64,
+    pads: &[[f64; 7]; 2],
+) -> proto::State {
+    let pose = |a: usize| proto::Pose {
+        pos: s.qpos[a..a + 3].to_vec(),
+        quat: s.qpos[a + 3..a + 7].to_vec(),
+    };
     let mut q = Vec::with_capacity(14);
     let mut qd = Vec::with_capacity(14);
     for arm in &core_idx.arms {
@@ -159,12 +212,21 @@ fn state_msg(s: &Snapshot, core_idx: &crate::scene::SceneIndex, seq: u64, uptime
         tick: s.tick,
         q,
         qd,
-        pads: pads.iter().map(|p| proto::Pose { pos: p[..3].to_vec(), quat: p[3..].to_vec() }).collect(),
+        pads: pads
+            .iter()
+            .map(|p| proto::Pose {
+                pos: p[..3].to_vec(),
+                quat: p[3..].to_vec(),
+            })
+            .collect(),
         boxes: core_idx.box_qpos.iter().map(|&a| pose(a)).collect(),
         pallet: Some(pose(core_idx.pallet_qpos)),
         scenario: s.scenario as u32,
         episode_s: s.episode_s,
-        outcome: s.outcome.map(|o| o.as_str().to_string()).unwrap_or_default(),
+        outcome: s
+            .outcome
+            .map(|o| o.as_str().to_string())
+            .unwrap_or_default(),
         plan_seq: s.plan_seq,
         plan_age_s: s.plan_age_s,
         last_cmd_id: s.last_cmd_id,
@@ -175,7 +237,11 @@ fn state_msg(s: &Snapshot, core_idx: &crate::scene::SceneIndex, seq: u64, uptime
 }
 
 /// Pad poses (pos + quat) from a snapshot's qpos via forward kinematics on a scratch Data.
-fn pad_poses(d: &mut crate::mujoco::Data, idx: &crate::scene::SceneIndex, s: &Snapshot) -> [[f64; 7]; 2] {
+fn pad_poses(
+    d: &mut crate::mujoco::Data,
+    idx: &crate::scene::SceneIndex,
+    s: &Snapshot,
+) -> [[f64; 7]; 2] {
     d.qpos_mut().copy_from_slice(&s.qpos);
     d.kinematics();
     let mut out = [[0.0; 7]; 2];
@@ -189,13 +255,24 @@ fn pad_poses(d: &mut crate::mujoco::Data, idx: &crate::scene::SceneIndex, s: &Sn
     out
 }
 
-async fn daemon(cfg: Config, listen: Vec<String>, connect: Vec<String>, duration_s: Option<f64>) -> anyhow::Result<()> {
+async fn daemon(
+    cfg: Config,
+    listen: Vec<String>,
+    connect: Vec<String>,
+    duration_s: Option<f64>,
+) -> anyhow::Result<()> {
     let started = Instant::now();
     let keys = Keys::new(&cfg.zenoh.prefix);
     let zcfg = zenoh_config(&cfg, &listen, &connect)?;
-    let session = zenoh::open(zcfg).await.map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
+    let session = zenoh::open(zcfg)
+        .await
+        .map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
     let json_out = cfg.zenoh.encoding == "json";
-    let enc_out = if json_out { Encoding::APPLICATION_JSON } else { Encoding::APPLICATION_PROTOBUF };
+    let enc_out = if json_out {
+        Encoding::APPLICATION_JSON
+    } else {
+        Encoding::APPLICATION_PROTOBUF
+    };
     let zerr = |e: zenoh::Error| anyhow!("zenoh: {e}");
 
     // Plant thread.
@@ -235,35 +312,87 @@ async fn daemon(cfg: Config, listen: Vec<String>, connect: Vec<String>, duration
     let pstats = Arc::new(PlannerStats::default());
     let stall = Arc::new(AtomicU64::new(0));
     let planner = {
-        let (cfg, slot, link, stop, stats, stall) = (cfg.clone(), slot.clone(), planner_link.clone(), pstop.clone(), pstats.clone(), stall.clone());
-        std::thread::Builder::new().name("planner".into()).spawn(move || {
-            if let Err(e) = planner_thread(cfg, slot, link, param_rx, plan_tx, stop, stats, stall) {
-                tracing::error!("planner thread failed: {e:#}");
-            }
-        })?
+        let (cfg, slot, link, stop, stats, stall) = (
+            cfg.clone(),
+            slot.clone(),
+            planner_link.clone(),
+            pstop.clone(),
+            pstats.clone(),
+            stall.clone(),
+        );
+        std::thread::Builder::new()
+            .name("planner".into())
+            .spawn(move || {
+                if let Err(e) =
+                    planner_thread(cfg, slot, link, param_rx, plan_tx, stop, stats, stall)
+                {
+                    tracing::error!("planner thread failed: {e:#}");
+                }
+            })?
     };
 
     // Zenoh declarations.
-    let pub_state = session.declare_publisher(keys.state.clone()).encoding(enc_out.clone()).await.map_err(zerr)?;
-    let pub_plan = session.declare_publisher(keys.plan.clone()).encoding(enc_out.clone()).await.map_err(zerr)?;
-    let pub_metrics = session.declare_publisher(keys.metrics.clone()).encoding(enc_out.clone()).await.map_err(zerr)?;
-    let pub_episode = session.declare_publisher(keys.episode.clone()).encoding(enc_out.clone()).await.map_err(zerr)?;
-    let pub_errors = session.declare_publisher(keys.errors.clone()).encoding(enc_out.clone()).await.map_err(zerr)?;
-    let sub_goal = session.declare_subscriber(keys.goal.clone()).await.map_err(zerr)?;
-    let sub_perturb = session.declare_subscriber(keys.perturb.clone()).await.map_err(zerr)?;
-    let sub_reset = session.declare_subscriber(keys.reset.clone()).await.map_err(zerr)?;
-    let q_params = session.declare_queryable(keys.params.clone()).await.map_err(zerr)?;
-    let q_status = session.declare_queryable(keys.status.clone()).await.map_err(zerr)?;
-    let token = session.liveliness().declare_token(keys.alive.clone()).await.map_err(zerr)?;
+    let pub_state = session
+        .declare_publisher(keys.state.clone())
+        .encoding(enc_out.clone())
+        .await
+        .map_err(zerr)?;
+    let pub_plan = session
+        .declare_publisher(keys.plan.clone())
+        .encoding(enc_out.clone())
+        .await
+        .map_err(zerr)?;
+    let pub_metrics = session
+        .declare_publisher(keys.metrics.clone())
+        .encoding(enc_out.clone())
+        .await
+        .map_err(zerr)?;
+    let pub_episode = session
+        .declare_publisher(keys.episode.clone())
+        .encoding(enc_out.clone())
+        .await
+        .map_err(zerr)?;
+    let pub_errors = session
+        .declare_publisher(keys.errors.clone())
+        .encoding(enc_out.clone())
+        .await
+        .map_err(zerr)?;
+    let sub_goal = session
+        .declare_subscriber(keys.goal.clone())
+        .await
+        .map_err(zerr)?;
+    let sub_perturb = session
+        .declare_subscriber(keys.perturb.clone())
+        .await
+        .map_err(zerr)?;
+    let sub_reset = session
+        .declare_subscriber(keys.reset.clone())
+        .await
+        .map_err(zerr)?;
+    let q_params = session
+        .declare_queryable(keys.params.clone())
+        .await
+        .map_err(zerr)?;
+    let q_status = session
+        .declare_queryable(keys.status.clone())
+        .await
+        .map_err(zerr)?;
+    let token = session
+        .liveliness()
+        .declare_token(keys.alive.clone())
+        .await
+        .map_err(zerr)?;
     tracing::info!(prefix = %cfg.zenoh.prefix, listen = ?listen, "singulate daemon up: plant {} Hz, planner {} N={}", cfg.plant.rate_hz, cfg.planner.kind.as_str(), cfg.planner.rollouts);
 
     let mut live = cfg.clone();
     let mut scratch = crate::mujoco::Data::new(&model)?;
-    let mut state_tick = tokio::time::interval(Duration::from_secs_f64(1.0 / cfg.zenoh.state_rate_hz));
+    let mut state_tick =
+        tokio::time::interval(Duration::from_secs_f64(1.0 / cfg.zenoh.state_rate_hz));
     state_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut metrics_tick = tokio::time::interval(Duration::from_secs(1));
     let deadline = duration_s.map(|d| tokio::time::Instant::now() + Duration::from_secs_f64(d));
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).context("SIGTERM handler")?;
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .context("SIGTERM handler")?;
     let (mut seq_state, mut seq_err, mut seq_misc) = (0u64, 0u64, 0u64);
     let (mut n_cmds, mut n_errors, mut n_episodes) = (0u64, 0u64, 0u64);
     let mut next_id: u64 = 1 << 48;
@@ -424,7 +553,9 @@ async fn daemon(cfg: Config, listen: Vec<String>, connect: Vec<String>, duration
     let _ = rt.handle.join();
     let _ = token.undeclare().await;
     session.close().await.map_err(zerr)?;
-    tracing::info!("daemon stopped after {:.1} s", started.elapsed().as_secs_f64());
+    tracing::info!(
+        "daemon stopped after {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
     Ok(())
 }
-

@@ -46,23 +46,33 @@ impl Keys {
 
 /// Builds the Zenoh config: the file from `[zenoh].config` if it exists (else loopback
 /// peer defaults), then `--listen` / `--connect` overrides.
-pub fn zenoh_config(cfg: &crate::config::Config, listen: &[String], connect: &[String]) -> anyhow::Result<zenoh::Config> {
+pub fn zenoh_config(
+    cfg: &crate::config::Config,
+    listen: &[String],
+    connect: &[String],
+) -> anyhow::Result<zenoh::Config> {
     let path = std::path::Path::new(&cfg.zenoh.config);
     let mut z = if path.exists() {
-        zenoh::Config::from_file(path).map_err(|e| anyhow::anyhow!("zenoh config {}: {e}", path.display()))?
+        zenoh::Config::from_file(path)
+            .map_err(|e| anyhow::anyhow!("zenoh config {}: {e}", path.display()))?
     } else {
         let mut z = zenoh::Config::default();
-        z.insert_json5("mode", "\"peer\"").map_err(|e| anyhow::anyhow!("{e}"))?;
-        z.insert_json5("listen/endpoints", "[\"tcp/127.0.0.1:7447\"]").map_err(|e| anyhow::anyhow!("{e}"))?;
-        z.insert_json5("scouting/multicast/enabled", "false").map_err(|e| anyhow::anyhow!("{e}"))?;
+        z.insert_json5("mode", "\"peer\"")
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        z.insert_json5("listen/endpoints", "[\"tcp/127.0.0.1:7447\"]")
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        z.insert_json5("scouting/multicast/enabled", "false")
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         z
     };
     let list = |v: &[String]| serde_json::to_string(v).unwrap_or_default();
     if !listen.is_empty() {
-        z.insert_json5("listen/endpoints", &list(listen)).map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
+        z.insert_json5("listen/endpoints", &list(listen))
+            .map_err(|e| anyhow::anyhow!("--listen: {e}"))?;
     }
     if !connect.is_empty() {
-        z.insert_json5("connect/endpoints", &list(connect)).map_err(|e| anyhow::anyhow!("--connect: {e}"))?;
+        z.insert_json5("connect/endpoints", &list(connect))
+            .map_err(|e| anyhow::anyhow!("--connect: {e}"))?;
     }
     Ok(z)
 }
