@@ -306,6 +306,16 @@ pub struct EpisodeConfig {
     pub scenario: usize,
 }
 
+/// `[fault]`: fault injection for tests and drills (all off by default).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct FaultConfig {
+    pub stall_s: f64,
+    pub diverge: bool,
+    pub panic_worker: bool,
+}
+
 /// `[zenoh]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -330,6 +340,7 @@ pub struct Config {
     pub timing: TimingConfig,
     pub episode: EpisodeConfig,
     pub zenoh: ZenohConfig,
+    pub fault: FaultConfig,
 }
 
 impl Default for Config {
@@ -718,6 +729,7 @@ impl Config {
             ));
         }
         range("zenoh.state_rate_hz", z.state_rate_hz, 0.1, 1000.0)?;
+        range("fault.stall_s", self.fault.stall_s, 0.0, 60.0)?;
         Ok(())
     }
 }

@@ -113,6 +113,8 @@ struct Shared {
     next: AtomicUsize,
     costs: Vec<AtomicU64>,
     diverged: AtomicUsize,
+    panics: AtomicUsize,
+    inject_panic: std::sync::atomic::AtomicBool,
     n: AtomicUsize,
     steps: usize,
 }
@@ -169,6 +171,8 @@ impl RolloutPool {
             next: AtomicUsize::new(0),
             costs: (0..max_candidates).map(|_| AtomicU64::new(0)).collect(),
             diverged: AtomicUsize::new(0),
+            panics: AtomicUsize::new(0),
+            inject_panic: std::sync::atomic::AtomicBool::new(false),
             n: AtomicUsize::new(0),
             steps,
         });
@@ -200,14 +204,30 @@ impl RolloutPool {
                             if i >= n {
                                 break;
                             }
-                            let c = rollout(
-                                &mut data,
-                                &mut pipe,
-                                &job.state,
-                                &job.candidates[i],
-                                &*job.cost,
-                                sh.steps,
-                            );
+                            // A panicking rollout must not take the pool down: catch it,
+                            // score the candidate as diverged, count it, keep serving.
+                            let inject = sh.inject_panic.swap(false, Ordering::AcqRel);
+                            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                                if inject {
+                                    panic!("injected rollout-worker panic (fault.panic_worker)");
+                                }
+                                rollout(
+                                    &mut data,
+                                    &mut pipe,
+                                    &job.state,
+                                    &job.candidates[i],
+                                    &*job.cost,
+                                    sh.steps,
+                                )
+                            }));
+                            let c = match r {
+                                Ok(c) => c,
+                                Err(_) => {
+                                    sh.panics.fetch_add(1, Ordering::Relaxed);
+                                    data.reset();
+                                    None
+                                }
+                            };
                             let c = match c {
                                 Some(c) if c.is_finite() => c,
                                 _ => {
@@ -236,6 +256,16 @@ impl RolloutPool {
             horizon_steps: steps,
             dt_s: pc.dt_s,
         })
+    }
+
+    /// Rollouts that panicked (caught; the worker went on) since the pool started.
+    pub fn panics(&self) -> usize {
+        self.shared.panics.load(Ordering::Relaxed)
+    }
+
+    /// Fault injection: the next rollout panics (tests of the panic handling).
+    pub fn inject_panic(&self) {
+        self.shared.inject_panic.store(true, Ordering::Release);
     }
 
     /// Number of worker threads.

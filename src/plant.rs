@@ -55,6 +55,8 @@ pub enum Command {
     },
     /// New controller gains / filter cutoff.
     Controller(ControllerConfig),
+    /// Fault injection: make the state non-finite before the next step.
+    InjectDivergence,
 }
 
 /// A command with the id the sender chose (echoed in `state` once applied).
@@ -230,6 +232,9 @@ impl PlantCore {
             Command::Controller(c) => {
                 self.cfg.controller = c.clone();
                 self.pipe.set_config(c, self.cfg.scene.timestep_s);
+            }
+            Command::InjectDivergence => {
+                self.data.qvel_mut()[0] = f64::NAN;
             }
         }
         Ok(())
@@ -597,6 +602,7 @@ pub fn spawn_realtime(
             let start = Instant::now();
             let mut deadline = start;
             let mut tick: u64 = 0;
+            let mut holding = false;
             while !stop2.load(Ordering::Relaxed) {
                 if opts.max_ticks.is_some_and(|m| tick >= m) {
                     break;
@@ -625,6 +631,18 @@ pub fn spawn_realtime(
                     .plan_age_ns
                     .store((age * 1e9) as u64, Ordering::Relaxed);
                 let use_plan = age <= opts.max_plan_age_s;
+                if use_plan == holding {
+                    holding = !use_plan;
+                    let msg = if holding {
+                        format!(
+                            "plan {seq} is {age:.3} s old (> plant.max_plan_age_s {}): holding the pads still",
+                            opts.max_plan_age_s
+                        )
+                    } else {
+                        format!("fresh plan {seq}: following plans again")
+                    };
+                    let _ = events.try_send(PlantEvent::Fault(msg));
+                }
                 match core.step(use_plan.then_some(plan)) {
                     Ok(Some(_)) => {
                         let r = core.result(0, "realtime", start.elapsed().as_secs_f64());

@@ -1,128 +1,14 @@
 //! The daemon over a real Zenoh session on loopback: each test starts `singulate run` on its
 //! own port and waits on conditions with deadlines (no fixed sleeps).
 
+mod common;
+
+use common::{next_state, rt, session, wait_state, Daemon};
 use prost::Message;
 use singulate::proto;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
-
-/// The daemons need the machine's cores (a 500 Hz plant and a rollout pool each): one at a time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-struct Daemon {
-    _serial: std::sync::MutexGuard<'static, ()>,
-    child: Child,
-    endpoint: String,
-    prefix: String,
-}
-
-impl Daemon {
-    fn start(port: u16, extra: &[&str]) -> Daemon {
-        let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-        let endpoint = format!("tcp/127.0.0.1:{port}");
-        let prefix = format!("singulate/test{port}");
-        let mut args = vec![
-            "run".to_string(),
-            "--listen".into(),
-            endpoint.clone(),
-            "--set".into(),
-            format!("zenoh.prefix=\"{prefix}\""),
-            "--set".into(),
-            "zenoh.config=\"/nonexistent\"".into(),
-            "--duration-s".into(),
-            "120".into(),
-            "-q".into(),
-        ];
-        args.extend(extra.iter().map(|s| s.to_string()));
-        let child = Command::new(env!("CARGO_BIN_EXE_singulate"))
-            .args(&args)
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .unwrap();
-        Daemon {
-            _serial: serial,
-            child,
-            endpoint,
-            prefix,
-        }
-    }
-    fn key(&self, k: &str) -> String {
-        format!("{}/{k}", self.prefix)
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-async fn session(d: &Daemon) -> zenoh::Session {
-    let mut c = zenoh::Config::default();
-    c.insert_json5("mode", "\"peer\"").unwrap();
-    c.insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    c.insert_json5("listen/endpoints", "[]").unwrap();
-    c.insert_json5("connect/endpoints", &format!("[\"{}\"]", d.endpoint))
-        .unwrap();
-    let s = zenoh::open(c).await.unwrap();
-    // Wait for the daemon's liveliness token.
-    let t0 = Instant::now();
-    loop {
-        let r = s
-            .liveliness()
-            .get(d.key("alive"))
-            .timeout(Duration::from_millis(300))
-            .await
-            .unwrap();
-        if r.recv_async().await.is_ok() {
-            break;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "daemon not alive within 30 s"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    s
-}
-
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap()
-}
-
-async fn next_state(
-    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
-    deadline: Instant,
-) -> proto::State {
-    let left = deadline.saturating_duration_since(Instant::now());
-    let s = tokio::time::timeout(left, sub.recv_async())
-        .await
-        .expect("state before the deadline")
-        .unwrap();
-    proto::State::decode(&*s.payload().to_bytes()).unwrap()
-}
-
-async fn wait_state(
-    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
-    within: Duration,
-    mut pred: impl FnMut(&proto::State) -> bool,
-) -> proto::State {
-    let deadline = Instant::now() + within;
-    loop {
-        let st = next_state(sub, deadline).await;
-        if pred(&st) {
-            return st;
-        }
-    }
-}
 
 #[test]
 fn state_and_plan_streams_goal_and_perturbations() {

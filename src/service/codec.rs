@@ -152,10 +152,11 @@ pub fn perturb(m: &proto::Perturb, model: &Model, idx: &SceneIndex) -> Result<Co
 pub fn live_settable(key: &str) -> Result<(), String> {
     let ok = key.starts_with("cost.")
         || key.starts_with("controller.")
+        || key.starts_with("fault.")
         || (key.starts_with("planner.") && key != "planner.workers");
     if ok {
         Ok(())
     } else {
-        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, controller.*); restart with --set"))
+        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, controller.*, fault.*); restart with --set"))
     }
 }

@@ -70,7 +70,7 @@ fn planner_thread(
     out: Sender<PlanInfo>,
     stop: Arc<AtomicBool>,
     stats: Arc<PlannerStats>,
-    stall_s: Arc<AtomicU64>,
+    faults: Sender<String>,
 ) -> anyhow::Result<()> {
     let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     // planner.workers = 0: leave one core to the 500 Hz plant thread in the daemon.
@@ -94,6 +94,7 @@ fn planner_thread(
     let mut task = Cost::for_scenario(&cur, scene.index.clone(), cur.episode.scenario, goal0);
     let mut scratch = crate::mujoco::Data::new(&scene.model)?;
     let mut seq = 0u64;
+    let mut last_panics = 0usize;
     while !stop.load(Ordering::Relaxed) {
         let mut changed = false;
         while let Ok(c) = params.try_recv() {
@@ -157,9 +158,25 @@ fn planner_thread(
         }
         let t0 = Instant::now();
         let rep = p.optimize();
-        let stall = stall_s.load(Ordering::Relaxed);
-        if stall > 0 {
-            std::thread::sleep(Duration::from_nanos(stall));
+        if cur.fault.panic_worker {
+            cur.fault.panic_worker = false;
+            p.pool().inject_panic();
+        }
+        let panics = p.pool().panics();
+        if panics > last_panics {
+            let _ = faults.try_send(format!(
+                "{} rollout(s) panicked (caught; the worker went on, the candidate scored as diverged)",
+                panics - last_panics
+            ));
+            last_panics = panics;
+        }
+        if rep.diverged > 0 {
+            tracing::debug!("{} rollouts diverged", rep.diverged);
+        }
+        // Fault injection: a stalled planner (sleeps in slices so shutdown stays prompt).
+        let stall_until = Instant::now() + Duration::from_secs_f64(cur.fault.stall_s);
+        while Instant::now() < stall_until && !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(20).min(stall_until - Instant::now()));
         }
         let compute_s = t0.elapsed().as_secs_f64();
         seq += 1;
@@ -310,21 +327,21 @@ async fn daemon(
     let (plan_tx, plan_rx) = crossbeam_channel::bounded::<PlanInfo>(64);
     let pstop = Arc::new(AtomicBool::new(false));
     let pstats = Arc::new(PlannerStats::default());
-    let stall = Arc::new(AtomicU64::new(0));
+    let (fault_tx, fault_rx) = crossbeam_channel::bounded::<String>(256);
     let planner = {
-        let (cfg, slot, link, stop, stats, stall) = (
+        let (cfg, slot, link, stop, stats, faults) = (
             cfg.clone(),
             slot.clone(),
             planner_link.clone(),
             pstop.clone(),
             pstats.clone(),
-            stall.clone(),
+            fault_tx,
         );
         std::thread::Builder::new()
             .name("planner".into())
             .spawn(move || {
                 if let Err(e) =
-                    planner_thread(cfg, slot, link, param_rx, plan_tx, stop, stats, stall)
+                    planner_thread(cfg, slot, link, param_rx, plan_tx, stop, stats, faults)
                 {
                     tracing::error!("planner thread failed: {e:#}");
                 }
@@ -435,6 +452,9 @@ async fn daemon(
                     };
                     let _ = pub_plan.put(codec::encode(&m, json_out)).await;
                 }
+                while let Ok(f) = fault_rx.try_recv() {
+                    report_error!("planner", f, 0);
+                }
                 while let Ok(e) = ev_rx.try_recv() {
                     match e {
                         PlantEvent::EpisodeEnd(r) => {
@@ -523,8 +543,15 @@ async fn daemon(
                             Some(e) => proto::ParamsReply { ok: false, reason: e, values_toml: String::new() },
                             None => {
                                 if next.controller != live.controller { let _ = cmd_tx.try_send(Stamped { id: 0, cmd: Command::Controller(next.controller.clone()), received: Instant::now() }); }
-                                live = next;
-                                let _ = param_tx.send(live.clone());
+                                if next.fault.diverge {
+                                    // One-shot: the plant corrupts its state before its next step.
+                                    next.fault.diverge = false;
+                                    let _ = cmd_tx.try_send(Stamped { id: 0, cmd: Command::InjectDivergence, received: Instant::now() });
+                                }
+                                live = next.clone();
+                                // panic_worker is one-shot too: the planner thread clears its copy.
+                                live.fault.panic_worker = false;
+                                let _ = param_tx.send(next);
                                 tracing::info!("params set: {:?}", req.set);
                                 proto::ParamsReply { ok: true, reason: String::new(), values_toml: req.set.join("\n") }
                             }

@@ -1,0 +1,124 @@
+//! Faults in the loop: a stalled planner, a diverged simulation, a panicking rollout worker.
+//! Each test asserts the daemon reports the fault on `errors` and keeps publishing state.
+
+mod common;
+
+use common::{next_state, rt, session, wait_state, Daemon, Sub};
+use prost::Message;
+use singulate::proto;
+use std::time::{Duration, Instant};
+
+async fn set(s: &zenoh::Session, d: &Daemon, kv: &str) {
+    let req = proto::ParamsRequest {
+        key: String::new(),
+        set: vec![kv.into()],
+    };
+    let r = s
+        .get(d.key("params"))
+        .payload(req.encode_to_vec())
+        .timeout(Duration::from_secs(5))
+        .await
+        .unwrap();
+    let rep = proto::ParamsReply::decode(
+        &*r.recv_async()
+            .await
+            .unwrap()
+            .result()
+            .unwrap()
+            .payload()
+            .to_bytes(),
+    )
+    .unwrap();
+    assert!(rep.ok, "{kv}: {}", rep.reason);
+}
+
+async fn wait_error(errors: &Sub, within: Duration, needle: &str) -> String {
+    let deadline = Instant::now() + within;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let e = tokio::time::timeout(left, errors.recv_async())
+            .await
+            .unwrap_or_else(|_| panic!("no error containing `{needle}`"))
+            .unwrap();
+        let m = proto::Error::decode(&*e.payload().to_bytes()).unwrap();
+        if m.reason.contains(needle) {
+            return m.reason;
+        }
+    }
+}
+
+async fn still_publishing(states: &Sub) {
+    let t0 = Instant::now();
+    let mut n = 0;
+    while t0.elapsed() < Duration::from_millis(500) {
+        next_state(states, Instant::now() + Duration::from_secs(2)).await;
+        n += 1;
+    }
+    assert!(n >= 35, "only {n} states in 0.5 s");
+}
+
+#[test]
+fn a_stalled_planner_leaves_the_plant_holding_and_is_reported() {
+    let d = Daemon::start(17471, &["--set", "plant.max_plan_age_s=0.3"]);
+    rt().block_on(async {
+        let s = session(&d).await;
+        let states = s.declare_subscriber(d.key("state")).await.unwrap();
+        let errors = s.declare_subscriber(d.key("errors")).await.unwrap();
+        wait_state(&states, Duration::from_secs(10), |st| st.plan_seq > 2).await;
+        set(&s, &d, "fault.stall_s=2.0").await;
+        let why = wait_error(&errors, Duration::from_secs(5), "holding the pads still").await;
+        assert!(why.contains("max_plan_age_s"), "{why}");
+        // The plant keeps stepping and publishing on the old plan / the hold.
+        let st = wait_state(&states, Duration::from_secs(3), |st| st.plan_age_s > 0.3).await;
+        assert!(st.plan_age_s > 0.3);
+        still_publishing(&states).await;
+        set(&s, &d, "fault.stall_s=0").await;
+        wait_error(&errors, Duration::from_secs(6), "following plans again").await;
+        s.close().await.unwrap();
+    });
+}
+
+#[test]
+fn a_diverged_simulation_resets_the_episode_and_is_reported() {
+    let d = Daemon::start(17472, &[]);
+    rt().block_on(async {
+        let s = session(&d).await;
+        let states = s.declare_subscriber(d.key("state")).await.unwrap();
+        let errors = s.declare_subscriber(d.key("errors")).await.unwrap();
+        let before = wait_state(&states, Duration::from_secs(10), |st| st.episode_s > 1.0).await;
+        set(&s, &d, "fault.diverge=true").await;
+        let why = wait_error(&errors, Duration::from_secs(5), "episode reset").await;
+        assert!(
+            why.contains("diverged") || why.contains("bad qvel"),
+            "{why}"
+        );
+        let after = wait_state(&states, Duration::from_secs(3), |st| {
+            st.episode_s < before.episode_s
+        })
+        .await;
+        assert!(after.q.iter().all(|v| v.is_finite()));
+        still_publishing(&states).await;
+        s.close().await.unwrap();
+    });
+}
+
+#[test]
+fn a_panicking_rollout_worker_is_caught_and_reported() {
+    let d = Daemon::start(17473, &[]);
+    rt().block_on(async {
+        let s = session(&d).await;
+        let states = s.declare_subscriber(d.key("state")).await.unwrap();
+        let errors = s.declare_subscriber(d.key("errors")).await.unwrap();
+        let st0 = wait_state(&states, Duration::from_secs(10), |st| st.plan_seq > 1).await;
+        set(&s, &d, "fault.panic_worker=true").await;
+        wait_error(&errors, Duration::from_secs(5), "panicked").await;
+        // Planning goes on: new plans keep arriving.
+        let st = wait_state(&states, Duration::from_secs(5), |st| {
+            st.plan_seq > st0.plan_seq + 5
+        })
+        .await;
+        assert!(st.plan_seq > st0.plan_seq + 5);
+        still_publishing(&states).await;
+        s.close().await.unwrap();
+    });
+}
