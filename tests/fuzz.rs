@@ -34,7 +34,7 @@ fn finite(c: &Command) -> bool {
             .chain(angvel)
             .all(|v| v.is_finite()),
         Command::Reset { scenario } => *scenario < 4,
-        Command::Controller(_) => true,
+        Command::Controller(_) | Command::InjectDivergence => true,
     }
 }
 
