@@ -63,6 +63,7 @@ pub struct SceneConfig {
     pub left_base_pos_m: [f64; 3],
     pub right_base_pos_m: [f64; 3],
     pub home_q_rad: [f64; 7],
+    pub home_q_near_rad: [f64; 7],
     pub pad_size_m: [f64; 3],
     pub detector_range_m: f64,
     pub timestep_s: f64,
@@ -205,6 +206,8 @@ pub struct ShapingConfig {
     pub phase2_tilt: f64,
     pub switch_travel_m: f64,
     pub switch_under_m: f64,
+    pub press_m: f64,
+    pub drag_m: f64,
 }
 
 /// `[cost]`.
@@ -552,6 +555,9 @@ impl Config {
         for (i, v) in s.home_q_rad.iter().enumerate() {
             range(&format!("scene.home_q_rad[{i}]"), *v, -3.8, 3.8)?;
         }
+        for (i, v) in s.home_q_near_rad.iter().enumerate() {
+            range(&format!("scene.home_q_near_rad[{i}]"), *v, -3.8, 3.8)?;
+        }
         for (i, v) in s.pad_size_m.iter().enumerate() {
             range(&format!("scene.pad_size_m[{i}]"), *v, 0.002, 0.5)?;
         }
@@ -644,6 +650,8 @@ impl Config {
             ("phase2_tilt", sh.phase2_tilt, 1e4),
             ("switch_travel_m", sh.switch_travel_m, 0.5),
             ("switch_under_m", sh.switch_under_m, 0.5),
+            ("press_m", sh.press_m, 0.1),
+            ("drag_m", sh.drag_m, 0.2),
         ] {
             range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
         }

@@ -65,6 +65,7 @@ pub struct Impedance {
     jacp: Vec<f64>,
     jacr: Vec<f64>,
     nv: usize,
+    scenario: usize,
 }
 
 /// Per-arm diagnostics of the last control step.
@@ -85,7 +86,13 @@ impl Impedance {
             jacp: vec![0.0; 3 * nv],
             jacr: vec![0.0; 3 * nv],
             nv,
+            scenario: 0,
         }
+    }
+
+    /// Sets the scenario, which selects each arm's nullspace posture.
+    pub fn set_scenario(&mut self, scenario: usize) {
+        self.scenario = scenario;
     }
 
     /// Replaces the gains (live tuning).
@@ -136,7 +143,7 @@ impl Impedance {
                 let jpinv = j.transpose() * inv; // 7×6
                 let n = SMatrix::<f64, ARM_DOF, ARM_DOF>::identity()
                     - j.transpose() * jpinv.transpose();
-                let home = Vec7::from_column_slice(&self.index.home_q);
+                let home = Vec7::from_column_slice(self.index.posture(a, self.scenario));
                 let posture = (home - q) * k.nullspace_stiffness - qd * k.nullspace_damping;
                 tau += n * posture;
             }
@@ -194,6 +201,11 @@ impl Pipeline {
             cutoff_hz: cfg.filter_cutoff_hz,
             scratch: [0.0; KNOT_DIM],
         }
+    }
+
+    /// Sets the scenario (selects the nullspace postures).
+    pub fn set_scenario(&mut self, scenario: usize) {
+        self.impedance.set_scenario(scenario);
     }
 
     /// Copies the filter state from another pipeline (possibly at another dt).

@@ -226,7 +226,10 @@ impl Cost {
         if self.phase < 2 {
             let support = self.support_point(data);
             let near_t = facing(self.near, support, Vector3::z());
-            for (dz, dy) in [(0.02, 0.0), (-0.01, 0.03)] {
+            for (dz, dy) in [
+                (0.02, 0.0),
+                (-self.cfg.shaping.press_m, self.cfg.shaping.drag_m),
+            ] {
                 let mut t = current;
                 facing(
                     far,

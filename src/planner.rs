@@ -346,6 +346,7 @@ pub fn rollout(
 ) -> Option<f64> {
     state.write_to(data);
     data.ctrl_mut().fill(0.0);
+    pipe.set_scenario(state.scenario);
     pipe.sync_filter_state(&state.filter);
     let mut total = 0.0;
     for k in 0..steps {

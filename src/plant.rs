@@ -150,7 +150,8 @@ impl PlantCore {
                 "scenario {scenario} out of range (layer has {nbox} boxes)"
             )));
         }
-        sim::reset_to_start(&mut self.data, &self.scene.index)?;
+        sim::reset_to_start(&mut self.data, &self.scene.index, scenario)?;
+        self.pipe.set_scenario(scenario);
         let hold = current_targets(&self.data, &self.scene.index);
         self.pipe.sync_filter_state(&hold);
         let goal = scene::goal_for(&self.cfg.scene, scenario);

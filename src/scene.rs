@@ -187,6 +187,10 @@ pub struct SceneIndex {
     pub pallet_half_y: f64,
     /// Home posture of each arm (rad), `scene.home_q_rad`.
     pub home_q: [f64; ARM_DOF],
+    /// Start posture of the near arm (rad), `scene.home_q_near_rad`.
+    pub home_q_near: [f64; ARM_DOF],
+    /// For each box, the near arm (on its side of the layer): 0 left, 1 right.
+    pub near_arm: Vec<usize>,
 }
 
 impl SceneIndex {
@@ -259,7 +263,20 @@ impl SceneIndex {
             box_size_m: cfg.box_size_m,
             pallet_half_y: cfg.pallet_size_m[1] / 2.0,
             home_q: cfg.home_q_rad,
+            home_q_near: cfg.home_q_near_rad,
+            near_arm: (0..nbox)
+                .map(|k| usize::from(box_rest_pos(cfg, k)[1] >= cfg.pallet_pos_m[1]))
+                .collect(),
         })
+    }
+
+    /// The posture arm `arm` starts in (and is pulled to in the nullspace) in `scenario`.
+    pub fn posture(&self, arm: usize, scenario: usize) -> &[f64; ARM_DOF] {
+        if self.near_arm.get(scenario) == Some(&arm) {
+            &self.home_q_near
+        } else {
+            &self.home_q
+        }
     }
 
     /// Number of boxes in the layer.

@@ -4,14 +4,16 @@ use crate::mujoco::{Data, MjResult};
 use crate::scene::SceneIndex;
 use nalgebra::{UnitQuaternion, Vector3};
 
-/// Resets `data` to the start state: arms at home, boxes and pallet at rest, time 0.
-pub fn reset_to_start(data: &mut Data, index: &SceneIndex) -> MjResult<()> {
+/// Resets `data` to the start of `scenario`: the far arm at home, the near arm in its
+/// ready posture, boxes and pallet at rest, time 0.
+pub fn reset_to_start(data: &mut Data, index: &SceneIndex, scenario: usize) -> MjResult<()> {
     data.reset();
     {
         let q = data.qpos_mut();
-        for arm in &index.arms {
+        for (i, arm) in index.arms.iter().enumerate() {
+            let home = index.posture(i, scenario);
             for (j, &a) in arm.qpos.iter().enumerate() {
-                q[a] = index.home_q[j];
+                q[a] = home[j];
             }
         }
     }

@@ -13,7 +13,14 @@ use std::f64::consts::FRAC_PI_2;
 fn start(cfg: &Config) -> (Scene, Data, Pipeline) {
     let s = Scene::build(&cfg.scene, cfg.scene.timestep_s).expect("scene builds");
     let mut d = Data::new(&s.model).unwrap();
-    sim::reset_to_start(&mut d, &s.index).unwrap();
+    sim::reset_to_start(&mut d, &s.index, 0).unwrap();
+    // Both arms at the common home posture (scenario starts put the near arm elsewhere).
+    for arm in &s.index.arms {
+        for (j, &a) in arm.qpos.iter().enumerate() {
+            d.qpos_mut()[a] = s.index.home_q[j];
+        }
+    }
+    d.forward().unwrap();
     let mut p = Pipeline::new(
         &cfg.controller,
         s.index.clone(),
@@ -42,7 +49,7 @@ fn scene_loads_from_default_and_changed_config() {
     let s = Scene::build(&cfg.scene, 0.002).unwrap();
     assert_eq!(s.index.nbox(), 6);
     let mut d = Data::new(&s.model).unwrap();
-    sim::reset_to_start(&mut d, &s.index).unwrap();
+    sim::reset_to_start(&mut d, &s.index, 0).unwrap();
     let p0 = sim::box_pos(&d, &s.index, 0);
     let p1 = sim::box_pos(&d, &s.index, 1);
     assert!(
@@ -223,7 +230,7 @@ fn detectors_do_not_change_the_trajectory() {
     let without_i = std::sync::Arc::new(SceneIndex::new(&without_m, &cfg.scene).unwrap());
     let run = |m: &std::sync::Arc<Model>, idx: &std::sync::Arc<SceneIndex>| {
         let mut d = Data::new(m).unwrap();
-        sim::reset_to_start(&mut d, idx).unwrap();
+        sim::reset_to_start(&mut d, idx, 0).unwrap();
         let mut p = Pipeline::new(&cfg.controller, idx.clone(), m.nv(), 0.002);
         p.sync_filter_state(&current_targets(&d, idx));
         let t = above_box_target(&d, idx, -0.01); // press 1 cm into the top: real contact
