@@ -64,7 +64,18 @@ impl Drop for Daemon {
 }
 
 pub async fn session(d: &Daemon) -> zenoh::Session {
+    session_as(d, None).await
+}
+
+/// A session authenticated with Zenoh's user/password (`Some((user, password))`).
+pub async fn session_as(d: &Daemon, user: Option<(&str, &str)>) -> zenoh::Session {
     let mut c = zenoh::Config::default();
+    if let Some((u, p)) = user {
+        c.insert_json5("transport/auth/usrpwd/user", &format!("\"{u}\""))
+            .unwrap();
+        c.insert_json5("transport/auth/usrpwd/password", &format!("\"{p}\""))
+            .unwrap();
+    }
     c.insert_json5("mode", "\"peer\"").unwrap();
     c.insert_json5("scouting/multicast/enabled", "false")
         .unwrap();
