@@ -16,41 +16,41 @@ fn short(duration_s: f64) -> Config {
 }
 
 #[test]
-fn closed_loop_reaches_the_focus_box_without_knocking_anything_over() {
-    let cfg = short(6.0);
-    let scenario = 3;
+fn closed_loop_drags_and_lifts_the_focus_box_without_knocking_anything_over() {
+    // Scenario 2, seed 2001 (the bench's first episode of scenario 2), 14 s of 30.
+    let cfg = short(14.0);
+    let scenario = 2;
     let mut agent = Agent::new(&cfg, scenario).unwrap();
-    agent.reset(scenario, 1).unwrap();
+    agent.reset(scenario, 2001).unwrap();
     let start = agent.cost.terms(&agent.core.data);
+    let b0 = sim::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
     let r = agent.run_episode(TimingMode::Modeled, |_, _| {});
     let end = agent.cost.terms(&agent.core.data);
+    let b1 = sim::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
+    use singulate::episode::Outcome;
     assert!(
-        r.outcome != singulate::episode::Outcome::OtherFell
-            && r.outcome != singulate::episode::Outcome::FocusFell,
+        r.outcome != Outcome::OtherFell && r.outcome != Outcome::FocusFell,
         "{r:?}"
     );
-    assert!(r.replans > 20, "replanned {} times", r.replans);
-    // Both pads close in on the focus box (from 31 / 21 cm to within 10 cm).
+    assert!(r.replans > 50, "replanned {} times", r.replans);
+    // Both pads reach the focus box (from 31 / 18 cm to within 5 cm).
     assert!(start.get("reach_left") > 0.25 && start.get("reach_right") > 0.15);
     assert!(
-        end.get("reach_left") < 0.10,
+        end.get("reach_left") < 0.05,
         "left pad {:.3} m from the box",
         end.get("reach_left")
     );
     assert!(
-        end.get("reach_right") < 0.10,
+        end.get("reach_right") < 0.05,
         "right pad {:.3} m from the box",
         end.get("reach_right")
     );
-    // The near (right) pad has moved towards its support point below the box edge.
-    assert!(
-        end.get("under") < 0.6 * start.get("under"),
-        "under {:.2} → {:.2}",
-        start.get("under"),
-        end.get("under")
-    );
-    // The obstacles and the pallet stay put (careful/pallet terms near their start values).
-    for k in [0, 1, 2] {
+    // The box is dragged outward over the pallet edge and lifted.
+    let out = (b1.y - b0.y) * agent.cost.out_sign;
+    assert!(out > 0.03, "dragged {out:.3} m outward");
+    assert!(r.max_lift_m > 0.04, "lifted {:.3} m", r.max_lift_m);
+    // The obstacles stay put.
+    for k in [0, 1, 3] {
         let d = (sim::box_pos(&agent.core.data, &agent.core.scene.index, k)
             - nalgebra::Vector3::from(singulate::scene::box_rest_pos(&cfg.scene, k)))
         .norm();
