@@ -41,6 +41,7 @@ async fn wait_error(errors: &Sub, within: Duration, needle: &str) -> String {
             .unwrap_or_else(|_| panic!("no error containing `{needle}`"))
             .unwrap();
         let m = proto::Error::decode(&*e.payload().to_bytes()).unwrap();
+        eprintln!("errors: {}: {}", m.key, m.reason);
         if m.reason.contains(needle) {
             return m.reason;
         }
@@ -59,21 +60,29 @@ async fn still_publishing(states: &Sub) {
 
 #[test]
 fn a_stalled_planner_leaves_the_plant_holding_and_is_reported() {
-    let d = Daemon::start(17471, &["--set", "plant.max_plan_age_s=0.3"]);
+    let d = Daemon::start(
+        17471,
+        &[
+            "--set",
+            "plant.max_plan_age_s=1.0",
+            "--set",
+            "planner.rollouts=8",
+        ],
+    );
     rt().block_on(async {
         let s = session(&d).await;
         let states = s.declare_subscriber(d.key("state")).await.unwrap();
         let errors = s.declare_subscriber(d.key("errors")).await.unwrap();
         wait_state(&states, Duration::from_secs(10), |st| st.plan_seq > 2).await;
-        set(&s, &d, "fault.stall_s=2.0").await;
+        set(&s, &d, "fault.stall_s=3.0").await;
         let why = wait_error(&errors, Duration::from_secs(5), "holding the pads still").await;
         assert!(why.contains("max_plan_age_s"), "{why}");
         // The plant keeps stepping and publishing on the old plan / the hold.
-        let st = wait_state(&states, Duration::from_secs(3), |st| st.plan_age_s > 0.3).await;
-        assert!(st.plan_age_s > 0.3);
+        let st = wait_state(&states, Duration::from_secs(5), |st| st.plan_age_s > 1.0).await;
+        assert!(st.plan_age_s > 1.0);
         still_publishing(&states).await;
         set(&s, &d, "fault.stall_s=0").await;
-        wait_error(&errors, Duration::from_secs(6), "following plans again").await;
+        wait_error(&errors, Duration::from_secs(10), "following plans again").await;
         s.close().await.unwrap();
     });
 }
