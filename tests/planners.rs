@@ -53,7 +53,8 @@ struct Setup {
 }
 
 fn setup(cfg: &Config, threads: usize) -> Setup {
-    let core = PlantCore::new(cfg, 3).unwrap();
+    // Scenario 0: the right arm is the far arm and starts at the common home posture.
+    let core = PlantCore::new(cfg, 0).unwrap();
     let scene = Scene::build(&cfg.scene, cfg.planner.dt_s).unwrap();
     let mut state = Snapshot::default();
     state.fill(&core, 0);
