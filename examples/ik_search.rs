@@ -1,5 +1,6 @@
 //! Random local search over the right arm's joints for a collision-free "ready under"
 //! posture: pad below the layer edge facing up, in the branch that reaches the support point.
+#![allow(clippy::needless_range_loop)]
 use nalgebra::Vector3;
 use singulate::*;
 fn main() {

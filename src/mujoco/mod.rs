@@ -60,15 +60,19 @@ thread_local! {
 static LAST_WARNING: Mutex<Option<String>> = Mutex::new(None);
 static INIT: Once = Once::new();
 
-unsafe extern "C" fn on_error(msg: *const c_char) {
-    // Never panic here: this runs inside C.
-    let s = if msg.is_null() {
+/// Copies a C message into an owned string (never panics: called from inside C).
+unsafe fn c_message(msg: *const c_char) -> String {
+    if msg.is_null() {
         String::from("(null)")
     } else {
         unsafe { CStr::from_ptr(msg) }
             .to_string_lossy()
             .into_owned()
-    };
+    }
+}
+
+unsafe extern "C" fn on_error(msg: *const c_char) {
+    let s = unsafe { c_message(msg) };
     let _ = LAST_ERROR.try_with(|e| {
         if let Ok(mut e) = e.try_borrow_mut() {
             *e = Some(s);
@@ -77,13 +81,7 @@ unsafe extern "C" fn on_error(msg: *const c_char) {
 }
 
 unsafe extern "C" fn on_warning(msg: *const c_char) {
-    let s = if msg.is_null() {
-        String::from("(null)")
-    } else {
-        unsafe { CStr::from_ptr(msg) }
-            .to_string_lossy()
-            .into_owned()
-    };
+    let s = unsafe { c_message(msg) };
     if let Ok(mut w) = LAST_WARNING.try_lock() {
         *w = Some(s);
     }

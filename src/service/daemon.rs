@@ -349,31 +349,16 @@ async fn daemon(
     };
 
     // Zenoh declarations.
-    let pub_state = session
-        .declare_publisher(keys.state.clone())
-        .encoding(enc_out.clone())
-        .await
-        .map_err(zerr)?;
-    let pub_plan = session
-        .declare_publisher(keys.plan.clone())
-        .encoding(enc_out.clone())
-        .await
-        .map_err(zerr)?;
-    let pub_metrics = session
-        .declare_publisher(keys.metrics.clone())
-        .encoding(enc_out.clone())
-        .await
-        .map_err(zerr)?;
-    let pub_episode = session
-        .declare_publisher(keys.episode.clone())
-        .encoding(enc_out.clone())
-        .await
-        .map_err(zerr)?;
-    let pub_errors = session
-        .declare_publisher(keys.errors.clone())
-        .encoding(enc_out.clone())
-        .await
-        .map_err(zerr)?;
+    let publisher = |key: &str| {
+        session
+            .declare_publisher(key.to_string())
+            .encoding(enc_out.clone())
+    };
+    let pub_state = publisher(&keys.state).await.map_err(zerr)?;
+    let pub_plan = publisher(&keys.plan).await.map_err(zerr)?;
+    let pub_metrics = publisher(&keys.metrics).await.map_err(zerr)?;
+    let pub_episode = publisher(&keys.episode).await.map_err(zerr)?;
+    let pub_errors = publisher(&keys.errors).await.map_err(zerr)?;
     let sub_goal = session
         .declare_subscriber(keys.goal.clone())
         .await
