@@ -189,13 +189,7 @@ impl Agent {
 /// A plan that holds both pads at their current poses.
 pub fn hold_plan(cfg: &Config, core: &PlantCore) -> Plan {
     let hold = current_targets(&core.data, &core.scene.index);
-    Plan::constant(
-        core.data.time(),
-        cfg.planner.knot_span_s(),
-        cfg.planner.knots,
-        cfg.planner.interpolation,
-        &hold,
-    )
+    cfg.planner.hold_plan(core.data.time(), &hold)
 }
 
 /// Runs one episode of `scenario` with `seed` from a fresh agent.

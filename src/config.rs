@@ -170,6 +170,21 @@ impl PlannerConfig {
     pub fn knot_span_s(&self) -> f64 {
         self.horizon_s * self.knot_span_frac
     }
+    /// A plan that holds `value` from `t0_s`, with this config's knots, span and
+    /// interpolation (the start of every planner).
+    pub fn hold_plan(
+        &self,
+        t0_s: f64,
+        value: &[f64; crate::pose::KNOT_DIM],
+    ) -> crate::spline::Plan {
+        crate::spline::Plan::constant(
+            t0_s,
+            self.knot_span_s(),
+            self.knots,
+            self.interpolation,
+            value,
+        )
+    }
     /// Rollout steps per candidate.
     pub fn horizon_steps(&self) -> usize {
         ((self.horizon_s / self.dt_s).round() as usize).max(1)

@@ -7,7 +7,6 @@ use crate::mujoco::{Data, MjResult};
 use crate::planner::{Bounds, Planner, RolloutPool, SamplingPlanner};
 use crate::plant::{PlantCore, Snapshot};
 use crate::scene::Scene;
-use crate::spline::Plan;
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -76,13 +75,7 @@ fn pool_rate(
         crate::scene::goal_for(&cfg.scene, 0),
     ));
     let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
-    let plan = Plan::constant(
-        start.time_s,
-        cfg.planner.knot_span_s(),
-        cfg.planner.knots,
-        cfg.planner.interpolation,
-        &start.filter,
-    );
+    let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
     let mut p = SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &plan);
     p.set_state(start);
     let t0 = Instant::now();

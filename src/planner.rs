@@ -154,13 +154,7 @@ impl RolloutPool {
             qacc_warmstart: d0.qacc_warmstart().to_vec(),
             ..Default::default()
         };
-        let plan = Plan::constant(
-            0.0,
-            pc.knot_span_s(),
-            pc.knots,
-            pc.interpolation,
-            &[0.0; KNOT_DIM],
-        );
+        let plan = pc.hold_plan(0.0, &[0.0; KNOT_DIM]);
         let shared = Arc::new(Shared {
             job: RwLock::new(Job {
                 state: template,

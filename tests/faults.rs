@@ -13,22 +13,8 @@ async fn set(s: &zenoh::Session, d: &Daemon, kv: &str) {
         key: String::new(),
         set: vec![kv.into()],
     };
-    let r = s
-        .get(d.key("params"))
-        .payload(req.encode_to_vec())
-        .timeout(Duration::from_secs(5))
-        .await
-        .unwrap();
-    let rep = proto::ParamsReply::decode(
-        &*r.recv_async()
-            .await
-            .unwrap()
-            .result()
-            .unwrap()
-            .payload()
-            .to_bytes(),
-    )
-    .unwrap();
+    let rep: proto::ParamsReply =
+        common::query(s, &d.key("params"), Some(req.encode_to_vec())).await;
     assert!(rep.ok, "{kv}: {}", rep.reason);
 }
 

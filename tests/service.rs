@@ -166,21 +166,7 @@ fn params_round_trip_and_bad_values_change_nothing() {
             serde_json::from_slice(&rep.result().unwrap().payload().to_bytes()).unwrap();
         assert_eq!(v["values_toml"], "planner.eta_max = 12.0");
         // Status.
-        let q = s
-            .get(d.key("status"))
-            .timeout(Duration::from_secs(5))
-            .await
-            .unwrap();
-        let st = proto::Status::decode(
-            &*q.recv_async()
-                .await
-                .unwrap()
-                .result()
-                .unwrap()
-                .payload()
-                .to_bytes(),
-        )
-        .unwrap();
+        let st: proto::Status = common::query(&s, &d.key("status"), None).await;
         assert_eq!(st.timing, "realtime");
         assert!(st.errors >= 5);
         s.close().await.unwrap();

@@ -105,13 +105,7 @@ fn planner_thread(
             continue;
         };
         let p = planner.get_or_insert_with(|| {
-            let plan = Plan::constant(
-                snap.time_s,
-                cur.planner.knot_span_s(),
-                cur.planner.knots,
-                cur.planner.interpolation,
-                &snap.filter,
-            );
+            let plan = cur.planner.hold_plan(snap.time_s, &snap.filter);
             SamplingPlanner::new(
                 &cur.planner,
                 pool.take().expect("pool"),
@@ -140,13 +134,7 @@ fn planner_thread(
             p.set_cost(Arc::new(task.clone()));
         }
         if reset || (changed && p.plan().knots() != cur.planner.knots) {
-            let plan = Plan::constant(
-                snap.time_s,
-                cur.planner.knot_span_s(),
-                cur.planner.knots,
-                cur.planner.interpolation,
-                &snap.filter,
-            );
+            let plan = cur.planner.hold_plan(snap.time_s, &snap.filter);
             p.reset(&plan);
         }
         last_t = snap.time_s;

@@ -137,3 +137,18 @@ pub async fn wait_state(
         }
     }
 }
+
+/// Queries `key` (optionally with a protobuf payload) and decodes the first reply as `T`.
+pub async fn query<T: Message + Default>(
+    s: &zenoh::Session,
+    key: &str,
+    payload: Option<Vec<u8>>,
+) -> T {
+    let mut g = s.get(key).timeout(Duration::from_secs(5));
+    if let Some(p) = payload {
+        g = g.payload(p);
+    }
+    let r = g.await.unwrap();
+    let reply = r.recv_async().await.unwrap();
+    T::decode(&*reply.result().unwrap().payload().to_bytes()).unwrap()
+}
