@@ -24,6 +24,15 @@ pub struct PerfReport {
     pub rollout_steps_per_s_pool: f64,
     /// Pool rollout throughput / (bare × workers).
     pub pool_efficiency: f64,
+    /// Plain `mj_step` on the planning model in `workers` threads at once, total steps/s:
+    /// what the machine's cores give together (shared caches, clocks, the hypervisor).
+    pub bare_steps_per_s_parallel: f64,
+    /// bare_steps_per_s_parallel / (bare × workers): the machine's own scaling.
+    pub machine_scaling: f64,
+    /// Pool rollout throughput / bare_steps_per_s_parallel: the pool's overhead alone.
+    pub pool_vs_parallel_bare: f64,
+    /// Where one rollout step's time goes (µs), one thread, the hold plan from the start.
+    pub step_breakdown_us: StepBreakdown,
     /// Worker threads of the pool.
     pub workers: usize,
     /// Rollouts per iteration.
@@ -32,6 +41,85 @@ pub struct PerfReport {
     pub horizon_steps: usize,
     /// Planner iterations per second at the configured N and horizon.
     pub replans_per_s: f64,
+}
+
+/// Mean time per rollout step of each part (µs).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct StepBreakdown {
+    /// `mj_step1`.
+    pub step1: f64,
+    /// Plan sampling, low-pass filter and impedance controller.
+    pub control: f64,
+    /// `mj_step2`.
+    pub step2: f64,
+    /// The cost terms.
+    pub cost: f64,
+    /// Plain `mj_step` on the same states, for comparison.
+    pub mj_step: f64,
+}
+
+fn breakdown(
+    scene: &Scene,
+    cfg: &Config,
+    start: &Snapshot,
+    seconds: f64,
+) -> MjResult<StepBreakdown> {
+    let cost = Cost::for_scenario(
+        cfg,
+        scene.index.clone(),
+        0,
+        crate::scene::goal_for(&cfg.scene, 0),
+    );
+    let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
+    let mut pipe = crate::controller::Pipeline::new(
+        &cfg.controller,
+        scene.index.clone(),
+        scene.model.nv(),
+        cfg.planner.dt_s,
+    );
+    let mut d = Data::new(&scene.model)?;
+    let mut b = StepBreakdown::default();
+    let mut n = 0u64;
+    let mut target = [0.0; crate::pose::KNOT_DIM];
+    let t0 = Instant::now();
+    let mut sink = 0.0;
+    while t0.elapsed().as_secs_f64() < seconds {
+        start.write_to(&mut d);
+        pipe.sync_filter_state(&start.filter);
+        for _ in 0..cfg.planner.horizon_steps() {
+            let a = Instant::now();
+            d.step1();
+            let bb = Instant::now();
+            plan.eval(d.time(), &mut target);
+            let t = *pipe.filter.update(&target);
+            pipe.impedance.control(&mut d, &t);
+            let c = Instant::now();
+            d.step2()?;
+            let e = Instant::now();
+            sink += cost.eval(&d);
+            let f = Instant::now();
+            b.step1 += (bb - a).as_secs_f64();
+            b.control += (c - bb).as_secs_f64();
+            b.step2 += (e - c).as_secs_f64();
+            b.cost += (f - e).as_secs_f64();
+            n += 1;
+        }
+        // The same states again with plain mj_step and the controls just computed held.
+        start.write_to(&mut d);
+        let a = Instant::now();
+        for _ in 0..cfg.planner.horizon_steps() {
+            d.step()?;
+        }
+        b.mj_step += a.elapsed().as_secs_f64();
+    }
+    std::hint::black_box(sink);
+    let k = 1e6 / n as f64;
+    b.step1 *= k;
+    b.control *= k;
+    b.step2 *= k;
+    b.cost *= k;
+    b.mj_step *= k;
+    Ok(b)
 }
 
 fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
@@ -61,35 +149,73 @@ fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
     Ok(n as f64 / t0.elapsed().as_secs_f64())
 }
 
-fn pool_rate(
-    scene: &Scene,
-    cfg: &Config,
-    start: &Snapshot,
-    threads: usize,
-    seconds: f64,
-) -> MjResult<(f64, f64)> {
-    let cost = Arc::new(Cost::for_scenario(
-        cfg,
-        scene.index.clone(),
-        0,
-        crate::scene::goal_for(&cfg.scene, 0),
-    ));
-    let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
-    let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
-    let mut p = SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &plan);
-    p.set_state(start);
-    let t0 = Instant::now();
-    let mut steps = 0u64;
-    let mut iters = 0u64;
-    while t0.elapsed().as_secs_f64() < seconds || iters < 3 {
-        steps += p.optimize().steps;
-        iters += 1;
-    }
-    let el = t0.elapsed().as_secs_f64();
-    Ok((steps as f64 / el, iters as f64 / el))
+/// `threads` copies of [`bare`] at once; total steps/s.
+fn bare_parallel(scene: &Scene, start: &Snapshot, threads: usize, seconds: f64) -> MjResult<f64> {
+    std::thread::scope(|s| {
+        let hs: Vec<_> = (0..threads)
+            .map(|_| s.spawn(|| bare(scene, start, seconds)))
+            .collect();
+        let mut total = 0.0;
+        for h in hs {
+            total += h.join().map_err(|_| {
+                crate::mujoco::MjError::Runtime("bare_parallel thread panicked".into())
+            })??;
+        }
+        Ok(total)
+    })
 }
 
-/// Measures everything in one run, `seconds` per figure.
+/// A planner on a pool of `threads` lanes, timed in slices.
+struct PoolProbe {
+    planner: SamplingPlanner,
+}
+
+impl PoolProbe {
+    fn new(scene: &Scene, cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
+        let cost = Arc::new(Cost::for_scenario(
+            cfg,
+            scene.index.clone(),
+            0,
+            crate::scene::goal_for(&cfg.scene, 0),
+        ));
+        let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
+        let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
+        let mut planner =
+            SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &plan);
+        planner.set_state(start);
+        Ok(PoolProbe { planner })
+    }
+
+    /// Rollout steps/s and iterations/s over at least `seconds` and 3 iterations.
+    fn rate(&mut self, seconds: f64) -> (f64, f64) {
+        let t0 = Instant::now();
+        let mut steps = 0u64;
+        let mut iters = 0u64;
+        while t0.elapsed().as_secs_f64() < seconds || iters < 3 {
+            steps += self.planner.optimize().steps;
+            iters += 1;
+        }
+        let el = t0.elapsed().as_secs_f64();
+        (steps as f64 / el, iters as f64 / el)
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Rounds of interleaved measurement: this machine's speed drifts by 10–20 % within a
+/// minute, so every figure is measured in short slices taken in turn, and each ratio is
+/// the median of the per-round ratios.
+const ROUNDS: usize = 7;
+
+/// Measures everything in one run, about `seconds` per figure.
 pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     let core = PlantCore::new(cfg, 0)?;
     let mut start = Snapshot::default();
@@ -97,19 +223,46 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     start.filter = current_targets(&core.data, &core.scene.index);
     let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     let workers = cfg.planner.effective_workers();
-    let bare_plan = bare(&plan_scene, &start, seconds)?;
-    let bare_plant = bare(&core.scene, &start, seconds)?;
-    let (one, _) = pool_rate(&plan_scene, cfg, &start, 1, seconds)?;
-    let (all, replans) = pool_rate(&plan_scene, cfg, &start, workers, seconds)?;
+    let slice = (seconds / ROUNDS as f64).max(0.2);
+    let mut one = PoolProbe::new(&plan_scene, cfg, &start, 1)?;
+    let mut all = PoolProbe::new(&plan_scene, cfg, &start, workers)?;
+    let mut cols: [Vec<f64>; 9] = Default::default();
+    for _ in 0..ROUNDS {
+        let b = bare(&plan_scene, &start, slice)?;
+        let bp = bare(&core.scene, &start, slice)?;
+        let par = bare_parallel(&plan_scene, &start, workers, slice)?;
+        let (w1, _) = one.rate(slice);
+        let (wa, it) = all.rate(slice);
+        let w = workers as f64;
+        for (c, v) in cols.iter_mut().zip([
+            b,
+            bp,
+            par,
+            w1,
+            wa,
+            it,
+            wa / (b * w),
+            par / (b * w),
+            wa / par,
+        ]) {
+            c.push(v);
+        }
+    }
+    let br = breakdown(&plan_scene, cfg, &start, slice)?;
+    let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.map(|mut c| median(&mut c));
     Ok(PerfReport {
-        bare_steps_per_s: bare_plan,
-        bare_steps_per_s_plant_dt: bare_plant,
-        rollout_steps_per_s_per_worker: one,
-        rollout_steps_per_s_pool: all,
-        pool_efficiency: all / (bare_plan * workers as f64),
+        bare_steps_per_s: b,
+        bare_steps_per_s_plant_dt: bp,
+        rollout_steps_per_s_per_worker: w1,
+        rollout_steps_per_s_pool: wa,
+        pool_efficiency: eff,
+        bare_steps_per_s_parallel: par,
+        machine_scaling: scal,
+        pool_vs_parallel_bare: vs_par,
+        step_breakdown_us: br,
         workers,
         rollouts: cfg.planner.rollouts,
         horizon_steps: cfg.planner.horizon_steps(),
-        replans_per_s: replans,
+        replans_per_s: it,
     })
 }

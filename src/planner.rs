@@ -124,9 +124,68 @@ struct Worker {
     go: crossbeam_channel::Sender<bool>,
 }
 
-/// Persistent rollout worker threads, each owning its own `mjData`; the model is shared.
+/// One rollout lane: its own `mjData` and controller pipeline.
+struct Lane {
+    data: Data,
+    pipe: Pipeline,
+    dt: f64,
+}
+
+impl Lane {
+    /// Takes candidates from the shared counter until the batch is exhausted.
+    fn serve(&mut self, sh: &Shared) {
+        let job = sh.job.read().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = &job.pipeline {
+            self.pipe.set_config(c, self.dt);
+        }
+        let n = sh.n.load(Ordering::Acquire);
+        loop {
+            let i = sh.next.fetch_add(1, Ordering::AcqRel);
+            if i >= n {
+                break;
+            }
+            // A panicking rollout must not take the pool down: catch it, score the
+            // candidate as diverged, count it, keep serving.
+            let inject = sh.inject_panic.swap(false, Ordering::AcqRel);
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                if inject {
+                    panic!("injected rollout-worker panic (fault.panic_worker)");
+                }
+                rollout(
+                    &mut self.data,
+                    &mut self.pipe,
+                    &job.state,
+                    &job.candidates[i],
+                    &*job.cost,
+                    sh.steps,
+                )
+            }));
+            let c = match r {
+                Ok(c) => c,
+                Err(_) => {
+                    sh.panics.fetch_add(1, Ordering::Relaxed);
+                    self.data.reset();
+                    None
+                }
+            };
+            let c = match c {
+                Some(c) if c.is_finite() => c,
+                _ => {
+                    sh.diverged.fetch_add(1, Ordering::Relaxed);
+                    DIVERGED_COST
+                }
+            };
+            sh.costs[i].store(c.to_bits(), Ordering::Release);
+        }
+    }
+}
+
+/// A rollout pool of `workers` lanes: the calling thread is lane 0 (it rolls out its share
+/// instead of waiting), lanes 1.. are persistent OS threads. Each lane owns its own
+/// `mjData`; the model is shared read-only.
 pub struct RolloutPool {
     shared: Arc<Shared>,
+    own: Lane,
     workers: Vec<Worker>,
     done_rx: crossbeam_channel::Receiver<()>,
     /// Rollout steps per candidate.
@@ -136,7 +195,8 @@ pub struct RolloutPool {
 }
 
 impl RolloutPool {
-    /// Starts `workers` threads for up to `max_candidates` candidates of `knots` knots.
+    /// Starts a pool of `workers` lanes (`workers − 1` threads) for up to
+    /// `max_candidates` candidates.
     pub fn new(
         scene: &Scene,
         cfg: &Config,
@@ -170,68 +230,31 @@ impl RolloutPool {
             n: AtomicUsize::new(0),
             steps,
         });
+        let lane = || -> crate::mujoco::MjResult<Lane> {
+            Ok(Lane {
+                data: Data::new(&scene.model)?,
+                pipe: Pipeline::new(
+                    &cfg.controller,
+                    scene.index.clone(),
+                    scene.model.nv(),
+                    pc.dt_s,
+                ),
+                dt: pc.dt_s,
+            })
+        };
+        let own = lane()?;
         let (done_tx, done_rx) = crossbeam_channel::unbounded();
         let mut ws = Vec::new();
-        for w in 0..workers.max(1) {
+        for w in 1..workers.max(1) {
             let (go_tx, go_rx) = crossbeam_channel::bounded::<bool>(1);
-            let mut data = Data::new(&scene.model)?;
-            let mut pipe = Pipeline::new(
-                &cfg.controller,
-                scene.index.clone(),
-                scene.model.nv(),
-                pc.dt_s,
-            );
+            let mut l = lane()?;
             let sh = shared.clone();
             let done = done_tx.clone();
-            let dt = pc.dt_s;
             let handle = std::thread::Builder::new()
                 .name(format!("rollout-{w}"))
                 .spawn(move || {
                     while let Ok(true) = go_rx.recv() {
-                        let job = sh.job.read().unwrap_or_else(|e| e.into_inner());
-                        if let Some(c) = &job.pipeline {
-                            pipe.set_config(c, dt);
-                        }
-                        let n = sh.n.load(Ordering::Acquire);
-                        loop {
-                            let i = sh.next.fetch_add(1, Ordering::AcqRel);
-                            if i >= n {
-                                break;
-                            }
-                            // A panicking rollout must not take the pool down: catch it,
-                            // score the candidate as diverged, count it, keep serving.
-                            let inject = sh.inject_panic.swap(false, Ordering::AcqRel);
-                            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                                if inject {
-                                    panic!("injected rollout-worker panic (fault.panic_worker)");
-                                }
-                                rollout(
-                                    &mut data,
-                                    &mut pipe,
-                                    &job.state,
-                                    &job.candidates[i],
-                                    &*job.cost,
-                                    sh.steps,
-                                )
-                            }));
-                            let c = match r {
-                                Ok(c) => c,
-                                Err(_) => {
-                                    sh.panics.fetch_add(1, Ordering::Relaxed);
-                                    data.reset();
-                                    None
-                                }
-                            };
-                            let c = match c {
-                                Some(c) if c.is_finite() => c,
-                                _ => {
-                                    sh.diverged.fetch_add(1, Ordering::Relaxed);
-                                    DIVERGED_COST
-                                }
-                            };
-                            sh.costs[i].store(c.to_bits(), Ordering::Release);
-                        }
-                        drop(job);
+                        l.serve(&sh);
                         let _ = done.send(());
                     }
                 })
@@ -245,6 +268,7 @@ impl RolloutPool {
         }
         Ok(RolloutPool {
             shared,
+            own,
             workers: ws,
             done_rx,
             horizon_steps: steps,
@@ -262,9 +286,9 @@ impl RolloutPool {
         self.shared.inject_panic.store(true, Ordering::Release);
     }
 
-    /// Number of worker threads.
+    /// Number of lanes (the calling thread and the worker threads).
     pub fn workers(&self) -> usize {
-        self.workers.len()
+        self.workers.len() + 1
     }
 
     /// Maximum candidates per batch.
@@ -273,7 +297,7 @@ impl RolloutPool {
     }
 
     /// Rolls out `n` candidates prepared by `fill` from `state`; costs into `costs`.
-    /// Returns the number of diverged rollouts.
+    /// The calling thread rolls out its share. Returns the number of diverged rollouts.
     pub fn evaluate(
         &mut self,
         state: &Snapshot,
@@ -299,6 +323,7 @@ impl RolloutPool {
         for w in &self.workers {
             let _ = w.go.send(true);
         }
+        self.own.serve(&self.shared);
         for _ in 0..self.workers.len() {
             let _ = self.done_rx.recv();
         }
