@@ -1,5 +1,7 @@
-//! Random local search over the right arm's joints for a collision-free "ready under"
-//! posture: pad below the layer edge facing up, in the branch that reaches the support point.
+//! Random local search over the right arm's joints for a collision-free posture with the pad
+//! at a target position and facing up (the near arm's "ready under" posture) or down (the
+//! far arm's "ready above" posture).
+//! Usage: cargo run --release --example ik_search -- X Y Z Q1..Q7 [NZ]   (NZ = 1 up, -1 down)
 #![allow(clippy::needless_range_loop)]
 use nalgebra::Vector3;
 use singulate::*;
@@ -12,6 +14,7 @@ fn main() {
         Vector3::new(args[0], args[1], args[2]),
         args[3..10].to_vec(),
     );
+    let facing = Vector3::z() * args.get(10).copied().unwrap_or(1.0);
     let cfg = config::Config::default();
     let s = scene::Scene::build(&cfg.scene, 0.002).unwrap();
     let mut d = mujoco::Data::new(&s.model).unwrap();
@@ -44,7 +47,7 @@ fn main() {
             })
             .count();
         (
-            (p - tp).norm() + 0.2 * (1.0 - n.dot(&Vector3::z())) + nc as f64,
+            (p - tp).norm() + 0.2 * (1.0 - n.dot(&facing)) + nc as f64,
             nc,
         )
     };

@@ -131,6 +131,7 @@ impl Agent {
                 self.planner.set_cost(Arc::new(self.cost.clone()));
                 tracing::debug!(t = self.core.data.time(), "shaping: phase 2 (carry)");
             }
+            self.planner.set_coupled(self.cost.phase >= 2);
             self.snap.fill(&self.core, 0);
             self.planner.set_state(&self.snap);
             if self.core.cfg.planner.proposals {

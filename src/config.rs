@@ -140,6 +140,7 @@ pub struct PlannerConfig {
     pub p_explore: f64,
     pub sigma_x_scale: f64,
     pub alternate_arms: bool,
+    pub couple_carry: bool,
     pub proposals: bool,
     pub eta_min: f64,
     pub eta_max: f64,

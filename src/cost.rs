@@ -241,12 +241,22 @@ impl Cost {
                 out.push(t);
             }
         } else {
+            // Carry: the near pad pushes up at its support point and the far pad presses
+            // down on the top (a clamp), held, or moved 5 cm towards the goal with the box;
+            // and both pads carried 10 cm towards the goal as they are.
             let d = self.goal - b;
-            let step = if d.norm() > 0.1 {
-                d * (0.1 / d.norm())
-            } else {
-                d
-            };
+            let clip = |v: Vector3<f64>, m: f64| if v.norm() > m { v * (m / v.norm()) } else { v };
+            let press = self.cfg.shaping.press_m;
+            let top = Vector3::new(b.x, b.y, b.z + h - press);
+            let support = self.support_point(data) + Vector3::z() * press;
+            for step in [Vector3::zeros(), clip(d, 0.05)] {
+                let mut t = current;
+                facing(far, top + step, -Vector3::z()).write(&mut t[far * POSE_DIM..]);
+                facing(self.near, support + step, Vector3::z())
+                    .write(&mut t[self.near * POSE_DIM..]);
+                out.push(t);
+            }
+            let step = clip(d, 0.1);
             let mut t = current;
             for a in 0..2 {
                 for i in 0..3 {
@@ -264,9 +274,18 @@ impl Cost {
         if !s.enabled || self.phase >= 2 {
             return false;
         }
-        let pad = sim::pad_pos(data, &self.index, self.near);
+        let idx = &*self.index;
+        let pad = sim::pad_pos(data, idx, self.near);
+        // The far pad on the box top (within the box's footprint, at most 3 cm above it),
+        // so that the carry starts from a clamp.
+        let b = sim::box_pos(data, idx, self.focus);
+        let far = sim::pad_pos(data, idx, 1 - self.near);
+        let h = idx.box_size_m / 2.0;
+        let on_top =
+            (far.x - b.x).abs() <= h && (far.y - b.y).abs() <= h && far.z - (b.z + h) <= 0.03;
         self.travel(data) >= s.switch_travel_m
             && (pad - self.support_point(data)).norm() <= s.switch_under_m
+            && on_top
     }
 
     /// Replaces weights and parameters (live tuning).

@@ -81,6 +81,7 @@ pub fn run(cfg: &Config, duration_s: f64) -> anyhow::Result<()> {
             max_plan_age_s: f64::INFINITY,
             max_ticks: Some(ticks),
             auto_reset: false,
+            lockstep: None,
         },
     )?;
     eprintln!(

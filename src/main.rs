@@ -58,7 +58,8 @@ enum Cmd {
         /// Stop after this many seconds.
         #[arg(long)]
         duration_s: Option<f64>,
-        /// Timing mode of the daemon (realtime only for now).
+        /// Timing: realtime (500 Hz against the wall clock), or lock-step on virtual time:
+        /// modeled (each replan takes its modeled compute time, reproducible) or measured.
         #[arg(long, default_value = "realtime")]
         timing: String,
     },
@@ -307,14 +308,14 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
     match cli.cmd {
         Cmd::Run { duration_s, timing } => {
             let t = timing_of(&timing)?;
-            if t != TimingMode::Realtime {
-                return Err(Failure::Usage(
-                    "the daemon runs in realtime timing; use `episode`/`bench` for lock-step modes"
-                        .into(),
-                ));
-            }
-            singulate::service::run_daemon(cfg, &cli.common.listen, &cli.common.connect, duration_s)
-                .map_err(Failure::Runtime)
+            singulate::service::run_daemon(
+                cfg,
+                t,
+                &cli.common.listen,
+                &cli.common.connect,
+                duration_s,
+            )
+            .map_err(Failure::Runtime)
         }
         Cmd::Episode {
             scenario,

@@ -17,6 +17,9 @@ use std::sync::{Arc, Mutex, RwLock};
 /// Most task proposals per iteration.
 pub const MAX_PROPOSALS: usize = 4;
 
+/// Share of the differential (squeeze) noise in carry mode, see [`SamplingPlanner::set_coupled`].
+pub const COUPLED_DIFFERENTIAL: f64 = 0.35;
+
 /// Cost given to a rollout whose simulation diverged (large but finite).
 pub const DIVERGED_COST: f64 = 1e6;
 
@@ -399,6 +402,7 @@ pub struct SamplingPlanner {
     pub lambda: f64,
     iteration: u64,
     proposals: Vec<[f64; KNOT_DIM]>,
+    coupled: bool,
     cost: Option<Arc<dyn RolloutCost>>,
     controller: Option<crate::config::ControllerConfig>,
 }
@@ -429,6 +433,7 @@ impl SamplingPlanner {
             lambda: cfg.lambda_init,
             iteration: 0,
             proposals: Vec::with_capacity(MAX_PROPOSALS),
+            coupled: false,
             cost: None,
             controller: None,
         };
@@ -470,6 +475,12 @@ impl SamplingPlanner {
             .min(MAX_PROPOSALS)
             .min(self.costs.len().saturating_sub(2));
         self.proposals.extend_from_slice(&proposals[..k]);
+    }
+
+    /// Carry mode (`planner.couple_carry`): candidates move both pads by the same
+    /// position noise. The task sets it while the box is held between the pads.
+    pub fn set_coupled(&mut self, on: bool) {
+        self.coupled = on;
     }
 
     /// Uses `cost` for the following rollouts (a new goal or new weights).
@@ -526,7 +537,8 @@ impl SamplingPlanner {
             self.wide[i] = wide;
             // With `alternate_arms`, candidate i perturbs only arm i % 2, so each sample's
             // cost difference is credited to one arm (better credit assignment).
-            let arm_only = self.cfg.alternate_arms.then_some(i % 2);
+            let coupled = self.coupled && self.cfg.couple_carry;
+            let arm_only = (self.cfg.alternate_arms && !coupled).then_some(i % 2);
             for c in 0..dim {
                 let z = rng.normal();
                 let s = if wide {
@@ -537,6 +549,19 @@ impl SamplingPlanner {
                 let arm = (c % KNOT_DIM) / POSE_DIM;
                 let on = i != 0 && arm_only.is_none_or(|a| a == arm);
                 self.noise[i * dim + c] = if on { z * s } else { 0.0 };
+            }
+            if coupled {
+                // Both pads translate mostly together (the box is held between them): the
+                // left pad's draw becomes a common move c and the right pad's a differential
+                // d; left = c + k d, right = c − k d (rotations stay independent).
+                for kn in 0..dim / KNOT_DIM {
+                    let at = i * dim + kn * KNOT_DIM;
+                    for j in 0..3 {
+                        let (c, d) = (self.noise[at + j], self.noise[at + POSE_DIM + j]);
+                        self.noise[at + j] = c + COUPLED_DIFFERENTIAL * d;
+                        self.noise[at + POSE_DIM + j] = c - COUPLED_DIFFERENTIAL * d;
+                    }
+                }
             }
         }
     }

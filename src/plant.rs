@@ -580,6 +580,12 @@ pub struct RealtimeOptions {
     pub max_ticks: Option<u64>,
     /// Start the next scenario automatically when an episode ends.
     pub auto_reset: bool,
+    /// Lock-step (virtual time, `measured`/`modeled` timing): instead of following the
+    /// wall clock, the plant publishes a snapshot to the planner and waits; the planner
+    /// answers on this channel with the replan's compute time c (s) after storing the
+    /// plan; the plant then runs c of simulated time on the previous plan, switches to the
+    /// new one and publishes the next snapshot. The same rule as `episode`/`bench`.
+    pub lockstep: Option<Receiver<f64>>,
 }
 
 /// Runs `core` on a dedicated OS thread at the configured rate against the wall clock.
@@ -604,9 +610,36 @@ pub fn spawn_realtime(
             let mut deadline = start;
             let mut tick: u64 = 0;
             let mut holding = false;
-            while !stop2.load(Ordering::Relaxed) {
+            // Lock-step: the plan in use, and the ticks still owed to it before switching.
+            let mut active = plans.current.load_full();
+            let mut owed: u64 = 0;
+            let dt = core.cfg.scene.timestep_s;
+            'ticks: while !stop2.load(Ordering::Relaxed) {
                 if opts.max_ticks.is_some_and(|m| tick >= m) {
                     break;
+                }
+                if let Some(rx) = &opts.lockstep {
+                    if owed == 0 {
+                        if tick > 0 {
+                            active = plans.current.load_full();
+                        }
+                        planner_link.publish(&core, tick, active.0, 0.0);
+                        loop {
+                            match rx.recv_timeout(Duration::from_millis(50)) {
+                                Ok(c) => {
+                                    owed = ((c / dt).round() as u64).max(1);
+                                    break;
+                                }
+                                Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
+                                    if stop2.load(Ordering::Relaxed) {
+                                        break 'ticks;
+                                    }
+                                }
+                                Err(_) => break 'ticks,
+                            }
+                        }
+                    }
+                    owed -= 1;
                 }
                 // Commands: applied between physics steps, never written from other threads.
                 while let Ok(s) = commands.try_recv() {
@@ -625,7 +658,10 @@ pub fn spawn_realtime(
                         }
                     }
                 }
-                let guard = plans.current.load();
+                let guard = match opts.lockstep {
+                    Some(_) => arc_swap::Guard::from_inner(active.clone()),
+                    None => plans.current.load(),
+                };
                 let (seq, t_plan, ref plan) = **guard;
                 let age = (core.data.time() - t_plan).max(0.0);
                 stats2
@@ -666,11 +702,17 @@ pub fn spawn_realtime(
                 drop(guard);
                 tick += 1;
                 stats2.ticks.store(tick, Ordering::Relaxed);
-                planner_link.publish(&core, tick, seq, age);
+                if opts.lockstep.is_none() {
+                    planner_link.publish(&core, tick, seq, age);
+                }
                 if let Some(l) = &state_link {
                     if tick.is_multiple_of(opts.state_every) {
                         l.publish(&core, tick, seq, age);
                     }
+                }
+                if opts.lockstep.is_some() {
+                    // Virtual time: no deadlines, no lateness.
+                    continue;
                 }
                 // Deadline scheduling.
                 deadline += opts.period;

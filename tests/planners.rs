@@ -222,6 +222,52 @@ fn mixture_uses_the_wide_gaussian_for_about_p_explore_of_the_samples() {
     assert!((frac - 0.25).abs() < 0.04, "wide share {frac}");
 }
 
+/// Correlation of the left and right pads' position noise (y, z) over the candidates of
+/// the last iteration.
+fn pad_noise_correlation(s: &Setup, base: &Plan) -> f64 {
+    let (mut lr, mut ll, mut rr) = (0.0, 0.0, 0.0);
+    for i in 1..s.planner.rollouts() {
+        s.planner.pool().with_candidate(i, |c| {
+            for k in 0..c.knots() {
+                for j in 1..3 {
+                    let at = k * KNOT_DIM + j;
+                    let l = c.values[at] - base.values[at];
+                    let r = c.values[at + POSE_DIM] - base.values[at + POSE_DIM];
+                    lr += l * r;
+                    ll += l * l;
+                    rr += r * r;
+                }
+            }
+        });
+    }
+    lr / (ll * rr).sqrt().max(1e-300)
+}
+
+#[test]
+fn carry_mode_moves_both_pads_together() {
+    let mut cfg = small_cfg(PlannerKind::Mppi);
+    cfg.planner.rollouts = 40;
+    cfg.planner.horizon_s = 0.02;
+    let mut s = setup(&cfg, 1);
+    let base = s.planner.plan().clone();
+    s.planner.optimize();
+    // One arm per candidate: the pads' noise never overlaps.
+    assert_eq!(pad_noise_correlation(&s, &base), 0.0);
+    let mut s = setup(&cfg, 1);
+    s.planner.set_coupled(true);
+    s.planner.optimize();
+    // Common move c and differential d: corr = (1 − k²)/(1 + k²) ≈ 0.78 for k = 0.35.
+    let corr = pad_noise_correlation(&s, &base);
+    assert!((0.6..0.92).contains(&corr), "correlation {corr}");
+    cfg.planner.couple_carry = false;
+    cfg.planner.alternate_arms = false;
+    let mut s = setup(&cfg, 1);
+    s.planner.set_coupled(true);
+    s.planner.optimize();
+    let corr = pad_noise_correlation(&s, &base);
+    assert!(corr.abs() < 0.25, "independent arms: correlation {corr}");
+}
+
 #[test]
 fn same_seed_gives_the_same_plan_with_one_or_two_workers() {
     let cfg = small_cfg(PlannerKind::Mppi);

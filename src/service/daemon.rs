@@ -4,7 +4,7 @@
 
 use super::{codec, zenoh_config, Keys};
 use crate::agent::hold_plan;
-use crate::config::Config;
+use crate::config::{Config, TimingMode};
 use crate::cost::Cost;
 use crate::planner::{Bounds, Planner, RolloutPool, SamplingPlanner};
 use crate::plant::{
@@ -22,8 +22,12 @@ use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
 
 /// Runs the daemon until SIGINT/SIGTERM or `duration_s`.
+/// `timing`: `realtime` (the plant follows the wall clock at 500 Hz) or a lock-step mode,
+/// `modeled` or `measured` (virtual time: the plant advances by each replan's modeled or
+/// measured compute time, as in `episode` and `bench`).
 pub fn run_daemon(
     cfg: Config,
+    timing: TimingMode,
     listen: &[String],
     connect: &[String],
     duration_s: Option<f64>,
@@ -33,7 +37,13 @@ pub fn run_daemon(
         .enable_all()
         .build()
         .context("tokio runtime")?;
-    rt.block_on(daemon(cfg, listen.to_vec(), connect.to_vec(), duration_s))
+    rt.block_on(daemon(
+        cfg,
+        timing,
+        listen.to_vec(),
+        connect.to_vec(),
+        duration_s,
+    ))
 }
 
 struct PlanInfo {
@@ -71,10 +81,13 @@ fn planner_thread(
     stop: Arc<AtomicBool>,
     stats: Arc<PlannerStats>,
     faults: Sender<String>,
+    timing: TimingMode,
+    lockstep: Option<Sender<f64>>,
 ) -> anyhow::Result<()> {
     let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
-    // planner.workers = 0: leave one core to the 500 Hz plant thread in the daemon.
-    let workers = if cfg.planner.workers == 0 {
+    // planner.workers = 0: leave one core to the 500 Hz plant thread in realtime; in
+    // lock-step the plant waits while the planner runs, so the planner takes every core.
+    let workers = if cfg.planner.workers == 0 && timing == TimingMode::Realtime {
         (cfg.planner.effective_workers().saturating_sub(1)).max(1)
     } else {
         cfg.planner.workers
@@ -140,6 +153,7 @@ fn planner_thread(
         last_t = snap.time_s;
         last_scenario = snap.scenario;
         last_goal = snap.goal;
+        p.set_coupled(task.phase >= 2);
         p.set_state(&snap);
         if cur.planner.proposals {
             p.set_proposals(&task.proposals(&scratch));
@@ -166,9 +180,20 @@ fn planner_thread(
         while Instant::now() < stall_until && !stop.load(Ordering::Relaxed) {
             std::thread::sleep(Duration::from_millis(20).min(stall_until - Instant::now()));
         }
-        let compute_s = t0.elapsed().as_secs_f64();
+        let compute_s = match timing {
+            // Modeled like `episode`/`bench`: the compute time of all the machine's cores.
+            TimingMode::Modeled => {
+                crate::agent::modeled_compute_s(&cur, p.rollouts(), cur.planner.effective_workers())
+            }
+            TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
+        };
         seq += 1;
         slot.store(seq, snap.time_s, p.plan().clone());
+        if let Some(tx) = &lockstep {
+            if tx.send(compute_s).is_err() {
+                break;
+            }
+        }
         stats.replans.fetch_add(1, Ordering::Relaxed);
         stats.steps.fetch_add(rep.steps, Ordering::Relaxed);
         if let Ok(mut l) = stats.latency.lock() {
@@ -262,6 +287,7 @@ fn pad_poses(
 
 async fn daemon(
     cfg: Config,
+    timing: TimingMode,
     listen: Vec<String>,
     connect: Vec<String>,
     duration_s: Option<f64>,
@@ -293,6 +319,13 @@ async fn daemon(
     let planner_link = SnapshotLink::new(4, &tmpl);
     let state_link = SnapshotLink::new(4, &tmpl);
     let state_every = ((cfg.plant.rate_hz / cfg.zenoh.state_rate_hz).round() as u64).max(1);
+    let (lock_tx, lock_rx) = match timing {
+        TimingMode::Realtime => (None, None),
+        _ => {
+            let (tx, rx) = crossbeam_channel::bounded::<f64>(1);
+            (Some(tx), Some(rx))
+        }
+    };
     let rt = plant::spawn_realtime(
         core,
         slot.clone(),
@@ -307,6 +340,7 @@ async fn daemon(
             max_plan_age_s: cfg.plant.max_plan_age_s,
             max_ticks: None,
             auto_reset: cfg.episode.auto_reset,
+            lockstep: lock_rx,
         },
     )?;
 
@@ -328,9 +362,9 @@ async fn daemon(
         std::thread::Builder::new()
             .name("planner".into())
             .spawn(move || {
-                if let Err(e) =
-                    planner_thread(cfg, slot, link, param_rx, plan_tx, stop, stats, faults)
-                {
+                if let Err(e) = planner_thread(
+                    cfg, slot, link, param_rx, plan_tx, stop, stats, faults, timing, lock_tx,
+                ) {
                     tracing::error!("planner thread failed: {e:#}");
                 }
             })?
@@ -537,7 +571,7 @@ async fn daemon(
             r = q_status.recv_async() => if let Ok(q) = r {
                 let json = q.encoding().is_some_and(|e| *e == Encoding::APPLICATION_JSON) || json_out;
                 let m = proto::Status {
-                    version: env!("CARGO_PKG_VERSION").into(), uptime_s: started.elapsed().as_secs_f64(), timing: "realtime".into(),
+                    version: env!("CARGO_PKG_VERSION").into(), uptime_s: started.elapsed().as_secs_f64(), timing: timing.as_str().into(),
                     planner: live.planner.kind.as_str().into(), scenario: scenario as u32, episodes: n_episodes,
                     replans: pstats.replans.load(Ordering::Relaxed), commands: n_cmds, errors: n_errors, rollouts: live.planner.rollouts as u32,
                 };
