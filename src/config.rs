@@ -222,6 +222,7 @@ pub struct ShapingConfig {
     pub phase2_tilt: f64,
     pub switch_travel_m: f64,
     pub switch_under_m: f64,
+    pub under_gap_m: f64,
     pub press_m: f64,
     pub drag_m: f64,
 }
@@ -666,6 +667,7 @@ impl Config {
             ("phase2_tilt", sh.phase2_tilt, 1e4),
             ("switch_travel_m", sh.switch_travel_m, 0.5),
             ("switch_under_m", sh.switch_under_m, 0.5),
+            ("under_gap_m", sh.under_gap_m, 0.2),
             ("press_m", sh.press_m, 0.1),
             ("drag_m", sh.drag_m, 0.2),
         ] {

@@ -110,6 +110,11 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
     ]
 }
 
+/// The box's up axis (world) for orientation `q`.
+fn q_up(q: nalgebra::UnitQuaternion<f64>) -> Vector3<f64> {
+    q * Vector3::z()
+}
+
 /// Distance from `p` to the surface of an axis-aligned-in-its-frame box (0 inside).
 fn box_distance(
     p: &Vector3<f64>,
@@ -172,7 +177,9 @@ impl Cost {
         (sim::box_pos(data, &self.index, self.focus) - self.rest[self.focus]).y * self.out_sign
     }
 
-    /// The near pad's support point: just below the overhanging bottom of the focus box.
+    /// The near pad's support point: below the overhanging bottom of the focus box,
+    /// shifted outward to clear the pallet; `cost.shaping.under_gap_m` below it while
+    /// dragging (phase 1), touching it while carrying (phase 2).
     pub fn support_point(&self, data: &Data) -> Vector3<f64> {
         let b = sim::box_pos(data, &self.index, self.focus);
         let q = sim::box_quat(data, &self.index, self.focus);
@@ -180,7 +187,14 @@ impl Cost {
         let pad_half = 0.05;
         let y = (self.pallet_edge + self.out_sign * (pad_half + 0.005)) - b.y;
         // In the box frame: below the bottom face, shifted outward in y to clear the pallet.
-        let local = Vector3::new(0.0, (q.inverse() * Vector3::new(0.0, y, 0.0)).y, -h - 0.005);
+        // Below the bottom while dragging; touching it while carrying.
+        let wait = if self.phase >= 2 {
+            0.0
+        } else {
+            self.cfg.shaping.under_gap_m
+        };
+        let gap = wait + 0.005; // + half the pad's thickness
+        let local = Vector3::new(0.0, (q.inverse() * Vector3::new(0.0, y, 0.0)).y, -h - gap);
         b + q * local
     }
 
@@ -248,7 +262,8 @@ impl Cost {
             let clip = |v: Vector3<f64>, m: f64| if v.norm() > m { v * (m / v.norm()) } else { v };
             let press = self.cfg.shaping.press_m;
             let top = Vector3::new(b.x, b.y, b.z + h - press);
-            let support = self.support_point(data) + Vector3::z() * press;
+            let support =
+                self.support_point(data) + q_up(sim::box_quat(data, idx, self.focus)) * press;
             for step in [Vector3::zeros(), clip(d, 0.05)] {
                 let mut t = current;
                 facing(far, top + step, -Vector3::z()).write(&mut t[far * POSE_DIM..]);
