@@ -125,6 +125,7 @@ impl Agent {
         let wall = Instant::now();
         let dt = self.core.cfg.scene.timestep_s;
         let n = self.planner.rollouts();
+        let mut holding = false;
         loop {
             if self.cost.should_switch(&self.core.data) {
                 self.cost.set_phase(2);
@@ -132,6 +133,12 @@ impl Agent {
                 tracing::debug!(t = self.core.data.time(), "shaping: phase 2 (carry)");
             }
             self.planner.set_coupled(self.cost.phase >= 2);
+            holding = self.cost.holding(
+                &self.core.data,
+                holding,
+                self.core.cfg.episode.goal_tolerance_m,
+            );
+            self.planner.set_holding(holding);
             self.snap.fill(&self.core, 0);
             self.planner.set_state(&self.snap);
             if self.core.cfg.planner.proposals {

@@ -141,6 +141,7 @@ pub struct PlannerConfig {
     pub sigma_x_scale: f64,
     pub alternate_arms: bool,
     pub couple_carry: bool,
+    pub hold_sigma_scale: f64,
     pub proposals: bool,
     pub eta_min: f64,
     pub eta_max: f64,
@@ -220,6 +221,7 @@ pub struct ShapingConfig {
     pub tilt: f64,
     pub phase2_bring: f64,
     pub phase2_tilt: f64,
+    pub phase2_under: f64,
     pub switch_travel_m: f64,
     pub switch_under_m: f64,
     pub under_gap_m: f64,
@@ -644,6 +646,7 @@ impl Config {
         range("planner.lambda_increase", p.lambda_increase, 1.001, 100.0)?;
         range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
         range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
+        range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
         range("planner.workers", p.workers as f64, 0.0, 256.0)?;
 
         let c = &self.cost;
@@ -665,6 +668,7 @@ impl Config {
             ("tilt", sh.tilt, 1e4),
             ("phase2_bring", sh.phase2_bring, 1e4),
             ("phase2_tilt", sh.phase2_tilt, 1e4),
+            ("phase2_under", sh.phase2_under, 1e4),
             ("switch_travel_m", sh.switch_travel_m, 0.5),
             ("switch_under_m", sh.switch_under_m, 0.5),
             ("under_gap_m", sh.under_gap_m, 0.2),

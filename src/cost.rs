@@ -105,7 +105,7 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
         w.careful,
         w.pallet,
         if p2 { 0.0 } else { on * s.overhang },
-        on * s.under,
+        on * if p2 { s.phase2_under } else { s.under },
         on * if p2 { s.phase2_tilt } else { s.tilt },
     ]
 }
@@ -281,6 +281,13 @@ impl Cost {
             out.push(t);
         }
         out
+    }
+
+    /// Hold hysteresis: whether the focus box counts as held at the goal, given whether it
+    /// did at the last replan (in within `tolerance_m`, out beyond twice that).
+    pub fn holding(&self, data: &Data, was: bool, tolerance_m: f64) -> bool {
+        let d = (sim::box_pos(data, &self.index, self.focus) - self.goal).norm();
+        d <= tolerance_m || (was && d <= 2.0 * tolerance_m)
     }
 
     /// Whether the plant state satisfies the phase-2 switch (shaping on, still phase 1).

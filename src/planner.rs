@@ -403,6 +403,7 @@ pub struct SamplingPlanner {
     iteration: u64,
     proposals: Vec<[f64; KNOT_DIM]>,
     coupled: bool,
+    holding: bool,
     cost: Option<Arc<dyn RolloutCost>>,
     controller: Option<crate::config::ControllerConfig>,
 }
@@ -434,6 +435,7 @@ impl SamplingPlanner {
             iteration: 0,
             proposals: Vec::with_capacity(MAX_PROPOSALS),
             coupled: false,
+            holding: false,
             cost: None,
             controller: None,
         };
@@ -481,6 +483,12 @@ impl SamplingPlanner {
     /// position noise. The task sets it while the box is held between the pads.
     pub fn set_coupled(&mut self, on: bool) {
         self.coupled = on;
+    }
+
+    /// Hold mode (`planner.hold_sigma_scale`): every noise std is scaled down while the
+    /// task holds the box at the goal.
+    pub fn set_holding(&mut self, on: bool) {
+        self.holding = on;
     }
 
     /// Uses `cost` for the following rollouts (a new goal or new weights).
@@ -532,6 +540,11 @@ impl SamplingPlanner {
         let n = self.costs.len();
         let dim = self.nominal.knots() * KNOT_DIM;
         let mut rng = Rng::new(self.cfg.seed, self.iteration);
+        let scale = if self.holding {
+            self.cfg.hold_sigma_scale
+        } else {
+            1.0
+        };
         for i in 0..n {
             let wide = i > 0 && rng.uniform() < self.cfg.p_explore;
             self.wide[i] = wide;
@@ -548,7 +561,7 @@ impl SamplingPlanner {
                 };
                 let arm = (c % KNOT_DIM) / POSE_DIM;
                 let on = i != 0 && arm_only.is_none_or(|a| a == arm);
-                self.noise[i * dim + c] = if on { z * s } else { 0.0 };
+                self.noise[i * dim + c] = if on { z * s * scale } else { 0.0 };
             }
             if coupled {
                 // Both pads translate mostly together (the box is held between them): the

@@ -108,6 +108,7 @@ fn planner_thread(
     let mut scratch = crate::mujoco::Data::new(&scene.model)?;
     let mut seq = 0u64;
     let mut last_panics = 0usize;
+    let mut holding = false;
     while !stop.load(Ordering::Relaxed) {
         let mut changed = false;
         while let Ok(c) = params.try_recv() {
@@ -154,6 +155,8 @@ fn planner_thread(
         last_scenario = snap.scenario;
         last_goal = snap.goal;
         p.set_coupled(task.phase >= 2);
+        holding = !reset && task.holding(&scratch, holding, cur.episode.goal_tolerance_m);
+        p.set_holding(holding);
         p.set_state(&snap);
         if cur.planner.proposals {
             p.set_proposals(&task.proposals(&scratch));
