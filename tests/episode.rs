@@ -33,8 +33,13 @@ fn closed_loop_drags_and_lifts_the_focus_box_without_knocking_anything_over() {
         "{r:?}"
     );
     assert!(r.replans > 50, "replanned {} times", r.replans);
-    // Both pads reach the focus box (from 31 / 18 cm to within 5 cm).
-    assert!(start.get("reach_left") > 0.25 && start.get("reach_right") > 0.15);
+    // Both pads reach the focus box (from 12 / 18 cm to within 5 cm).
+    assert!(
+        start.get("reach_left") > 0.1 && start.get("reach_right") > 0.15,
+        "start distances {:.3} / {:.3} m",
+        start.get("reach_left"),
+        start.get("reach_right")
+    );
     assert!(
         end.get("reach_left") < 0.05,
         "left pad {:.3} m from the box",

@@ -33,10 +33,11 @@ impl Daemon {
             format!("zenoh.prefix=\"{prefix}\""),
             "--set".into(),
             "zenoh.config=\"/nonexistent\"".into(),
-            "--duration-s".into(),
-            "120".into(),
             "-q".into(),
         ];
+        if !extra.contains(&"--duration-s") {
+            args.extend(["--duration-s".into(), "120".into()]);
+        }
         args.extend(extra.iter().map(|s| s.to_string()));
         let child = Command::new(env!("CARGO_BIN_EXE_singulate"))
             .args(&args)
