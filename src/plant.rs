@@ -663,14 +663,20 @@ pub fn spawn_realtime(
                     None => plans.current.load(),
                 };
                 let (seq, t_plan, ref plan) = **guard;
-                let age = (core.data.time() - t_plan).max(0.0);
+                let raw_age = core.data.time() - t_plan;
+                let age = raw_age.max(0.0);
                 stats2
                     .plan_age_ns
                     .store((age * 1e9) as u64, Ordering::Relaxed);
-                let use_plan = age <= opts.max_plan_age_s;
+                // A plan from before an episode reset lies in the future of the new
+                // episode's clock: it is not followed either (the pads hold still until a
+                // plan for the new episode arrives).
+                let use_plan = raw_age >= -1e-9 && age <= opts.max_plan_age_s;
                 if use_plan == holding {
                     holding = !use_plan;
-                    let msg = if holding {
+                    let msg = if holding && raw_age < 0.0 {
+                        format!("plan {seq} predates the episode reset: holding the pads still")
+                    } else if holding {
                         format!(
                             "plan {seq} is {age:.3} s old (> plant.max_plan_age_s {}): holding the pads still",
                             opts.max_plan_age_s
