@@ -60,6 +60,15 @@ fn a_client_goal_moves_the_box_to_it() {
             st.boxes[SCENARIO].pos
         );
         let reached_s = st.episode_s;
+        // Let the hold settle (the box enters the tolerance still moving).
+        let st = wait_state(&states, Duration::from_secs(120), |st| {
+            st.episode_s >= reached_s + 1.5
+        })
+        .await;
+        assert!(
+            dist(&st.boxes[SCENARIO].pos, &old_goal) < tol,
+            "the box was not held at the default goal"
+        );
         // Phase 2: a new goal 8 cm above where the box is now; to get within the tolerance
         // (5 cm) of it the box must be carried at least 3 cm further.
         let at_send = st.boxes[SCENARIO].pos.clone();
