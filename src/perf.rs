@@ -33,6 +33,15 @@ pub struct PerfReport {
     pub pool_vs_parallel_bare: f64,
     /// Where one rollout step's time goes (µs), one thread, the hold plan from the start.
     pub step_breakdown_us: StepBreakdown,
+    /// Plain `mj_step` replaying the planner's own candidates (their recorded controls, from
+    /// the same start state), 1 thread: bare physics on exactly the states rollouts visit.
+    pub bare_steps_per_s_same_states: f64,
+    /// Rollouts of the same candidates (controller + cost), 1 thread.
+    pub rollout_steps_per_s_same_states: f64,
+    /// rollout_steps_per_s_same_states / bare_steps_per_s_same_states: our overhead alone.
+    pub rollout_vs_bare_same_states: f64,
+    /// rollout_steps_per_s_pool / (bare_steps_per_s_same_states × workers).
+    pub pool_efficiency_same_states: f64,
     /// Worker threads of the pool.
     pub workers: usize,
     /// Rollouts per iteration.
@@ -149,6 +158,74 @@ fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
     Ok(n as f64 / t0.elapsed().as_secs_f64())
 }
 
+/// The candidates of `probe`'s last iteration (the pool measured above), rolled out (timed) and replayed with
+/// plain `mj_step` from their recorded controls (timed), in turns; (bare, rollout) steps/s.
+fn same_states(
+    scene: &Scene,
+    cfg: &Config,
+    start: &Snapshot,
+    probe: &PoolProbe,
+    seconds: f64,
+) -> MjResult<(f64, f64)> {
+    let n = probe.planner.rollouts();
+    let plans: Vec<crate::spline::Plan> = (0..n)
+        .map(|i| probe.planner.pool().with_candidate(i, |c| c.clone()))
+        .collect();
+    let cost = Cost::for_scenario(
+        cfg,
+        scene.index.clone(),
+        0,
+        crate::scene::goal_for(&cfg.scene, 0),
+    );
+    let steps = cfg.planner.horizon_steps();
+    let mut d = Data::new(&scene.model)?;
+    let mut pipe = crate::controller::Pipeline::new(
+        &cfg.controller,
+        scene.index.clone(),
+        scene.model.nv(),
+        cfg.planner.dt_s,
+    );
+    let nu = d.ctrl().len();
+    let mut ctrls = vec![0.0; n * steps * nu];
+    for (i, p) in plans.iter().enumerate() {
+        start.write_to(&mut d);
+        d.ctrl_mut().fill(0.0);
+        pipe.sync_filter_state(&start.filter);
+        for k in 0..steps {
+            if pipe.step(&mut d, p).is_err() {
+                break;
+            }
+            ctrls[(i * steps + k) * nu..][..nu].copy_from_slice(d.ctrl());
+        }
+    }
+    let (mut t_bare, mut t_roll, mut n_steps) = (0.0, 0.0, 0u64);
+    let t0 = Instant::now();
+    let mut sink = 0.0;
+    while t0.elapsed().as_secs_f64() < seconds || n_steps == 0 {
+        let a = Instant::now();
+        for p in &plans {
+            sink +=
+                crate::planner::rollout(&mut d, &mut pipe, start, p, &cost, steps).unwrap_or(0.0);
+        }
+        t_roll += a.elapsed().as_secs_f64();
+        let a = Instant::now();
+        for i in 0..n {
+            start.write_to(&mut d);
+            for k in 0..steps {
+                d.ctrl_mut()
+                    .copy_from_slice(&ctrls[(i * steps + k) * nu..][..nu]);
+                if d.step().is_err() {
+                    break;
+                }
+            }
+        }
+        t_bare += a.elapsed().as_secs_f64();
+        n_steps += (n * steps) as u64;
+    }
+    std::hint::black_box(sink);
+    Ok((n_steps as f64 / t_bare, n_steps as f64 / t_roll))
+}
+
 /// `threads` copies of [`bare`] at once; total steps/s.
 fn bare_parallel(scene: &Scene, start: &Snapshot, threads: usize, seconds: f64) -> MjResult<f64> {
     std::thread::scope(|s| {
@@ -249,6 +326,7 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         }
     }
     let br = breakdown(&plan_scene, cfg, &start, slice)?;
+    let (same_bare, same_roll) = same_states(&plan_scene, cfg, &start, &all, seconds)?;
     let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.map(|mut c| median(&mut c));
     Ok(PerfReport {
         bare_steps_per_s: b,
@@ -260,6 +338,10 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         machine_scaling: scal,
         pool_vs_parallel_bare: vs_par,
         step_breakdown_us: br,
+        bare_steps_per_s_same_states: same_bare,
+        rollout_steps_per_s_same_states: same_roll,
+        rollout_vs_bare_same_states: same_roll / same_bare,
+        pool_efficiency_same_states: wa / (same_bare * workers as f64),
         workers,
         rollouts: cfg.planner.rollouts,
         horizon_steps: cfg.planner.horizon_steps(),
