@@ -269,14 +269,16 @@ fn malformed_payloads_are_reported_and_the_daemon_keeps_publishing() {
             reasons.iter().any(|r| r.contains("nonexistent")),
             "{reasons:?}"
         );
-        // Still publishing at rate.
+        // Still publishing: at least 60 % of the configured 100 Hz over the next second (a
+        // hung or crashed daemon gives none; this 2-core machine's hypervisor has been seen
+        // to steal a quarter of a half-second window).
         let t0 = Instant::now();
         let mut k = 0;
-        while t0.elapsed() < Duration::from_millis(500) {
+        while t0.elapsed() < Duration::from_secs(1) {
             next_state(&states, Instant::now() + Duration::from_secs(2)).await;
             k += 1;
         }
-        assert!(k >= 40, "{k} states in 0.5 s after the bad input");
+        assert!(k >= 60, "{k} states in 1 s after the bad input");
         s.close().await.unwrap();
     });
 }

@@ -437,6 +437,34 @@ async fn daemon(
         }};
     }
 
+    // One path for every command: count it, give it an id if it has none, queue it to the
+    // plant thread (applied between physics steps), and say so if the queue is full.
+    macro_rules! enqueue {
+        ($key:expr, $id:expr, $cmd:expr) => {{
+            n_cmds += 1;
+            let id = if $id == 0 {
+                next_id += 1;
+                next_id
+            } else {
+                $id
+            };
+            if cmd_tx
+                .try_send(Stamped {
+                    id,
+                    cmd: $cmd,
+                    received: Instant::now(),
+                })
+                .is_err()
+            {
+                report_error!(
+                    $key,
+                    "command queue full (the plant is behind): command dropped".to_string(),
+                    id
+                );
+            }
+        }};
+    }
+
     loop {
         tokio::select! {
             _ = tokio::signal::ctrl_c() => { tracing::info!("SIGINT: shutting down"); break; }
@@ -505,14 +533,14 @@ async fn daemon(
             r = sub_goal.recv_async() => if let Ok(s) = r {
                 let json = *s.encoding() == Encoding::APPLICATION_JSON;
                 match codec::decode::<proto::Goal>(&s.payload().to_bytes(), json).and_then(|m| codec::goal(&m).map(|c| (m.id, c))) {
-                    Ok((id, c)) => { n_cmds += 1; let id = if id == 0 { next_id += 1; next_id } else { id }; let _ = cmd_tx.try_send(Stamped { id, cmd: c, received: Instant::now() }); }
+                    Ok((id, c)) => enqueue!(keys.goal, id, c),
                     Err(e) => report_error!(keys.goal, e, 0),
                 }
             },
             r = sub_perturb.recv_async() => if let Ok(s) = r {
                 let json = *s.encoding() == Encoding::APPLICATION_JSON;
                 match codec::decode::<proto::Perturb>(&s.payload().to_bytes(), json).and_then(|m| codec::perturb(&m, &model, &index).map(|c| (m.id, c))) {
-                    Ok((id, c)) => { n_cmds += 1; let id = if id == 0 { next_id += 1; next_id } else { id }; let _ = cmd_tx.try_send(Stamped { id, cmd: c, received: Instant::now() }); }
+                    Ok((id, c)) => enqueue!(keys.perturb, id, c),
                     Err(e) => report_error!(keys.perturb, e, 0),
                 }
             },
@@ -520,10 +548,8 @@ async fn daemon(
                 let json = *s.encoding() == Encoding::APPLICATION_JSON;
                 match codec::decode::<proto::Reset>(&s.payload().to_bytes(), json).and_then(|m| codec::reset(&m, nbox, scenario).map(|c| (m.id, m.seed, c))) {
                     Ok((id, seed, c)) => {
-                        n_cmds += 1;
                         if let Some(seed) = seed { live.planner.seed = seed; let _ = param_tx.send(live.clone()); }
-                        let id = if id == 0 { next_id += 1; next_id } else { id };
-                        let _ = cmd_tx.try_send(Stamped { id, cmd: c, received: Instant::now() });
+                        enqueue!(keys.reset, id, c);
                     }
                     Err(e) => report_error!(keys.reset, e, 0),
                 }
