@@ -110,11 +110,6 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
     ]
 }
 
-/// The box's up axis (world) for orientation `q`.
-fn q_up(q: nalgebra::UnitQuaternion<f64>) -> Vector3<f64> {
-    q * Vector3::z()
-}
-
 /// Distance from `p` to the surface of an axis-aligned-in-its-frame box (0 inside).
 fn box_distance(
     p: &Vector3<f64>,
@@ -262,8 +257,8 @@ impl Cost {
             let clip = |v: Vector3<f64>, m: f64| if v.norm() > m { v * (m / v.norm()) } else { v };
             let press = self.cfg.shaping.press_m;
             let top = Vector3::new(b.x, b.y, b.z + h - press);
-            let support =
-                self.support_point(data) + q_up(sim::box_quat(data, idx, self.focus)) * press;
+            let support = self.support_point(data)
+                + (sim::box_quat(data, idx, self.focus) * Vector3::z()) * press;
             for step in [Vector3::zeros(), clip(d, 0.05)] {
                 let mut t = current;
                 facing(far, top + step, -Vector3::z()).write(&mut t[far * POSE_DIM..]);

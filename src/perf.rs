@@ -52,6 +52,16 @@ pub struct PerfReport {
     pub replans_per_s: f64,
 }
 
+/// The task every figure is measured on: scenario 0 with its default goal.
+fn task_cost(scene: &Scene, cfg: &Config) -> Cost {
+    Cost::for_scenario(
+        cfg,
+        scene.index.clone(),
+        0,
+        crate::scene::goal_for(&cfg.scene, 0),
+    )
+}
+
 /// Mean time per rollout step of each part (µs).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct StepBreakdown {
@@ -73,12 +83,7 @@ fn breakdown(
     start: &Snapshot,
     seconds: f64,
 ) -> MjResult<StepBreakdown> {
-    let cost = Cost::for_scenario(
-        cfg,
-        scene.index.clone(),
-        0,
-        crate::scene::goal_for(&cfg.scene, 0),
-    );
+    let cost = task_cost(scene, cfg);
     let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
     let mut pipe = crate::controller::Pipeline::new(
         &cfg.controller,
@@ -171,12 +176,7 @@ fn same_states(
     let plans: Vec<crate::spline::Plan> = (0..n)
         .map(|i| probe.planner.pool().with_candidate(i, |c| c.clone()))
         .collect();
-    let cost = Cost::for_scenario(
-        cfg,
-        scene.index.clone(),
-        0,
-        crate::scene::goal_for(&cfg.scene, 0),
-    );
+    let cost = task_cost(scene, cfg);
     let steps = cfg.planner.horizon_steps();
     let mut d = Data::new(&scene.model)?;
     let mut pipe = crate::controller::Pipeline::new(
@@ -249,12 +249,7 @@ struct PoolProbe {
 
 impl PoolProbe {
     fn new(scene: &Scene, cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
-        let cost = Arc::new(Cost::for_scenario(
-            cfg,
-            scene.index.clone(),
-            0,
-            crate::scene::goal_for(&cfg.scene, 0),
-        ));
+        let cost = Arc::new(task_cost(scene, cfg));
         let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
         let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
         let mut planner =
