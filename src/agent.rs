@@ -37,6 +37,44 @@ pub fn modeled_compute_s(cfg: &Config, rollouts: usize, workers: usize) -> f64 {
     steps / (cfg.timing.steps_per_s * workers.max(1) as f64) + cfg.timing.overhead_s
 }
 
+/// The task's modes on the planner, decided on the plant state before each replan; shared
+/// by the lock-step agent and the daemon so that both plan the same way.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct TaskModes {
+    holding: bool,
+}
+
+impl TaskModes {
+    /// The shaping phase switch (1 → 2) on the plant state; true when it switched, and the
+    /// caller hands the planner the new cost.
+    pub fn switch_phase(task: &mut Cost, data: &crate::mujoco::Data) -> bool {
+        let switch = task.should_switch(data);
+        if switch {
+            task.set_phase(2);
+            tracing::debug!(t = data.time(), "shaping: phase 2 (carry)");
+        }
+        switch
+    }
+
+    /// Sets carry mode (phase 2), hold mode (the box at the goal, with hysteresis) and the
+    /// task's proposals. `fresh` (a new episode) clears the hold.
+    pub fn apply(
+        &mut self,
+        task: &Cost,
+        planner: &mut SamplingPlanner,
+        data: &crate::mujoco::Data,
+        cfg: &Config,
+        fresh: bool,
+    ) {
+        planner.set_coupled(task.phase >= 2);
+        self.holding = !fresh && task.holding(data, self.holding, cfg.episode.goal_tolerance_m);
+        planner.set_holding(self.holding);
+        if cfg.planner.proposals {
+            planner.set_proposals(&task.proposals(data));
+        }
+    }
+}
+
 /// Plant and planner for lock-step episodes.
 pub struct Agent {
     /// The plant core (2 ms physics).
@@ -125,26 +163,20 @@ impl Agent {
         let wall = Instant::now();
         let dt = self.core.cfg.scene.timestep_s;
         let n = self.planner.rollouts();
-        let mut holding = false;
+        let mut modes = TaskModes::default();
         loop {
-            if self.cost.should_switch(&self.core.data) {
-                self.cost.set_phase(2);
+            if TaskModes::switch_phase(&mut self.cost, &self.core.data) {
                 self.planner.set_cost(Arc::new(self.cost.clone()));
-                tracing::debug!(t = self.core.data.time(), "shaping: phase 2 (carry)");
             }
-            self.planner.set_coupled(self.cost.phase >= 2);
-            holding = self.cost.holding(
-                &self.core.data,
-                holding,
-                self.core.cfg.episode.goal_tolerance_m,
-            );
-            self.planner.set_holding(holding);
             self.snap.fill(&self.core, 0);
             self.planner.set_state(&self.snap);
-            if self.core.cfg.planner.proposals {
-                self.planner
-                    .set_proposals(&self.cost.proposals(&self.core.data));
-            }
+            modes.apply(
+                &self.cost,
+                &mut self.planner,
+                &self.core.data,
+                &self.core.cfg,
+                false,
+            );
             let t0 = Instant::now();
             let report = self.planner.optimize();
             let compute_s = match mode {

@@ -3,7 +3,7 @@
 //! commands into queued plant commands.
 
 use super::{codec, zenoh_config, Keys};
-use crate::agent::hold_plan;
+use crate::agent::{hold_plan, TaskModes};
 use crate::config::{Config, TimingMode};
 use crate::cost::Cost;
 use crate::planner::{Bounds, Planner, RolloutPool, SamplingPlanner};
@@ -108,7 +108,7 @@ fn planner_thread(
     let mut scratch = crate::mujoco::Data::new(&scene.model)?;
     let mut seq = 0u64;
     let mut last_panics = 0usize;
-    let mut holding = false;
+    let mut modes = TaskModes::default();
     while !stop.load(Ordering::Relaxed) {
         let mut changed = false;
         while let Ok(c) = params.try_recv() {
@@ -138,10 +138,7 @@ fn planner_thread(
             task = Cost::for_scenario(&cur, scene.index.clone(), snap.scenario, snap.goal);
             task.set_rest_from(&snap.qpos);
         }
-        let switch = task.should_switch(&scratch);
-        if switch {
-            task.set_phase(2);
-        }
+        let switch = TaskModes::switch_phase(&mut task, &scratch);
         if reset || changed || switch || snap.goal != last_goal {
             task.set_config(&cur.cost);
             task.set_task(snap.scenario, snap.goal);
@@ -154,13 +151,8 @@ fn planner_thread(
         last_t = snap.time_s;
         last_scenario = snap.scenario;
         last_goal = snap.goal;
-        p.set_coupled(task.phase >= 2);
-        holding = !reset && task.holding(&scratch, holding, cur.episode.goal_tolerance_m);
-        p.set_holding(holding);
         p.set_state(&snap);
-        if cur.planner.proposals {
-            p.set_proposals(&task.proposals(&scratch));
-        }
+        modes.apply(&task, p, &scratch, &cur, reset);
         let t0 = Instant::now();
         let rep = p.optimize();
         if cur.fault.panic_worker {
