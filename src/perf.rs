@@ -42,6 +42,19 @@ pub struct PerfReport {
     pub rollout_vs_bare_same_states: f64,
     /// rollout_steps_per_s_pool / (bare_steps_per_s_same_states × workers).
     pub pool_efficiency_same_states: f64,
+    /// The same-states replay in `workers` threads at once, total steps/s.
+    pub bare_steps_per_s_same_states_parallel: f64,
+    /// bare_steps_per_s_same_states_parallel / (bare_steps_per_s_same_states × workers):
+    /// the machine's scaling on contact-rich states.
+    pub machine_scaling_same_states: f64,
+    /// The full pool evaluating the same candidates as one fixed batch, over and over.
+    pub pool_steps_per_s_same_states: f64,
+    /// pool_steps_per_s_same_states / bare_steps_per_s_same_states_parallel: the pool
+    /// against the same physics in as many threads.
+    pub pool_vs_parallel_bare_same_states: f64,
+    /// pool_steps_per_s_same_states / (bare_steps_per_s_same_states × workers): the
+    /// issue's ratio, with the baseline and the pool on the same states.
+    pub pool_efficiency_fixed_batch: f64,
     /// Worker threads of the pool.
     pub workers: usize,
     /// Rollouts per iteration.
@@ -163,67 +176,139 @@ fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
     Ok(n as f64 / t0.elapsed().as_secs_f64())
 }
 
-/// The candidates of `probe`'s last iteration (the pool measured above), rolled out (timed) and replayed with
-/// plain `mj_step` from their recorded controls (timed), in turns; (bare, rollout) steps/s.
-fn same_states(
-    scene: &Scene,
-    cfg: &Config,
-    start: &Snapshot,
-    probe: &PoolProbe,
-    seconds: f64,
-) -> MjResult<(f64, f64)> {
-    let n = probe.planner.rollouts();
-    let plans: Vec<crate::spline::Plan> = (0..n)
-        .map(|i| probe.planner.pool().with_candidate(i, |c| c.clone()))
-        .collect();
-    let cost = task_cost(scene, cfg);
-    let steps = cfg.planner.horizon_steps();
-    let mut d = Data::new(&scene.model)?;
-    let mut pipe = crate::controller::Pipeline::new(
-        &cfg.controller,
-        scene.index.clone(),
-        scene.model.nv(),
-        cfg.planner.dt_s,
-    );
-    let nu = d.ctrl().len();
-    let mut ctrls = vec![0.0; n * steps * nu];
-    for (i, p) in plans.iter().enumerate() {
-        start.write_to(&mut d);
-        d.ctrl_mut().fill(0.0);
-        pipe.sync_filter_state(&start.filter);
-        for k in 0..steps {
-            if pipe.step(&mut d, p).is_err() {
-                break;
-            }
-            ctrls[(i * steps + k) * nu..][..nu].copy_from_slice(d.ctrl());
-        }
-    }
-    let (mut t_bare, mut t_roll, mut n_steps) = (0.0, 0.0, 0u64);
-    let t0 = Instant::now();
-    let mut sink = 0.0;
-    while t0.elapsed().as_secs_f64() < seconds || n_steps == 0 {
-        let a = Instant::now();
-        for p in &plans {
-            sink +=
-                crate::planner::rollout(&mut d, &mut pipe, start, p, &cost, steps).unwrap_or(0.0);
-        }
-        t_roll += a.elapsed().as_secs_f64();
-        let a = Instant::now();
-        for i in 0..n {
-            start.write_to(&mut d);
-            for k in 0..steps {
-                d.ctrl_mut()
-                    .copy_from_slice(&ctrls[(i * steps + k) * nu..][..nu]);
-                if d.step().is_err() {
-                    break;
+/// The candidates of a pool's last iteration and their recorded controls: rolled out
+/// again (controller + cost) or replayed with plain `mj_step`, so both run on exactly the
+/// states rollouts visit.
+struct SameStates {
+    plans: Vec<crate::spline::Plan>,
+    rec: Recorded,
+    cost: Cost,
+    steps: usize,
+    data: Data,
+    pipe: crate::controller::Pipeline,
+}
+
+/// Recorded controls of `n` candidates × `steps` steps × `nu` actuators.
+struct Recorded {
+    ctrls: Vec<f64>,
+    n: usize,
+    steps: usize,
+    nu: usize,
+}
+
+impl Recorded {
+    /// Plain `mj_step` from the recorded controls on `d`, for at least `seconds`; steps/s.
+    fn replay(&self, d: &mut Data, start: &Snapshot, seconds: f64) -> f64 {
+        let t0 = Instant::now();
+        let mut count = 0u64;
+        while t0.elapsed().as_secs_f64() < seconds || count == 0 {
+            for i in 0..self.n {
+                start.write_to(d);
+                for k in 0..self.steps {
+                    d.ctrl_mut()
+                        .copy_from_slice(&self.ctrls[(i * self.steps + k) * self.nu..][..self.nu]);
+                    if d.step().is_err() {
+                        break;
+                    }
                 }
             }
+            count += (self.n * self.steps) as u64;
         }
-        t_bare += a.elapsed().as_secs_f64();
-        n_steps += (n * steps) as u64;
+        count as f64 / t0.elapsed().as_secs_f64()
     }
-    std::hint::black_box(sink);
-    Ok((n_steps as f64 / t_bare, n_steps as f64 / t_roll))
+
+    /// [`Recorded::replay`] in `threads` threads at once, each on its own `mjData`;
+    /// total steps/s.
+    fn replay_parallel(
+        &self,
+        scene: &Scene,
+        start: &Snapshot,
+        threads: usize,
+        seconds: f64,
+    ) -> MjResult<f64> {
+        std::thread::scope(|s| {
+            let hs: Vec<_> = (0..threads)
+                .map(|_| {
+                    s.spawn(|| -> MjResult<f64> {
+                        let mut d = Data::new(&scene.model)?;
+                        Ok(self.replay(&mut d, start, seconds))
+                    })
+                })
+                .collect();
+            let mut total = 0.0;
+            for h in hs {
+                total += h.join().map_err(|_| {
+                    crate::mujoco::MjError::Runtime("replay thread panicked".into())
+                })??;
+            }
+            Ok(total)
+        })
+    }
+}
+
+impl SameStates {
+    fn new(scene: &Scene, cfg: &Config, start: &Snapshot, probe: &PoolProbe) -> MjResult<Self> {
+        let n = probe.planner.rollouts();
+        let plans: Vec<crate::spline::Plan> = (0..n)
+            .map(|i| probe.planner.pool().with_candidate(i, |c| c.clone()))
+            .collect();
+        let steps = cfg.planner.horizon_steps();
+        let mut data = Data::new(&scene.model)?;
+        let mut pipe = crate::controller::Pipeline::new(
+            &cfg.controller,
+            scene.index.clone(),
+            scene.model.nv(),
+            cfg.planner.dt_s,
+        );
+        let nu = data.ctrl().len();
+        let mut ctrls = vec![0.0; n * steps * nu];
+        for (i, p) in plans.iter().enumerate() {
+            start.write_to(&mut data);
+            data.ctrl_mut().fill(0.0);
+            pipe.sync_filter_state(&start.filter);
+            for k in 0..steps {
+                if pipe.step(&mut data, p).is_err() {
+                    break;
+                }
+                ctrls[(i * steps + k) * nu..][..nu].copy_from_slice(data.ctrl());
+            }
+        }
+        Ok(SameStates {
+            plans,
+            rec: Recorded {
+                ctrls,
+                n,
+                steps,
+                nu,
+            },
+            cost: task_cost(scene, cfg),
+            steps,
+            data,
+            pipe,
+        })
+    }
+
+    /// Rollouts of the candidates, 1 thread, for at least `seconds`; steps/s.
+    fn rollouts(&mut self, start: &Snapshot, seconds: f64) -> f64 {
+        let t0 = Instant::now();
+        let (mut n, mut sink) = (0u64, 0.0);
+        while t0.elapsed().as_secs_f64() < seconds || n == 0 {
+            for p in &self.plans {
+                sink += crate::planner::rollout(
+                    &mut self.data,
+                    &mut self.pipe,
+                    start,
+                    p,
+                    &self.cost,
+                    self.steps,
+                )
+                .unwrap_or(0.0);
+            }
+            n += (self.plans.len() * self.steps) as u64;
+        }
+        std::hint::black_box(sink);
+        n as f64 / t0.elapsed().as_secs_f64()
+    }
 }
 
 /// `threads` copies of [`bare`] at once; total steps/s.
@@ -248,6 +333,37 @@ struct PoolProbe {
 }
 
 impl PoolProbe {
+    /// The pool evaluating the fixed batch `plans` from `start` over and over, for at least
+    /// `seconds`; rollout steps/s.
+    fn fixed_batch(
+        &mut self,
+        start: &Snapshot,
+        plans: &[crate::spline::Plan],
+        seconds: f64,
+    ) -> f64 {
+        let n = plans.len();
+        let steps = self.planner.pool().horizon_steps;
+        let mut costs = vec![0.0; n];
+        let t0 = Instant::now();
+        let mut count = 0u64;
+        while t0.elapsed().as_secs_f64() < seconds || count == 0 {
+            self.planner.pool_mut().evaluate(
+                start,
+                n,
+                |c| {
+                    for (c, p) in c.iter_mut().zip(plans) {
+                        c.assign(p);
+                    }
+                },
+                None,
+                None,
+                &mut costs,
+            );
+            count += (n * steps) as u64;
+        }
+        count as f64 / t0.elapsed().as_secs_f64()
+    }
+
     fn new(scene: &Scene, cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
         let cost = Arc::new(task_cost(scene, cfg));
         let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
@@ -298,8 +414,19 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     let slice = (seconds / ROUNDS as f64).max(0.2);
     let mut one = PoolProbe::new(&plan_scene, cfg, &start, 1)?;
     let mut all = PoolProbe::new(&plan_scene, cfg, &start, workers)?;
+    // The same-states figures replay the full pool's candidates after one warm-up slice.
+    all.rate(slice);
+    let mut same = SameStates::new(&plan_scene, cfg, &start, &all)?;
+    let mut scratch = Data::new(&plan_scene.model)?;
     let mut cols: [Vec<f64>; 9] = Default::default();
+    let mut same_cols: [Vec<f64>; 8] = Default::default();
     for _ in 0..ROUNDS {
+        let sb = same.rec.replay(&mut scratch, &start, slice);
+        let sr = same.rollouts(&start, slice);
+        let sp = same
+            .rec
+            .replay_parallel(&plan_scene, &start, workers, slice)?;
+        let sa = all.fixed_batch(&start, &same.plans, slice);
         let b = bare(&plan_scene, &start, slice)?;
         let bp = bare(&core.scene, &start, slice)?;
         let par = bare_parallel(&plan_scene, &start, workers, slice)?;
@@ -319,10 +446,23 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         ]) {
             c.push(v);
         }
+        for (c, v) in same_cols.iter_mut().zip([
+            sb,
+            sr,
+            sp,
+            sr / sb,
+            wa / (sb * w),
+            sp / (sb * w),
+            sa,
+            sa / sp,
+        ]) {
+            c.push(v);
+        }
     }
     let br = breakdown(&plan_scene, cfg, &start, slice)?;
-    let (same_bare, same_roll) = same_states(&plan_scene, cfg, &start, &all, seconds)?;
     let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.map(|mut c| median(&mut c));
+    let [same_bare, same_roll, same_par, same_ratio, same_eff, same_scal, same_pool, same_pool_par] =
+        same_cols.map(|mut c| median(&mut c));
     Ok(PerfReport {
         bare_steps_per_s: b,
         bare_steps_per_s_plant_dt: bp,
@@ -335,8 +475,13 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         step_breakdown_us: br,
         bare_steps_per_s_same_states: same_bare,
         rollout_steps_per_s_same_states: same_roll,
-        rollout_vs_bare_same_states: same_roll / same_bare,
-        pool_efficiency_same_states: wa / (same_bare * workers as f64),
+        rollout_vs_bare_same_states: same_ratio,
+        pool_efficiency_same_states: same_eff,
+        bare_steps_per_s_same_states_parallel: same_par,
+        machine_scaling_same_states: same_scal,
+        pool_steps_per_s_same_states: same_pool,
+        pool_vs_parallel_bare_same_states: same_pool_par,
+        pool_efficiency_fixed_batch: same_pool / (same_bare * workers as f64),
         workers,
         rollouts: cfg.planner.rollouts,
         horizon_steps: cfg.planner.horizon_steps(),

@@ -516,6 +516,11 @@ impl SamplingPlanner {
         &self.pool
     }
 
+    /// The rollout pool, mutable (benchmarks evaluate fixed batches on it).
+    pub fn pool_mut(&mut self) -> &mut RolloutPool {
+        &mut self.pool
+    }
+
     /// The CEM narrow-noise std per knot coordinate.
     pub fn sigma1(&self) -> &[f64] {
         &self.sigma1
