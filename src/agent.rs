@@ -28,6 +28,8 @@ pub struct Progress {
     pub goal_dist_m: f64,
     /// First and last knot of the plan now in use.
     pub plan_ends: [[f64; crate::pose::KNOT_DIM]; 2],
+    /// Shaping phase of the task (1 drag and get under, 2 carry).
+    pub phase: u8,
 }
 
 /// The modeled compute time of one replan: rollouts × horizon steps over
@@ -209,6 +211,7 @@ impl Agent {
                 replans: self.replans,
                 report,
                 goal_dist_m: (b - nalgebra::Vector3::from(self.core.tracker.goal)).norm(),
+                phase: self.cost.phase,
                 plan_ends: {
                     let mut e = [[0.0; crate::pose::KNOT_DIM]; 2];
                     e[0].copy_from_slice(self.active.knot(0));

@@ -390,6 +390,7 @@ fn episode(
                 let v3 = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];
                 let line = serde_json::json!({
                     "t": p.episode_s,
+                    "phase": p.phase,
                     "terms": singulate::cost::TERM_NAMES.iter().zip(terms.values).map(|(n, v)| (n.to_string(), v)).collect::<std::collections::BTreeMap<_, _>>(),
                     "pad_l": v3(singulate::sim::pad_pos(data, idx, 0)), "pad_r": v3(singulate::sim::pad_pos(data, idx, 1)),
                     "n_l": v3(singulate::sim::pad_normal(data, idx, 0)), "n_r": v3(singulate::sim::pad_normal(data, idx, 1)),
