@@ -55,6 +55,9 @@ pub struct PerfReport {
     /// pool_steps_per_s_same_states / (bare_steps_per_s_same_states × workers): the
     /// issue's ratio, with the baseline and the pool on the same states.
     pub pool_efficiency_fixed_batch: f64,
+    /// Share of the fixed-batch wall time × lanes spent inside rollouts (the rest is
+    /// waiting: the batch's tail, wake-ups, the serial part).
+    pub pool_busy_fixed_batch: f64,
     /// Worker threads of the pool.
     pub workers: usize,
     /// Rollouts per iteration.
@@ -334,16 +337,17 @@ struct PoolProbe {
 
 impl PoolProbe {
     /// The pool evaluating the fixed batch `plans` from `start` over and over, for at least
-    /// `seconds`; rollout steps/s.
+    /// `seconds`; rollout steps/s and the share of lane time spent inside rollouts.
     fn fixed_batch(
         &mut self,
         start: &Snapshot,
         plans: &[crate::spline::Plan],
         seconds: f64,
-    ) -> f64 {
+    ) -> (f64, f64) {
         let n = plans.len();
         let steps = self.planner.pool().horizon_steps;
         let mut costs = vec![0.0; n];
+        let busy0 = self.planner.pool().busy_s();
         let t0 = Instant::now();
         let mut count = 0u64;
         while t0.elapsed().as_secs_f64() < seconds || count == 0 {
@@ -361,7 +365,10 @@ impl PoolProbe {
             );
             count += (n * steps) as u64;
         }
-        count as f64 / t0.elapsed().as_secs_f64()
+        let el = t0.elapsed().as_secs_f64();
+        let lanes = self.planner.pool().workers() as f64;
+        let busy = (self.planner.pool().busy_s() - busy0) / (el * lanes);
+        (count as f64 / el, busy)
     }
 
     fn new(scene: &Scene, cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
@@ -419,14 +426,14 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     let mut same = SameStates::new(&plan_scene, cfg, &start, &all)?;
     let mut scratch = Data::new(&plan_scene.model)?;
     let mut cols: [Vec<f64>; 9] = Default::default();
-    let mut same_cols: [Vec<f64>; 8] = Default::default();
+    let mut same_cols: [Vec<f64>; 9] = Default::default();
     for _ in 0..ROUNDS {
         let sb = same.rec.replay(&mut scratch, &start, slice);
         let sr = same.rollouts(&start, slice);
         let sp = same
             .rec
             .replay_parallel(&plan_scene, &start, workers, slice)?;
-        let sa = all.fixed_batch(&start, &same.plans, slice);
+        let (sa, busy) = all.fixed_batch(&start, &same.plans, slice);
         let b = bare(&plan_scene, &start, slice)?;
         let bp = bare(&core.scene, &start, slice)?;
         let par = bare_parallel(&plan_scene, &start, workers, slice)?;
@@ -455,13 +462,14 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
             sp / (sb * w),
             sa,
             sa / sp,
+            busy,
         ]) {
             c.push(v);
         }
     }
     let br = breakdown(&plan_scene, cfg, &start, slice)?;
     let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.map(|mut c| median(&mut c));
-    let [same_bare, same_roll, same_par, same_ratio, same_eff, same_scal, same_pool, same_pool_par] =
+    let [same_bare, same_roll, same_par, same_ratio, same_eff, same_scal, same_pool, same_pool_par, busy] =
         same_cols.map(|mut c| median(&mut c));
     Ok(PerfReport {
         bare_steps_per_s: b,
@@ -482,6 +490,7 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         pool_steps_per_s_same_states: same_pool,
         pool_vs_parallel_bare_same_states: same_pool_par,
         pool_efficiency_fixed_batch: same_pool / (same_bare * workers as f64),
+        pool_busy_fixed_batch: busy,
         workers,
         rollouts: cfg.planner.rollouts,
         horizon_steps: cfg.planner.horizon_steps(),

@@ -120,6 +120,8 @@ struct Shared {
     inject_panic: std::sync::atomic::AtomicBool,
     n: AtomicUsize,
     steps: usize,
+    /// Time spent inside rollouts, summed over lanes (ns).
+    busy_ns: AtomicU64,
 }
 
 struct Worker {
@@ -150,6 +152,7 @@ impl Lane {
             // A panicking rollout must not take the pool down: catch it, score the
             // candidate as diverged, count it, keep serving.
             let inject = sh.inject_panic.swap(false, Ordering::AcqRel);
+            let t0 = std::time::Instant::now();
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 if inject {
                     panic!("injected rollout-worker panic (fault.panic_worker)");
@@ -178,6 +181,8 @@ impl Lane {
                     DIVERGED_COST
                 }
             };
+            sh.busy_ns
+                .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
             sh.costs[i].store(c.to_bits(), Ordering::Release);
         }
     }
@@ -232,6 +237,7 @@ impl RolloutPool {
             inject_panic: std::sync::atomic::AtomicBool::new(false),
             n: AtomicUsize::new(0),
             steps,
+            busy_ns: AtomicU64::new(0),
         });
         let lane = || -> crate::mujoco::MjResult<Lane> {
             Ok(Lane {
@@ -287,6 +293,12 @@ impl RolloutPool {
     /// Fault injection: the next rollout panics (tests of the panic handling).
     pub fn inject_panic(&self) {
         self.shared.inject_panic.store(true, Ordering::Release);
+    }
+
+    /// Time spent inside rollouts since the pool started, summed over lanes (s): against
+    /// wall time × lanes it gives the share of time the lanes were busy.
+    pub fn busy_s(&self) -> f64 {
+        self.shared.busy_ns.load(Ordering::Relaxed) as f64 * 1e-9
     }
 
     /// Number of lanes (the calling thread and the worker threads).
