@@ -14,12 +14,8 @@ fn start(cfg: &Config) -> (Scene, Data, Pipeline) {
     let s = Scene::build(&cfg.scene, cfg.scene.timestep_s).expect("scene builds");
     let mut d = Data::new(&s.model).unwrap();
     sim::reset_to_start(&mut d, &s.index, 0).unwrap();
-    // Both arms at the common home posture (scenario starts put the near arm elsewhere).
-    for arm in &s.index.arms {
-        for (j, &a) in arm.qpos.iter().enumerate() {
-            d.qpos_mut()[a] = s.index.home_q[j];
-        }
-    }
+    // Each arm in its scenario-0 posture (the near arm below the layer facing up, the far
+    // arm above it facing down), which is also its nullspace posture.
     d.forward().unwrap();
     let mut p = Pipeline::new(
         &cfg.controller,
