@@ -229,22 +229,9 @@ impl Recorded {
         threads: usize,
         seconds: f64,
     ) -> MjResult<f64> {
-        std::thread::scope(|s| {
-            let hs: Vec<_> = (0..threads)
-                .map(|_| {
-                    s.spawn(|| -> MjResult<f64> {
-                        let mut d = Data::new(&scene.model)?;
-                        Ok(self.replay(&mut d, start, seconds))
-                    })
-                })
-                .collect();
-            let mut total = 0.0;
-            for h in hs {
-                total += h.join().map_err(|_| {
-                    crate::mujoco::MjError::Runtime("replay thread panicked".into())
-                })??;
-            }
-            Ok(total)
+        in_threads(threads, || {
+            let mut d = Data::new(&scene.model)?;
+            Ok(self.replay(&mut d, start, seconds))
         })
     }
 }
@@ -316,15 +303,18 @@ impl SameStates {
 
 /// `threads` copies of [`bare`] at once; total steps/s.
 fn bare_parallel(scene: &Scene, start: &Snapshot, threads: usize, seconds: f64) -> MjResult<f64> {
+    in_threads(threads, || bare(scene, start, seconds))
+}
+
+/// Runs `f` in `threads` threads at once and sums what they return (steps/s).
+fn in_threads(threads: usize, f: impl Fn() -> MjResult<f64> + Sync) -> MjResult<f64> {
     std::thread::scope(|s| {
-        let hs: Vec<_> = (0..threads)
-            .map(|_| s.spawn(|| bare(scene, start, seconds)))
-            .collect();
+        let hs: Vec<_> = (0..threads).map(|_| s.spawn(&f)).collect();
         let mut total = 0.0;
         for h in hs {
-            total += h.join().map_err(|_| {
-                crate::mujoco::MjError::Runtime("bare_parallel thread panicked".into())
-            })??;
+            total += h
+                .join()
+                .map_err(|_| crate::mujoco::MjError::Runtime("perf thread panicked".into()))??;
         }
         Ok(total)
     })
