@@ -140,7 +140,8 @@ struct BenchArgs {
     /// Parallel episodes.
     #[arg(long, default_value_t = 1)]
     jobs: usize,
-    /// JSON-lines output file.
+    /// JSON-lines output file (episodes stream to OUT.partial as they finish; an interrupted
+    /// sweep keeps them there, and `bench merge` reads that file).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Run one deterministic share I/N of the sweep (0-based I).
@@ -536,7 +537,26 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
         sweep.episodes,
         b.jobs
     );
+    // Each episode is appended to `<out>.partial` as it completes, so an interrupted sweep
+    // keeps what it measured (`bench merge` reads the file); removed once `--out` is written.
+    let partial = b.out.as_ref().map(|o| {
+        let mut p = o.clone().into_os_string();
+        p.push(".partial");
+        std::path::PathBuf::from(p)
+    });
+    let partial_file = match &partial {
+        Some(p) => Some(std::sync::Mutex::new(
+            std::fs::File::create(p).with_context(|| format!("{}", p.display()))?,
+        )),
+        None => None,
+    };
     let eps = bench::run_tasks(cfg, &sweep, &tasks, b.jobs, |r| {
+        if let (Some(f), Ok(line)) = (&partial_file, serde_json::to_string(r)) {
+            let mut f = f.lock().unwrap_or_else(|e| e.into_inner());
+            if let Err(e) = writeln!(f, "{line}") {
+                tracing::warn!("writing the partial results: {e}");
+            }
+        }
         let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
         let s = succ.fetch_add(r.success as usize, std::sync::atomic::Ordering::SeqCst)
             + r.success as usize;
@@ -556,6 +576,9 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
     if let Some(o) = &b.out {
         bench::write_jsonl(o, &eps, &sums)?;
         eprintln!("wrote {}", o.display());
+        if let Some(p) = &partial {
+            let _ = std::fs::remove_file(p);
+        }
     }
     print!("{}", bench::markdown(&sums));
     Ok(())

@@ -120,3 +120,55 @@ fn episode_runs_through_the_cli_and_prints_json() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn bench_cli_writes_episodes_and_summary_and_no_partial_file_is_left() {
+    let dir = std::env::temp_dir().join(format!("singulate-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_path = dir.join("b.jsonl");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_singulate"))
+        .args([
+            "bench",
+            "--scenarios",
+            "0,2",
+            "--episodes",
+            "1",
+            "--jobs",
+            "2",
+        ])
+        .args(["--set", "episode.duration_s=0.3", "--out"])
+        .arg(&out_path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&out_path).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3, "two episodes and one summary: {text}");
+    assert_eq!(lines[2]["summary"], true);
+    assert_eq!(lines[2]["episodes"], 2);
+    assert!(
+        !dir.join("b.jsonl.partial").exists(),
+        "the partial file is removed once the results are written"
+    );
+    // An unwritable --out fails before any episode runs, naming the path.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_singulate"))
+        .args([
+            "bench",
+            "--scenarios",
+            "0",
+            "--out",
+            "/nonexistent-dir/b.jsonl",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent-dir/b.jsonl"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
