@@ -98,11 +98,7 @@ fn episode_runs_through_the_cli_and_prints_json() {
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["scenario"], 1);
     assert_eq!(v["outcome"], "timeout");
@@ -140,11 +136,7 @@ fn bench_cli_writes_episodes_and_summary_and_no_partial_file_is_left() {
         .arg(&out_path)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let text = std::fs::read_to_string(&out_path).unwrap();
     let lines: Vec<serde_json::Value> = text
         .lines()
@@ -171,4 +163,13 @@ fn bench_cli_writes_episodes_and_summary_and_no_partial_file_is_left() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent-dir/b.jsonl"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The command exited 0; its stderr otherwise.
+fn assert_ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
