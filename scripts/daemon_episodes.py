@@ -60,12 +60,13 @@ def main() -> int:
     n = len(results)
     pct = lambda k: 100.0 * sum(1 for r in results if r["outcome"] == k) / n
     succ = [r for r in results if r["success"]]
-    mean = lambda v: sum(v) / len(v) if v else float("nan")
+    mean = lambda v: sum(v) / len(v) if v else None
+    # As the contract's bench summary: AH 0 and AR null (the paper's inf) without successes.
     print(json.dumps({
         "episodes": n,
         "S": pct("success"),
         "AR": mean([r["reached_at_s"] for r in succ]),
-        "AH": mean([r["held_s"] for r in succ]),
+        "AH": mean([r["held_s"] for r in succ]) or 0.0,
         "F1": pct("focus_fell"),
         "F2": pct("other_fell"),
         "T": pct("timeout"),
