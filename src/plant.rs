@@ -614,6 +614,10 @@ pub fn spawn_realtime(
             let mut active = plans.current.load_full();
             let mut owed: u64 = 0;
             let dt = core.cfg.scene.timestep_s;
+            // Replans in the current episode: plan sequence numbers since its start (time
+            // going backwards marks a reset, by command or automatic).
+            let mut seq0 = plans.current.load().0;
+            let mut last_t = core.data.time();
             'ticks: while !stop2.load(Ordering::Relaxed) {
                 if opts.max_ticks.is_some_and(|m| tick >= m) {
                     break;
@@ -663,6 +667,10 @@ pub fn spawn_realtime(
                     None => plans.current.load(),
                 };
                 let (seq, t_plan, ref plan) = **guard;
+                if core.data.time() < last_t {
+                    seq0 = seq;
+                }
+                last_t = core.data.time();
                 let raw_age = core.data.time() - t_plan;
                 let age = raw_age.max(0.0);
                 stats2
@@ -688,7 +696,8 @@ pub fn spawn_realtime(
                 }
                 match core.step(use_plan.then_some(plan)) {
                     Ok(Some(_)) => {
-                        let r = core.result(0, "realtime", start.elapsed().as_secs_f64());
+                        let replans = seq.saturating_sub(seq0);
+                        let r = core.result(replans, "realtime", start.elapsed().as_secs_f64());
                         let _ = events.try_send(PlantEvent::EpisodeEnd(r));
                         let next = if opts.auto_reset {
                             (core.tracker.scenario + 1) % core.scene.index.nbox()
@@ -698,6 +707,8 @@ pub fn spawn_realtime(
                         if let Err(e) = core.reset(next) {
                             let _ = events.try_send(PlantEvent::Fault(e.to_string()));
                         }
+                        seq0 = seq;
+                        last_t = core.data.time();
                     }
                     Ok(None) => {}
                     Err(e) => {
