@@ -82,6 +82,7 @@ pub fn run(cfg: &Config, duration_s: f64) -> anyhow::Result<()> {
             max_ticks: Some(ticks),
             auto_reset: false,
             lockstep: None,
+            timing: "realtime",
         },
     )?;
     eprintln!(

@@ -586,6 +586,8 @@ pub struct RealtimeOptions {
     /// plan; the plant then runs c of simulated time on the previous plan, switches to the
     /// new one and publishes the next snapshot. The same rule as `episode`/`bench`.
     pub lockstep: Option<Receiver<f64>>,
+    /// The timing mode written into episode records (`realtime`, or the lock-step mode).
+    pub timing: &'static str,
 }
 
 /// Runs `core` on a dedicated OS thread at the configured rate against the wall clock.
@@ -697,7 +699,7 @@ pub fn spawn_realtime(
                 match core.step(use_plan.then_some(plan)) {
                     Ok(Some(_)) => {
                         let replans = seq.saturating_sub(seq0);
-                        let r = core.result(replans, "realtime", start.elapsed().as_secs_f64());
+                        let r = core.result(replans, opts.timing, start.elapsed().as_secs_f64());
                         let _ = events.try_send(PlantEvent::EpisodeEnd(r));
                         let next = if opts.auto_reset {
                             (core.tracker.scenario + 1) % core.scene.index.nbox()

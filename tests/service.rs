@@ -367,23 +367,33 @@ fn python_example_runs_against_the_daemon() {
 fn episode_records_count_the_episode_s_replans() {
     // Short episodes: each ends with a record on `episode`, whose replans are the plans the
     // planner published during that episode (the plant thread counts them from the plans'
-    // sequence numbers).
-    let d = Daemon::start(17466, &["--set", "episode.duration_s=1.5"]);
-    rt().block_on(async {
-        let s = session(&d).await;
-        let eps = s.declare_subscriber(d.key("episode")).await.unwrap();
-        for k in 0..2 {
-            let m = tokio::time::timeout(Duration::from_secs(30), eps.recv_async())
-                .await
-                .expect("an episode record")
-                .unwrap();
-            let e = proto::Episode::decode(&*m.payload().to_bytes()).unwrap();
-            let v: serde_json::Value = serde_json::from_str(&e.json).unwrap();
-            let replans = v["replans"].as_u64().unwrap();
-            assert!(replans >= 1, "episode {k}: {replans} replans in {}", e.json);
-            assert!(v["replan_hz"].as_f64().unwrap() > 0.0, "{}", e.json);
-            assert_eq!(e.outcome, "timeout");
-        }
-        s.close().await.unwrap();
-    });
+    // sequence numbers), labelled with the daemon's timing mode.
+    for (port, timing) in [(17466, "realtime"), (17467, "modeled")] {
+        let d = Daemon::start(
+            port,
+            &["--timing", timing, "--set", "episode.duration_s=1.5"],
+        );
+        rt().block_on(async {
+            let s = session(&d).await;
+            let eps = s.declare_subscriber(d.key("episode")).await.unwrap();
+            for k in 0..2 {
+                let m = tokio::time::timeout(Duration::from_secs(60), eps.recv_async())
+                    .await
+                    .expect("an episode record")
+                    .unwrap();
+                let e = proto::Episode::decode(&*m.payload().to_bytes()).unwrap();
+                let v: serde_json::Value = serde_json::from_str(&e.json).unwrap();
+                let replans = v["replans"].as_u64().unwrap();
+                assert!(
+                    replans >= 1,
+                    "{timing} episode {k}: {replans} replans in {}",
+                    e.json
+                );
+                assert!(v["replan_hz"].as_f64().unwrap() > 0.0, "{}", e.json);
+                assert_eq!(v["timing"], timing, "{}", e.json);
+                assert_eq!(e.outcome, "timeout");
+            }
+            s.close().await.unwrap();
+        });
+    }
 }

@@ -336,6 +336,7 @@ async fn daemon(
             max_ticks: None,
             auto_reset: cfg.episode.auto_reset,
             lockstep: lock_rx,
+            timing: timing.as_str(),
         },
     )?;
 
