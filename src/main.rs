@@ -544,12 +544,11 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
         p.push(".partial");
         std::path::PathBuf::from(p)
     });
-    let partial_file = match &partial {
-        Some(p) => Some(std::sync::Mutex::new(
-            std::fs::File::create(p).with_context(|| format!("{}", p.display()))?,
-        )),
-        None => None,
-    };
+    let partial_file = partial
+        .as_ref()
+        .map(|p| std::fs::File::create(p).with_context(|| format!("{}", p.display())))
+        .transpose()?
+        .map(std::sync::Mutex::new);
     let eps = bench::run_tasks(cfg, &sweep, &tasks, b.jobs, |r| {
         if let (Some(f), Ok(line)) = (&partial_file, serde_json::to_string(r)) {
             let mut f = f.lock().unwrap_or_else(|e| e.into_inner());

@@ -186,7 +186,6 @@ struct SameStates {
     plans: Vec<crate::spline::Plan>,
     rec: Recorded,
     cost: Cost,
-    steps: usize,
     data: Data,
     pipe: crate::controller::Pipeline,
 }
@@ -272,7 +271,6 @@ impl SameStates {
                 nu,
             },
             cost: task_cost(scene, cfg),
-            steps,
             data,
             pipe,
         })
@@ -290,11 +288,11 @@ impl SameStates {
                     start,
                     p,
                     &self.cost,
-                    self.steps,
+                    self.rec.steps,
                 )
                 .unwrap_or(0.0);
             }
-            n += (self.plans.len() * self.steps) as u64;
+            n += (self.rec.n * self.rec.steps) as u64;
         }
         std::hint::black_box(sink);
         n as f64 / t0.elapsed().as_secs_f64()
@@ -416,7 +414,7 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     let mut same = SameStates::new(&plan_scene, cfg, &start, &all)?;
     let mut scratch = Data::new(&plan_scene.model)?;
     let mut cols: [Vec<f64>; 9] = Default::default();
-    let mut same_cols: [Vec<f64>; 9] = Default::default();
+    let mut same_cols: [Vec<f64>; 10] = Default::default();
     for _ in 0..ROUNDS {
         let sb = same.rec.replay(&mut scratch, &start, slice);
         let sr = same.rollouts(&start, slice);
@@ -452,6 +450,7 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
             sp / (sb * w),
             sa,
             sa / sp,
+            sa / (sb * w),
             busy,
         ]) {
             c.push(v);
@@ -459,7 +458,7 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     }
     let br = breakdown(&plan_scene, cfg, &start, slice)?;
     let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.map(|mut c| median(&mut c));
-    let [same_bare, same_roll, same_par, same_ratio, same_eff, same_scal, same_pool, same_pool_par, busy] =
+    let [same_bare, same_roll, same_par, same_ratio, same_eff, same_scal, same_pool, same_pool_par, same_pool_eff, busy] =
         same_cols.map(|mut c| median(&mut c));
     Ok(PerfReport {
         bare_steps_per_s: b,
@@ -479,7 +478,7 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         machine_scaling_same_states: same_scal,
         pool_steps_per_s_same_states: same_pool,
         pool_vs_parallel_bare_same_states: same_pool_par,
-        pool_efficiency_fixed_batch: same_pool / (same_bare * workers as f64),
+        pool_efficiency_fixed_batch: same_pool_eff,
         pool_busy_fixed_batch: busy,
         workers,
         rollouts: cfg.planner.rollouts,

@@ -709,8 +709,6 @@ pub fn spawn_realtime(
                         if let Err(e) = core.reset(next) {
                             let _ = events.try_send(PlantEvent::Fault(e.to_string()));
                         }
-                        seq0 = seq;
-                        last_t = core.data.time();
                     }
                     Ok(None) => {}
                     Err(e) => {
