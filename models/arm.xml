@@ -26,7 +26,9 @@
               <geom name="{P}link6" class="arm" fromto="0 0 0 0.088 0 0" size="0.045" mass="1.67"/>
               <body name="{P}link7" pos="0.088 0 0" quat="0.70710678 0.70710678 0 0">
                 <joint name="{P}j7" range="-2.8973 2.8973"/>
-                <geom name="{P}link7" class="arm" fromto="0 0 -0.03 0 0 0.09" size="0.04" mass="0.74"/>
+                <!-- ends 7 mm behind the pad (at 0.107): a longer capsule poked through the pad face and
+                     took the pad's contacts with its own, lower friction -->
+                <geom name="{P}link7" class="arm" fromto="0 0 -0.03 0 0 0.06" size="0.04" mass="0.74"/>
                 <body name="{P}pad" pos="0 0 0.107">
                   <!-- explicit inertial: the massless detector sphere must not change the
                        pad's computed inertia frame (else trajectories diverge by round-off) -->

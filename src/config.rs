@@ -60,6 +60,7 @@ pub struct SceneConfig {
     pub pallet_pos_m: [f64; 3],
     pub goal_pos_m: [f64; 3],
     pub goal_mirror_y: bool,
+    pub goal_mirror_x: bool,
     pub left_base_pos_m: [f64; 3],
     pub right_base_pos_m: [f64; 3],
     pub home_q_rad: [f64; 7],
@@ -227,6 +228,8 @@ pub struct ShapingConfig {
     pub under_gap_m: f64,
     pub press_m: f64,
     pub drag_m: f64,
+    pub press: f64,
+    pub press_force_n: f64,
 }
 
 /// `[cost]`.
@@ -674,9 +677,11 @@ impl Config {
             ("under_gap_m", sh.under_gap_m, 0.2),
             ("press_m", sh.press_m, 0.1),
             ("drag_m", sh.drag_m, 0.2),
+            ("press", sh.press, 1e4),
         ] {
             range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
         }
+        range("cost.shaping.press_force_n", sh.press_force_n, 0.1, 1e3)?;
         let w = &c.weights;
         for (k, v) in [
             ("reach_left", w.reach_left),

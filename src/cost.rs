@@ -19,6 +19,7 @@
 //! | `overhang` | 1 − clamp(outward travel of the focus box / `overhang_target_m`, 0, 1) | [0, 1] | dragging the box over the pallet edge towards the near arm |
 //! | `under` | ‖p_near − p_support‖ / 0.2 + ½(1 − n_near·z_box) | ≥ 0 (distance-like) | the near pad below the overhanging bottom, facing up |
 //! | `tilt` | 1 − cos(tilt of the box) | [0, 2] | keeping the box upright |
+//! | `press` | 1 − clamp(F / `press_force_n`, 0, 1), F the far pad's normal force on the focus box | [0, 1] | pressing on the box top, so that the pad drags it (phase 1) |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
 //! the current phase).
@@ -30,8 +31,8 @@ use crate::sim;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
-/// Number of terms (nine of the paper, three of the shaping).
-pub const NTERMS: usize = 12;
+/// Number of terms (nine of the paper, four of the shaping).
+pub const NTERMS: usize = 13;
 
 /// Names of the terms, in [`Terms::values`] order.
 pub const TERM_NAMES: [&str; NTERMS] = [
@@ -47,6 +48,7 @@ pub const TERM_NAMES: [&str; NTERMS] = [
     "overhang",
     "under",
     "tilt",
+    "press",
 ];
 
 /// Values of every term for one state.
@@ -107,6 +109,7 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
         if p2 { 0.0 } else { on * s.overhang },
         on * if p2 { s.phase2_under } else { s.under },
         on * if p2 { s.phase2_tilt } else { s.tilt },
+        if p2 { 0.0 } else { on * s.press },
     ]
 }
 
@@ -349,8 +352,18 @@ impl Cost {
         let mut sensed: [Option<Vector3<f64>>; 2] = [None, None];
         let mut sensed_dist = [f64::INFINITY; 2];
         let mut careless = 0.0;
+        let far_pad = idx.arms[1 - self.near].pad_geom;
+        let press_on = self.cfg.shaping.enabled && self.phase < 2 && self.cfg.shaping.press > 0.0;
+        let mut press_force = 0.0;
         for i in 0..data.ncon() {
             let c = data.contact(i);
+            if press_on
+                && !c.excluded
+                && ((c.geom1 == far_pad && c.geom2 == focus_geom)
+                    || (c.geom2 == far_pad && c.geom1 == focus_geom))
+            {
+                press_force += data.contact_normal_force(i);
+            }
             for a in 0..2 {
                 let arm = &idx.arms[a];
                 let (is_det, other, sign) = if c.geom1 == arm.detector_geom {
@@ -429,6 +442,7 @@ impl Cost {
             let d = (pads[self.near] - self.support_point(data)).norm();
             v[10] = d / 0.2 + 0.5 * (1.0 - normals[self.near].dot(&zb));
             v[11] = 1.0 - zb.z;
+            v[12] = 1.0 - (press_force / s.press_force_n).clamp(0.0, 1.0);
         }
         Terms { values: v }
     }

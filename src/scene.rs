@@ -30,9 +30,16 @@ pub fn box_rest_pos(cfg: &SceneConfig, k: usize) -> [f64; 3] {
     [x, y, z]
 }
 
-/// The goal for scenario `focus` (y mirrored to the focus box's side if configured).
+/// The goal for scenario `focus` (x and y mirrored to the focus box's column and side if
+/// configured).
 pub fn goal_for(cfg: &SceneConfig, focus: usize) -> [f64; 3] {
     let mut g = cfg.goal_pos_m;
+    if cfg.goal_mirror_x {
+        let bx = box_rest_pos(cfg, focus)[0] - cfg.pallet_pos_m[0];
+        if bx < 0.0 {
+            g[0] = 2.0 * cfg.pallet_pos_m[0] - g[0];
+        }
+    }
     if cfg.goal_mirror_y {
         let by = box_rest_pos(cfg, focus)[1] - cfg.pallet_pos_m[1];
         if by < 0.0 {

@@ -378,6 +378,29 @@ fn opposite_contact_is_low_on_opposite_faces_and_high_on_the_same_face() {
 }
 
 #[test]
+fn press_is_low_while_the_far_pad_pushes_down_on_the_box_and_one_when_it_hovers() {
+    // Scenario 3: the focus box is at +x, +y; the near arm is the right one, the far pad
+    // (left) drags the box by pressing on its top.
+    let rest = Vector3::from(singulate::scene::box_rest_pos(&Config::default().scene, 3));
+    let top = rest + Vector3::z() * 0.07;
+    let near = facing(1, Vector3::new(rest.x, 0.205, 0.615), Vector3::z());
+    let press = |depth: f64| {
+        let mut w = world();
+        assert_eq!(w.cost.near, 1);
+        let far = facing(0, top - Vector3::z() * depth, -Vector3::z());
+        pose_pads(&mut w, rest, [far, near]);
+        w.cost.terms(&w.core.data).get("press")
+    };
+    // A target 3.5 cm below the top at 800 N/m: the pad sinks ~1 cm into the box (pad and
+    // contact softness), the rest pushes ~20 N, the configured target force. The pad, not
+    // the wrist link behind it, must make that contact.
+    let pressing = press(0.035);
+    let hovering = press(-0.03);
+    assert!(pressing < 0.3, "pressing: {pressing}");
+    assert_eq!(hovering, 1.0, "hovering 3 cm above the top");
+}
+
+#[test]
 fn crossed_arms_raise_y_difference() {
     let mut w = world();
     let t0 = w.cost.terms(&w.core.data);
