@@ -13,7 +13,7 @@ use zenoh::bytes::Encoding;
 /// Scenario and planner seed of an episode that reaches the default goal early (see
 /// docs/results.md); the rest of the config is the shipped default.
 const SCENARIO: usize = 3;
-const SEED: u64 = 3001;
+const SEED: u64 = 3103;
 
 fn dist(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
@@ -69,13 +69,13 @@ fn a_client_goal_moves_the_box_to_it() {
             dist(&st.boxes[SCENARIO].pos, &old_goal) < tol,
             "the box was not held at the default goal"
         );
-        // Phase 2: a new goal 8 cm along x from where the box is now, back over the focus
-        // box's own column of the layer; to get within the tolerance (5 cm) of it the box
-        // must be carried at least 3 cm further.
+        // Phase 2: a new goal 8 cm along x from where the box is now, towards the middle of
+        // the layer (the default goal lies in the focus box's own column); to get within
+        // the tolerance (5 cm) of it the box must be carried at least 3 cm further.
         let at_send = st.boxes[SCENARIO].pos.clone();
         let cfg = singulate::config::Config::default();
         let side = singulate::scene::box_rest_pos(&cfg.scene, SCENARIO)[0].signum();
-        let new_goal = vec![at_send[0] + 0.08 * side, at_send[1], at_send[2]];
+        let new_goal = vec![at_send[0] - 0.08 * side, at_send[1], at_send[2]];
         let g = proto::Goal {
             header: None,
             id: 7,
