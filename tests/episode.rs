@@ -53,7 +53,8 @@ fn closed_loop_drags_and_lifts_the_focus_box_without_knocking_anything_over() {
     // The box is dragged outward over the pallet edge and lifted.
     let out = (b1.y - b0.y) * agent.cost.out_sign;
     assert!(out > 0.03, "dragged {out:.3} m outward");
-    assert!(r.max_lift_m > 0.04, "lifted {:.3} m", r.max_lift_m);
+    // Singulated: lifted more than its own height (14 cm), its bottom clear of the layer top.
+    assert!(r.max_lift_m > 0.14, "lifted {:.3} m", r.max_lift_m);
     // The obstacles stay put.
     for k in [0, 1, 3] {
         let d = (sim::box_pos(&agent.core.data, &agent.core.scene.index, k)
