@@ -353,7 +353,7 @@ impl Cost {
         let mut sensed_dist = [f64::INFINITY; 2];
         let mut careless = 0.0;
         let far_pad = idx.arms[1 - self.near].pad_geom;
-        let press_on = self.cfg.shaping.enabled && self.phase < 2 && self.cfg.shaping.press > 0.0;
+        let press_on = self.cfg.shaping.enabled;
         let mut press_force = 0.0;
         for i in 0..data.ncon() {
             let c = data.contact(i);
