@@ -55,6 +55,38 @@ fn scene_loads_from_default_and_changed_config() {
 }
 
 #[test]
+fn each_scenario_goal_lies_on_its_focus_box_side_and_column() {
+    let cfg = Config::default();
+    let centre = cfg.scene.pallet_pos_m;
+    for k in 0..4 {
+        let b = scene::box_rest_pos(&cfg.scene, k);
+        let g = scene::goal_for(&cfg.scene, k);
+        // Default: goal_mirror_x and goal_mirror_y, with the goal's x at the column's centre.
+        assert!(
+            (g[0] - b[0]).abs() < 1e-9,
+            "scenario {k}: goal x {} box x {}",
+            g[0],
+            b[0]
+        );
+        assert!(
+            (g[1] - centre[1]) * (b[1] - centre[1]) > 0.0
+                && (g[1] - centre[1]).abs() > (b[1] - centre[1]).abs(),
+            "scenario {k}: goal y {} is not outward of box y {}",
+            g[1],
+            b[1]
+        );
+        assert_eq!(g[2], cfg.scene.goal_pos_m[2]);
+    }
+    // Without mirroring the goal is the configured point for every scenario.
+    let mut s = cfg.scene.clone();
+    s.goal_mirror_x = false;
+    s.goal_mirror_y = false;
+    for k in 0..4 {
+        assert_eq!(scene::goal_for(&s, k), s.goal_pos_m);
+    }
+}
+
+#[test]
 fn broken_model_and_bad_config_name_the_problem() {
     let e = Model::from_xml_str("<mujoco><worldbody><geom type='box'/></worldbody>").unwrap_err();
     let msg = e.to_string();
