@@ -352,18 +352,11 @@ impl Cost {
         let mut sensed: [Option<Vector3<f64>>; 2] = [None, None];
         let mut sensed_dist = [f64::INFINITY; 2];
         let mut careless = 0.0;
-        let far_pad = idx.arms[1 - self.near].pad_geom;
+        let far = 1 - self.near;
         let press_on = self.cfg.shaping.enabled;
         let mut press_force = 0.0;
         for i in 0..data.ncon() {
             let c = data.contact(i);
-            if press_on
-                && !c.excluded
-                && ((c.geom1 == far_pad && c.geom2 == focus_geom)
-                    || (c.geom2 == far_pad && c.geom1 == focus_geom))
-            {
-                press_force += data.contact_normal_force(i);
-            }
             for a in 0..2 {
                 let arm = &idx.arms[a];
                 let (is_det, other, sign) = if c.geom1 == arm.detector_geom {
@@ -394,7 +387,11 @@ impl Cost {
                 if let Some(o) = other {
                     if o == idx.pallet_geom {
                         careless += 0.5;
-                    } else if idx.geom_box[o].is_some() && o != focus_geom {
+                    } else if o == focus_geom {
+                        if a == far && press_on {
+                            press_force += data.contact_normal_force(i);
+                        }
+                    } else if idx.geom_box[o].is_some() {
                         careless += 1.0;
                     }
                 }

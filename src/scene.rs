@@ -34,16 +34,11 @@ pub fn box_rest_pos(cfg: &SceneConfig, k: usize) -> [f64; 3] {
 /// configured).
 pub fn goal_for(cfg: &SceneConfig, focus: usize) -> [f64; 3] {
     let mut g = cfg.goal_pos_m;
-    if cfg.goal_mirror_x {
-        let bx = box_rest_pos(cfg, focus)[0] - cfg.pallet_pos_m[0];
-        if bx < 0.0 {
-            g[0] = 2.0 * cfg.pallet_pos_m[0] - g[0];
-        }
-    }
-    if cfg.goal_mirror_y {
-        let by = box_rest_pos(cfg, focus)[1] - cfg.pallet_pos_m[1];
-        if by < 0.0 {
-            g[1] = 2.0 * cfg.pallet_pos_m[1] - g[1];
+    let b = box_rest_pos(cfg, focus);
+    for (axis, mirror) in [(0, cfg.goal_mirror_x), (1, cfg.goal_mirror_y)] {
+        let centre = cfg.pallet_pos_m[axis];
+        if mirror && b[axis] < centre {
+            g[axis] = 2.0 * centre - g[axis];
         }
     }
     g

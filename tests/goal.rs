@@ -12,8 +12,8 @@ use zenoh::bytes::Encoding;
 
 /// Scenario and planner seed of an episode that reaches the default goal early (see
 /// docs/results.md); the rest of the config is the shipped default.
-const SCENARIO: usize = 2;
-const SEED: u64 = 2010;
+const SCENARIO: usize = 3;
+const SEED: u64 = 3008;
 
 fn dist(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
@@ -65,9 +65,8 @@ fn a_client_goal_moves_the_box_to_it() {
             st.episode_s >= reached_s + 1.5
         })
         .await;
-        // Held as the episode counts it: in within the tolerance, out beyond twice that.
         assert!(
-            dist(&st.boxes[SCENARIO].pos, &old_goal) < 2.0 * tol,
+            dist(&st.boxes[SCENARIO].pos, &old_goal) < tol,
             "the box was not held at the default goal {old_goal:?} (box at {:?})",
             st.boxes[SCENARIO].pos
         );
