@@ -40,8 +40,6 @@ pub struct PerfReport {
     pub rollout_steps_per_s_same_states: f64,
     /// rollout_steps_per_s_same_states / bare_steps_per_s_same_states: our overhead alone.
     pub rollout_vs_bare_same_states: f64,
-    /// rollout_steps_per_s_pool / (bare_steps_per_s_same_states × workers).
-    pub pool_efficiency_same_states: f64,
     /// The same-states replay in `workers` threads at once, total steps/s.
     pub bare_steps_per_s_same_states_parallel: f64,
     /// bare_steps_per_s_same_states_parallel / (bare_steps_per_s_same_states × workers):
@@ -58,6 +56,25 @@ pub struct PerfReport {
     /// Share of the fixed-batch wall time × lanes spent inside rollouts (the rest is
     /// waiting: the batch's tail, wake-ups, the serial part).
     pub pool_busy_fixed_batch: f64,
+    /// Plain `mj_step` replaying exactly the work the full pool did while planning in the
+    /// same round (every candidate of every iteration, from their recorded controls),
+    /// 1 thread: the baseline on the states planning visits (contacts with the boxes
+    /// included), which the still arms of `bare_steps_per_s` do not.
+    pub bare_steps_per_s_planning_states: f64,
+    /// The same replay in `workers` threads at once, total steps/s.
+    pub bare_steps_per_s_planning_states_parallel: f64,
+    /// bare_steps_per_s_planning_states_parallel / (bare_steps_per_s_planning_states ×
+    /// workers): the machine's scaling on that work.
+    pub machine_scaling_planning_states: f64,
+    /// rollout_steps_per_s_pool / (bare_steps_per_s_planning_states × workers): the issue's
+    /// ratio with the pool and its baseline on the same work.
+    pub pool_efficiency_planning_states: f64,
+    /// rollout_steps_per_s_pool / bare_steps_per_s_planning_states_parallel.
+    pub pool_vs_parallel_bare_planning_states: f64,
+    /// MuJoCo's work per step on the still arms of `bare_steps_per_s`.
+    pub step_load_still_arms: StepLoad,
+    /// MuJoCo's work per step on the planning work of the last round.
+    pub step_load_planning_states: StepLoad,
     /// Worker threads of the pool.
     pub workers: usize,
     /// Rollouts per iteration.
@@ -76,6 +93,34 @@ fn task_cost(scene: &Scene, cfg: &Config) -> Cost {
         0,
         crate::scene::goal_for(&cfg.scene, 0),
     )
+}
+
+/// What MuJoCo had to do per step, averaged over a set of steps (counted outside the
+/// timed passes).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct StepLoad {
+    /// Contacts detected (detector-sphere pairs included; they never reach the solver).
+    pub ncon: f64,
+    /// Constraint rows the solver handled.
+    pub nefc: f64,
+    /// Solver iterations.
+    pub solver_iter: f64,
+}
+
+impl StepLoad {
+    fn add(&mut self, d: &Data) {
+        self.ncon += d.ncon() as f64;
+        self.nefc += d.nefc() as f64;
+        self.solver_iter += d.solver_iter() as f64;
+    }
+
+    fn mean(mut self, n: u64) -> StepLoad {
+        let k = 1.0 / n.max(1) as f64;
+        self.ncon *= k;
+        self.nefc *= k;
+        self.solver_iter *= k;
+        self
+    }
 }
 
 /// Mean time per rollout step of each part (µs).
@@ -152,17 +197,23 @@ fn breakdown(
     Ok(b)
 }
 
-fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
+/// `mjData` at `start` with gravity-compensating torques held fixed: the arms stay
+/// roughly where they are.
+fn still_arms(scene: &Scene, start: &Snapshot) -> MjResult<Data> {
     let mut d = Data::new(&scene.model)?;
     start.write_to(&mut d);
     d.forward()?;
-    // Hold gravity-compensating torques fixed: the arms stay roughly where they are.
     let bias: Vec<f64> = d.qfrc_bias().to_vec();
     for arm in &scene.index.arms {
         for j in 0..7 {
             d.ctrl_mut()[arm.act[j]] = bias[arm.dof[j]];
         }
     }
+    Ok(d)
+}
+
+fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
+    let mut d = still_arms(scene, start)?;
     let t0 = Instant::now();
     let mut n = 0u64;
     while t0.elapsed().as_secs_f64() < seconds {
@@ -179,6 +230,18 @@ fn bare(scene: &Scene, start: &Snapshot, seconds: f64) -> MjResult<f64> {
     Ok(n as f64 / t0.elapsed().as_secs_f64())
 }
 
+/// [`StepLoad`] of the [`bare`] baseline over its 0.6 s stretch.
+fn bare_load(scene: &Scene, start: &Snapshot) -> MjResult<StepLoad> {
+    let mut d = still_arms(scene, start)?;
+    let (mut load, mut n) = (StepLoad::default(), 0u64);
+    while d.time() - start.time_s <= 0.6 {
+        d.step()?;
+        load.add(&d);
+        n += 1;
+    }
+    Ok(load.mean(n))
+}
+
 /// The candidates of a pool's last iteration and their recorded controls: rolled out
 /// again (controller + cost) or replayed with plain `mj_step`, so both run on exactly the
 /// states rollouts visit.
@@ -193,12 +256,56 @@ struct SameStates {
 /// Recorded controls of `n` candidates × `steps` steps × `nu` actuators.
 struct Recorded {
     ctrls: Vec<f64>,
+    load: StepLoad,
     n: usize,
     steps: usize,
     nu: usize,
 }
 
 impl Recorded {
+    /// Plays each plan through the controller pipeline from `start` (untimed) and keeps
+    /// the controls of every step, so [`Recorded::replay`] runs plain `mj_step` on exactly
+    /// the states those rollouts visited.
+    fn from_plans(
+        scene: &Scene,
+        cfg: &Config,
+        start: &Snapshot,
+        plans: &[crate::spline::Plan],
+    ) -> MjResult<Recorded> {
+        let steps = cfg.planner.horizon_steps();
+        let mut data = Data::new(&scene.model)?;
+        let mut pipe = crate::controller::Pipeline::new(
+            &cfg.controller,
+            scene.index.clone(),
+            scene.model.nv(),
+            cfg.planner.dt_s,
+        );
+        let nu = data.ctrl().len();
+        let n = plans.len();
+        let mut ctrls = vec![0.0; n * steps * nu];
+        let (mut load, mut count) = (StepLoad::default(), 0u64);
+        for (i, p) in plans.iter().enumerate() {
+            start.write_to(&mut data);
+            data.ctrl_mut().fill(0.0);
+            pipe.sync_filter_state(&start.filter);
+            for k in 0..steps {
+                if pipe.step(&mut data, p).is_err() {
+                    break;
+                }
+                load.add(&data);
+                count += 1;
+                ctrls[(i * steps + k) * nu..][..nu].copy_from_slice(data.ctrl());
+            }
+        }
+        Ok(Recorded {
+            ctrls,
+            load: load.mean(count),
+            n,
+            steps,
+            nu,
+        })
+    }
+
     /// Plain `mj_step` from the recorded controls on `d`, for at least `seconds`; steps/s.
     fn replay(&self, d: &mut Data, start: &Snapshot, seconds: f64) -> f64 {
         let t0 = Instant::now();
@@ -241,35 +348,17 @@ impl SameStates {
         let plans: Vec<crate::spline::Plan> = (0..n)
             .map(|i| probe.planner.pool().with_candidate(i, |c| c.clone()))
             .collect();
-        let steps = cfg.planner.horizon_steps();
-        let mut data = Data::new(&scene.model)?;
-        let mut pipe = crate::controller::Pipeline::new(
+        let rec = Recorded::from_plans(scene, cfg, start, &plans)?;
+        let data = Data::new(&scene.model)?;
+        let pipe = crate::controller::Pipeline::new(
             &cfg.controller,
             scene.index.clone(),
             scene.model.nv(),
             cfg.planner.dt_s,
         );
-        let nu = data.ctrl().len();
-        let mut ctrls = vec![0.0; n * steps * nu];
-        for (i, p) in plans.iter().enumerate() {
-            start.write_to(&mut data);
-            data.ctrl_mut().fill(0.0);
-            pipe.sync_filter_state(&start.filter);
-            for k in 0..steps {
-                if pipe.step(&mut data, p).is_err() {
-                    break;
-                }
-                ctrls[(i * steps + k) * nu..][..nu].copy_from_slice(data.ctrl());
-            }
-        }
         Ok(SameStates {
             plans,
-            rec: Recorded {
-                ctrls,
-                n,
-                steps,
-                nu,
-            },
+            rec,
             cost: task_cost(scene, cfg),
             data,
             pipe,
@@ -383,6 +472,30 @@ impl PoolProbe {
     }
 }
 
+impl PoolProbe {
+    /// [`PoolProbe::rate`], keeping a copy of every candidate the pool evaluated (copied
+    /// between iterations; the copying is left out of the time).
+    fn rate_recording(&mut self, seconds: f64) -> (f64, f64, Vec<crate::spline::Plan>) {
+        let n = self.planner.rollouts();
+        let mut plans = Vec::new();
+        let mut copying = 0.0;
+        let t0 = Instant::now();
+        let mut steps = 0u64;
+        let mut iters = 0u64;
+        while t0.elapsed().as_secs_f64() - copying < seconds || iters < 3 {
+            steps += self.planner.optimize().steps;
+            iters += 1;
+            let c0 = Instant::now();
+            for i in 0..n {
+                plans.push(self.planner.pool().with_candidate(i, |c| c.clone()));
+            }
+            copying += c0.elapsed().as_secs_f64();
+        }
+        let el = t0.elapsed().as_secs_f64() - copying;
+        (steps as f64 / el, iters as f64 / el, plans)
+    }
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -400,13 +513,18 @@ const ROUNDS: usize = 7;
 
 /// Measures everything in one run, about `seconds` per figure.
 pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
+    measure_rounds(cfg, seconds, ROUNDS)
+}
+
+/// [`measure`] in `rounds` interleaved rounds.
+fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfReport> {
     let core = PlantCore::new(cfg, 0)?;
     let mut start = Snapshot::default();
     start.fill(&core, 0);
     start.filter = current_targets(&core.data, &core.scene.index);
     let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     let workers = cfg.planner.effective_workers();
-    let slice = (seconds / ROUNDS as f64).max(0.2);
+    let slice = (seconds / rounds as f64).max(0.2);
     let mut one = PoolProbe::new(&plan_scene, cfg, &start, 1)?;
     let mut all = PoolProbe::new(&plan_scene, cfg, &start, workers)?;
     // The same-states figures replay the full pool's candidates after one warm-up slice.
@@ -414,8 +532,10 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     let mut same = SameStates::new(&plan_scene, cfg, &start, &all)?;
     let mut scratch = Data::new(&plan_scene.model)?;
     let mut cols: [Vec<f64>; 9] = Default::default();
-    let mut same_cols: [Vec<f64>; 10] = Default::default();
-    for _ in 0..ROUNDS {
+    let mut same_cols: [Vec<f64>; 9] = Default::default();
+    let mut plan_cols: [Vec<f64>; 5] = Default::default();
+    let mut planning_load = StepLoad::default();
+    for _ in 0..rounds.max(1) {
         let sb = same.rec.replay(&mut scratch, &start, slice);
         let sr = same.rollouts(&start, slice);
         let sp = same
@@ -426,8 +546,20 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         let bp = bare(&core.scene, &start, slice)?;
         let par = bare_parallel(&plan_scene, &start, workers, slice)?;
         let (w1, _) = one.rate(slice);
-        let (wa, it) = all.rate(slice);
+        let (wa, it, worked) = all.rate_recording(slice);
+        // Plain mj_step on exactly the work the pool just did while planning: every
+        // candidate of every iteration, once, 1 thread and `workers` threads at once.
+        let did = Recorded::from_plans(&plan_scene, cfg, &start, &worked)?;
+        let pb = did.replay(&mut scratch, &start, 0.0);
+        let pp = did.replay_parallel(&plan_scene, &start, workers, 0.0)?;
+        planning_load = did.load;
         let w = workers as f64;
+        for (c, v) in plan_cols
+            .iter_mut()
+            .zip([pb, pp, wa / (pb * w), wa / pp, pp / (pb * w)])
+        {
+            c.push(v);
+        }
         for (c, v) in cols.iter_mut().zip([
             b,
             bp,
@@ -446,7 +578,6 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
             sr,
             sp,
             sr / sb,
-            wa / (sb * w),
             sp / (sb * w),
             sa,
             sa / sp,
@@ -458,8 +589,10 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     }
     let br = breakdown(&plan_scene, cfg, &start, slice)?;
     let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.map(|mut c| median(&mut c));
-    let [same_bare, same_roll, same_par, same_ratio, same_eff, same_scal, same_pool, same_pool_par, same_pool_eff, busy] =
+    let [same_bare, same_roll, same_par, same_ratio, same_scal, same_pool, same_pool_par, same_pool_eff, busy] =
         same_cols.map(|mut c| median(&mut c));
+    let [plan_bare, plan_par, plan_eff, plan_vs_par, plan_scal] =
+        plan_cols.map(|mut c| median(&mut c));
     Ok(PerfReport {
         bare_steps_per_s: b,
         bare_steps_per_s_plant_dt: bp,
@@ -473,16 +606,95 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
         bare_steps_per_s_same_states: same_bare,
         rollout_steps_per_s_same_states: same_roll,
         rollout_vs_bare_same_states: same_ratio,
-        pool_efficiency_same_states: same_eff,
         bare_steps_per_s_same_states_parallel: same_par,
         machine_scaling_same_states: same_scal,
         pool_steps_per_s_same_states: same_pool,
         pool_vs_parallel_bare_same_states: same_pool_par,
         pool_efficiency_fixed_batch: same_pool_eff,
         pool_busy_fixed_batch: busy,
+        bare_steps_per_s_planning_states: plan_bare,
+        bare_steps_per_s_planning_states_parallel: plan_par,
+        machine_scaling_planning_states: plan_scal,
+        pool_efficiency_planning_states: plan_eff,
+        pool_vs_parallel_bare_planning_states: plan_vs_par,
+        step_load_still_arms: bare_load(&plan_scene, &start)?,
+        step_load_planning_states: planning_load,
         workers,
         rollouts: cfg.planner.rollouts,
         horizon_steps: cfg.planner.horizon_steps(),
         replans_per_s: it,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn start(cfg: &Config) -> Snapshot {
+        let core = PlantCore::new(cfg, 0).unwrap();
+        let mut start = Snapshot::default();
+        start.fill(&core, 0);
+        start.filter = current_targets(&core.data, &core.scene.index);
+        start
+    }
+
+    /// The baseline is only fair if plain `mj_step` on the recorded controls visits the
+    /// states the rollout visited: the same final state, bit for bit.
+    #[test]
+    fn replay_of_recorded_controls_visits_the_rollout_states() {
+        let cfg = Config::default();
+        let start = start(&cfg);
+        let scene = Scene::build(&cfg.scene, cfg.planner.dt_s).unwrap();
+        let mut probe = PoolProbe::new(&scene, &cfg, &start, 1).unwrap();
+        let (_, _, plans) = probe.rate_recording(0.0);
+        assert_eq!(
+            plans.len(),
+            3 * cfg.planner.rollouts,
+            "3 iterations recorded"
+        );
+        let rec = Recorded::from_plans(&scene, &cfg, &start, &plans).unwrap();
+        assert!(rec.load.nefc > 0.0 && rec.load.solver_iter >= 1.0);
+        let mut pipe = crate::controller::Pipeline::new(
+            &cfg.controller,
+            scene.index.clone(),
+            scene.model.nv(),
+            cfg.planner.dt_s,
+        );
+        let (mut a, mut b) = (
+            Data::new(&scene.model).unwrap(),
+            Data::new(&scene.model).unwrap(),
+        );
+        // The last candidate of the last iteration: noisy, after the planner moved.
+        let i = plans.len() - 1;
+        let cost = task_cost(&scene, &cfg);
+        crate::planner::rollout(&mut a, &mut pipe, &start, &plans[i], &cost, rec.steps).unwrap();
+        start.write_to(&mut b);
+        for k in 0..rec.steps {
+            b.ctrl_mut()
+                .copy_from_slice(&rec.ctrls[(i * rec.steps + k) * rec.nu..][..rec.nu]);
+            b.step().unwrap();
+        }
+        assert_eq!(a.qpos(), b.qpos());
+        assert_eq!(a.qvel(), b.qvel());
+        assert!(a.time() > start.time_s);
+    }
+
+    /// One round of the whole measurement: every figure finite and positive, the ratios
+    /// consistent with the figures they are made of.
+    #[test]
+    fn one_round_reports_consistent_figures() {
+        let cfg = Config::default();
+        let r = measure_rounds(&cfg, 0.0, 1).unwrap();
+        let v = serde_json::to_value(&r).unwrap();
+        for (k, x) in v.as_object().unwrap() {
+            if let Some(x) = x.as_f64() {
+                assert!(x.is_finite() && x > 0.0, "{k} = {x}");
+            }
+        }
+        let w = r.workers as f64;
+        let eff = r.rollout_steps_per_s_pool / (r.bare_steps_per_s_planning_states * w);
+        assert!((eff - r.pool_efficiency_planning_states).abs() < 1e-9);
+        assert_eq!(r.rollouts, cfg.planner.rollouts);
+        assert!(r.step_load_still_arms.nefc > 0.0);
+    }
 }

@@ -515,6 +515,10 @@ impl Data {
     pub fn nefc(&self) -> usize {
         unsafe { (*self.ptr).nefc as usize }
     }
+    /// Iterations the constraint solver took in the last step.
+    pub fn solver_iter(&self) -> usize {
+        unsafe { (*self.ptr).solver_iter as usize }
+    }
 
     /// Contact `i` (0 ≤ i < ncon).
     pub fn contact(&self, i: usize) -> Contact {
