@@ -154,6 +154,9 @@ pub struct PlannerConfig {
     pub elite_frac: f64,
     pub sigma_min: f64,
     pub workers: usize,
+    /// Niceness (0–19) of the rollout threads: the 500 Hz plant thread (nice 0) preempts
+    /// them when they share a core.
+    pub nice: i32,
     pub seed: u64,
 }
 
@@ -270,6 +273,8 @@ pub struct PlantConfig {
     pub rate_hz: f64,
     pub spin_s: f64,
     pub max_plan_age_s: f64,
+    /// SCHED_FIFO priority (1–99) of the realtime plant thread; 0 = the normal scheduler.
+    pub rt_priority: i32,
 }
 
 /// Timing modes of the agent.
@@ -651,6 +656,7 @@ impl Config {
         range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
         range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
         range("planner.workers", p.workers as f64, 0.0, 256.0)?;
+        range("planner.nice", p.nice as f64, 0.0, 19.0)?;
 
         let c = &self.cost;
         range("cost.terminal_scale", c.terminal_scale, 0.0, 1e4)?;
@@ -726,6 +732,12 @@ impl Config {
 
         range("plant.rate_hz", self.plant.rate_hz, 1.0, 5000.0)?;
         range("plant.spin_s", self.plant.spin_s, 0.0, 0.01)?;
+        range(
+            "plant.rt_priority",
+            self.plant.rt_priority as f64,
+            0.0,
+            99.0,
+        )?;
         range(
             "plant.max_plan_age_s",
             self.plant.max_plan_age_s,

@@ -83,6 +83,7 @@ pub fn run(cfg: &Config, duration_s: f64) -> anyhow::Result<()> {
             auto_reset: false,
             lockstep: None,
             timing: "realtime",
+            rt_priority: cfg.plant.rt_priority,
         },
     )?;
     eprintln!(

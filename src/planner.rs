@@ -252,6 +252,7 @@ impl RolloutPool {
             })
         };
         let own = lane()?;
+        let nice = pc.nice;
         let (done_tx, done_rx) = crossbeam_channel::unbounded();
         let mut ws = Vec::new();
         for w in 1..workers.max(1) {
@@ -262,6 +263,7 @@ impl RolloutPool {
             let handle = std::thread::Builder::new()
                 .name(format!("rollout-{w}"))
                 .spawn(move || {
+                    set_thread_nice(nice);
                     while let Ok(true) = go_rx.recv() {
                         l.serve(&sh);
                         let _ = done.send(());
@@ -364,6 +366,28 @@ impl Drop for RolloutPool {
             if let Some(h) = w.handle.take() {
                 let _ = h.join();
             }
+        }
+    }
+}
+
+/// Lowers the calling thread's priority to niceness `nice` (Linux: per thread). Raising
+/// niceness needs no privileges; a failure is logged, never fatal.
+pub fn set_thread_nice(nice: i32) {
+    if nice == 0 {
+        return;
+    }
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid and setpriority take plain integers and touch no memory of ours.
+        let r = unsafe {
+            let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+            libc::setpriority(libc::PRIO_PROCESS, tid, nice)
+        };
+        if r != 0 {
+            tracing::warn!(
+                "planner.nice = {nice}: setpriority failed ({}); rollouts keep nice 0",
+                std::io::Error::last_os_error()
+            );
         }
     }
 }

@@ -588,6 +588,34 @@ pub struct RealtimeOptions {
     pub lockstep: Option<Receiver<f64>>,
     /// The timing mode written into episode records (`realtime`, or the lock-step mode).
     pub timing: &'static str,
+    /// SCHED_FIFO priority of the plant thread in realtime (0 = the normal scheduler).
+    pub rt_priority: i32,
+}
+
+/// Puts the calling thread on SCHED_FIFO at `priority` (Linux); a refusal (no privilege) is
+/// logged and the thread stays on the normal scheduler.
+fn set_realtime_priority(priority: i32) {
+    if priority <= 0 {
+        return;
+    }
+    #[cfg(target_os = "linux")]
+    {
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
+        // SAFETY: `param` is a valid sched_param that outlives the call; pthread_self is
+        // the calling thread.
+        let r =
+            unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+        if r == 0 {
+            tracing::info!("plant thread on SCHED_FIFO priority {priority}");
+        } else {
+            tracing::warn!(
+                "plant.rt_priority = {priority}: SCHED_FIFO refused ({}); the plant thread runs on the normal scheduler",
+                std::io::Error::from_raw_os_error(r)
+            );
+        }
+    }
 }
 
 /// Runs `core` on a dedicated OS thread at the configured rate against the wall clock.
@@ -606,6 +634,9 @@ pub fn spawn_realtime(
     let handle = std::thread::Builder::new()
         .name("plant".into())
         .spawn(move || {
+            if opts.lockstep.is_none() {
+                set_realtime_priority(opts.rt_priority);
+            }
             let mut hist = Histogram::default();
             let mut window = Histogram::default();
             let start = Instant::now();

@@ -85,13 +85,11 @@ fn planner_thread(
     lockstep: Option<Sender<f64>>,
 ) -> anyhow::Result<()> {
     let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
-    // planner.workers = 0: leave one core to the 500 Hz plant thread in realtime; in
-    // lock-step the plant waits while the planner runs, so the planner takes every core.
-    let workers = if cfg.planner.workers == 0 && timing == TimingMode::Realtime {
-        (cfg.planner.effective_workers().saturating_sub(1)).max(1)
-    } else {
-        cfg.planner.workers
-    };
+    // planner.workers = 0: every core, in realtime too. The 500 Hz plant thread needs ~3 %
+    // of a core and preempts the rollout threads, which run at `planner.nice` (this thread
+    // included): on 2 cores that doubled the replan rate (docs/results.md).
+    let workers = cfg.planner.effective_workers();
+    crate::planner::set_thread_nice(cfg.planner.nice);
     let mut cur = cfg;
     let goal0 = crate::scene::goal_for(&cur.scene, cur.episode.scenario);
     let cost = Arc::new(Cost::for_scenario(
@@ -337,6 +335,7 @@ async fn daemon(
             auto_reset: cfg.episode.auto_reset,
             lockstep: lock_rx,
             timing: timing.as_str(),
+            rt_priority: cfg.plant.rt_priority,
         },
     )?;
 
