@@ -813,6 +813,10 @@ mod tests {
         assert!(e.to_string().contains("planner.rollouts"), "{e}");
         let e = Config::load(None, &["scene.box_size_m=nan".into()]).unwrap_err();
         assert!(e.to_string().contains("scene.box_size_m"), "{e}");
+        let e = Config::load(None, &["planner.nice=-5".into()]).unwrap_err();
+        assert!(e.to_string().contains("planner.nice"), "{e}");
+        let e = Config::load(None, &["plant.rt_priority=100".into()]).unwrap_err();
+        assert!(e.to_string().contains("plant.rt_priority"), "{e}");
         let e = Config::load(None, &["planner.kind=\"fast\"".into()]).unwrap_err();
         assert!(
             e.to_string().contains("kind") || e.to_string().contains("fast"),

@@ -793,3 +793,28 @@ impl Planner for SamplingPlanner {
 
 /// A lock for sharing a planner across threads (the agent uses it from one thread).
 pub type SharedPlanner = Arc<Mutex<SamplingPlanner>>;
+
+#[cfg(test)]
+mod tests {
+    /// The niceness applies to the calling thread only, not to the process.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn set_thread_nice_lowers_only_the_calling_thread() {
+        fn own_nice() -> i32 {
+            // SAFETY: plain integer syscalls.
+            unsafe {
+                let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+                libc::getpriority(libc::PRIO_PROCESS, tid)
+            }
+        }
+        let before = own_nice();
+        let inside = std::thread::spawn(move || {
+            super::set_thread_nice(before + 7);
+            own_nice()
+        })
+        .join()
+        .unwrap();
+        assert_eq!(inside, before + 7);
+        assert_eq!(own_nice(), before);
+    }
+}
