@@ -87,6 +87,15 @@ singulate bench --shard 0/4 --out part0.jsonl ...   then   singulate bench merge
     )]
     Bench(BenchArgs),
     /// Throughput figures (bare mj_step and rollout steps/s) as one JSON object.
+    #[command(
+        after_help = "Every figure is measured in 7 interleaved rounds (medians), takes about 15 × SECONDS.
+Key ratios:
+  pool_efficiency_planning_states   pool steps/s ÷ (bare mj_step on the same planning work × workers)
+  pool_vs_parallel_bare_planning_states   pool ÷ that bare work in as many threads at once
+  pool_efficiency                   pool ÷ (bare mj_step with the arms held still × workers)
+The still-arm baseline converges in ~1 solver iteration per step (step_load_still_arms), the
+planning work in ~3 (step_load_planning_states). Run it on a quiet machine."
+    )]
     Perf {
         /// Seconds per measurement.
         #[arg(long, default_value_t = 2.0)]
