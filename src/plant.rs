@@ -611,7 +611,7 @@ fn set_realtime_priority(priority: i32) {
             tracing::info!("plant thread on SCHED_FIFO priority {priority}");
         } else {
             tracing::warn!(
-                "plant.rt_priority = {priority}: SCHED_FIFO refused ({}); the plant thread runs on the normal scheduler",
+                "plant.rt_priority = {priority}: SCHED_FIFO refused ({}); the plant thread runs on the normal scheduler (grant CAP_SYS_NICE or an rtprio limit, or set planner.nice = 10 so the rollouts yield to it)",
                 std::io::Error::from_raw_os_error(r)
             );
         }

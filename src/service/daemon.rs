@@ -86,8 +86,9 @@ fn planner_thread(
 ) -> anyhow::Result<()> {
     let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     // planner.workers = 0: every core, in realtime too. The 500 Hz plant thread needs ~3 %
-    // of a core and preempts the rollout threads, which run at `planner.nice` (this thread
-    // included): on 2 cores that doubled the replan rate (docs/results.md).
+    // of a core and preempts the rollout threads from SCHED_FIFO (plant.rt_priority); the
+    // rollouts (this thread included) run at `planner.nice`. On 2 cores that doubled the
+    // replan rate (docs/results.md).
     let workers = cfg.planner.effective_workers();
     crate::planner::set_thread_nice(cfg.planner.nice);
     let mut cur = cfg;
