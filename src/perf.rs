@@ -123,6 +123,16 @@ impl StepLoad {
     }
 }
 
+/// The rollouts' controller pipeline (filter + impedance) at the planning timestep.
+fn pipeline(scene: &Scene, cfg: &Config) -> crate::controller::Pipeline {
+    crate::controller::Pipeline::new(
+        &cfg.controller,
+        scene.index.clone(),
+        scene.model.nv(),
+        cfg.planner.dt_s,
+    )
+}
+
 /// Mean time per rollout step of each part (µs).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct StepBreakdown {
@@ -146,12 +156,7 @@ fn breakdown(
 ) -> MjResult<StepBreakdown> {
     let cost = task_cost(scene, cfg);
     let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
-    let mut pipe = crate::controller::Pipeline::new(
-        &cfg.controller,
-        scene.index.clone(),
-        scene.model.nv(),
-        cfg.planner.dt_s,
-    );
+    let mut pipe = pipeline(scene, cfg);
     let mut d = Data::new(&scene.model)?;
     let mut b = StepBreakdown::default();
     let mut n = 0u64;
@@ -274,12 +279,7 @@ impl Recorded {
     ) -> MjResult<Recorded> {
         let steps = cfg.planner.horizon_steps();
         let mut data = Data::new(&scene.model)?;
-        let mut pipe = crate::controller::Pipeline::new(
-            &cfg.controller,
-            scene.index.clone(),
-            scene.model.nv(),
-            cfg.planner.dt_s,
-        );
+        let mut pipe = pipeline(scene, cfg);
         let nu = data.ctrl().len();
         let n = plans.len();
         let mut ctrls = vec![0.0; n * steps * nu];
@@ -306,20 +306,26 @@ impl Recorded {
         })
     }
 
+    /// Candidate `i` from `start` on `d` with plain `mj_step` and its recorded controls
+    /// (stops early where the simulation diverged).
+    fn replay_one(&self, d: &mut Data, start: &Snapshot, i: usize) {
+        start.write_to(d);
+        for k in 0..self.steps {
+            d.ctrl_mut()
+                .copy_from_slice(&self.ctrls[(i * self.steps + k) * self.nu..][..self.nu]);
+            if d.step().is_err() {
+                break;
+            }
+        }
+    }
+
     /// Plain `mj_step` from the recorded controls on `d`, for at least `seconds`; steps/s.
     fn replay(&self, d: &mut Data, start: &Snapshot, seconds: f64) -> f64 {
         let t0 = Instant::now();
         let mut count = 0u64;
         while t0.elapsed().as_secs_f64() < seconds || count == 0 {
             for i in 0..self.n {
-                start.write_to(d);
-                for k in 0..self.steps {
-                    d.ctrl_mut()
-                        .copy_from_slice(&self.ctrls[(i * self.steps + k) * self.nu..][..self.nu]);
-                    if d.step().is_err() {
-                        break;
-                    }
-                }
+                self.replay_one(d, start, i);
             }
             count += (self.n * self.steps) as u64;
         }
@@ -350,12 +356,7 @@ impl SameStates {
             .collect();
         let rec = Recorded::from_plans(scene, cfg, start, &plans)?;
         let data = Data::new(&scene.model)?;
-        let pipe = crate::controller::Pipeline::new(
-            &cfg.controller,
-            scene.index.clone(),
-            scene.model.nv(),
-            cfg.planner.dt_s,
-        );
+        let pipe = pipeline(scene, cfg);
         Ok(SameStates {
             plans,
             rec,
@@ -458,26 +459,15 @@ impl PoolProbe {
         Ok(PoolProbe { planner })
     }
 
-    /// Rollout steps/s and iterations/s over at least `seconds` and 3 iterations.
-    fn rate(&mut self, seconds: f64) -> (f64, f64) {
-        let t0 = Instant::now();
-        let mut steps = 0u64;
-        let mut iters = 0u64;
-        while t0.elapsed().as_secs_f64() < seconds || iters < 3 {
-            steps += self.planner.optimize().steps;
-            iters += 1;
-        }
-        let el = t0.elapsed().as_secs_f64();
-        (steps as f64 / el, iters as f64 / el)
-    }
-}
-
-impl PoolProbe {
-    /// [`PoolProbe::rate`], keeping a copy of every candidate the pool evaluated (copied
-    /// between iterations; the copying is left out of the time).
-    fn rate_recording(&mut self, seconds: f64) -> (f64, f64, Vec<crate::spline::Plan>) {
+    /// Rollout steps/s and iterations/s over at least `seconds` and 3 iterations. With
+    /// `record`, every candidate the pool evaluated is copied into it between iterations
+    /// (the copying is left out of the time).
+    fn rate(
+        &mut self,
+        seconds: f64,
+        mut record: Option<&mut Vec<crate::spline::Plan>>,
+    ) -> (f64, f64) {
         let n = self.planner.rollouts();
-        let mut plans = Vec::new();
         let mut copying = 0.0;
         let t0 = Instant::now();
         let mut steps = 0u64;
@@ -485,14 +475,16 @@ impl PoolProbe {
         while t0.elapsed().as_secs_f64() - copying < seconds || iters < 3 {
             steps += self.planner.optimize().steps;
             iters += 1;
-            let c0 = Instant::now();
-            for i in 0..n {
-                plans.push(self.planner.pool().with_candidate(i, |c| c.clone()));
+            if let Some(plans) = record.as_deref_mut() {
+                let c0 = Instant::now();
+                for i in 0..n {
+                    plans.push(self.planner.pool().with_candidate(i, |c| c.clone()));
+                }
+                copying += c0.elapsed().as_secs_f64();
             }
-            copying += c0.elapsed().as_secs_f64();
         }
         let el = t0.elapsed().as_secs_f64() - copying;
-        (steps as f64 / el, iters as f64 / el, plans)
+        (steps as f64 / el, iters as f64 / el)
     }
 }
 
@@ -511,6 +503,14 @@ fn median(v: &mut [f64]) -> f64 {
 /// the median of the per-round ratios.
 const ROUNDS: usize = 7;
 
+/// The state every figure starts from: scenario 0 at rest, the filter at the pads' poses.
+fn start_snapshot(core: &PlantCore) -> Snapshot {
+    let mut start = Snapshot::default();
+    start.fill(core, 0);
+    start.filter = current_targets(&core.data, &core.scene.index);
+    start
+}
+
 /// Measures everything in one run, about `seconds` per figure.
 pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
     measure_rounds(cfg, seconds, ROUNDS)
@@ -519,16 +519,14 @@ pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
 /// [`measure`] in `rounds` interleaved rounds.
 fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfReport> {
     let core = PlantCore::new(cfg, 0)?;
-    let mut start = Snapshot::default();
-    start.fill(&core, 0);
-    start.filter = current_targets(&core.data, &core.scene.index);
+    let start = start_snapshot(&core);
     let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     let workers = cfg.planner.effective_workers();
     let slice = (seconds / rounds as f64).max(0.2);
     let mut one = PoolProbe::new(&plan_scene, cfg, &start, 1)?;
     let mut all = PoolProbe::new(&plan_scene, cfg, &start, workers)?;
     // The same-states figures replay the full pool's candidates after one warm-up slice.
-    all.rate(slice);
+    all.rate(slice, None);
     let mut same = SameStates::new(&plan_scene, cfg, &start, &all)?;
     let mut scratch = Data::new(&plan_scene.model)?;
     let mut cols: [Vec<f64>; 9] = Default::default();
@@ -545,8 +543,9 @@ fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfRep
         let b = bare(&plan_scene, &start, slice)?;
         let bp = bare(&core.scene, &start, slice)?;
         let par = bare_parallel(&plan_scene, &start, workers, slice)?;
-        let (w1, _) = one.rate(slice);
-        let (wa, it, worked) = all.rate_recording(slice);
+        let (w1, _) = one.rate(slice, None);
+        let mut worked = Vec::new();
+        let (wa, it) = all.rate(slice, Some(&mut worked));
         // Plain mj_step on exactly the work the pool just did while planning: every
         // candidate of every iteration, once, 1 thread and `workers` threads at once.
         let did = Recorded::from_plans(&plan_scene, cfg, &start, &worked)?;
@@ -630,23 +629,16 @@ fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfRep
 mod tests {
     use super::*;
 
-    fn start(cfg: &Config) -> Snapshot {
-        let core = PlantCore::new(cfg, 0).unwrap();
-        let mut start = Snapshot::default();
-        start.fill(&core, 0);
-        start.filter = current_targets(&core.data, &core.scene.index);
-        start
-    }
-
     /// The baseline is only fair if plain `mj_step` on the recorded controls visits the
     /// states the rollout visited: the same final state, bit for bit.
     #[test]
     fn replay_of_recorded_controls_visits_the_rollout_states() {
         let cfg = Config::default();
-        let start = start(&cfg);
+        let start = start_snapshot(&PlantCore::new(&cfg, 0).unwrap());
         let scene = Scene::build(&cfg.scene, cfg.planner.dt_s).unwrap();
         let mut probe = PoolProbe::new(&scene, &cfg, &start, 1).unwrap();
-        let (_, _, plans) = probe.rate_recording(0.0);
+        let mut plans = Vec::new();
+        probe.rate(0.0, Some(&mut plans));
         assert_eq!(
             plans.len(),
             3 * cfg.planner.rollouts,
@@ -654,12 +646,7 @@ mod tests {
         );
         let rec = Recorded::from_plans(&scene, &cfg, &start, &plans).unwrap();
         assert!(rec.load.nefc > 0.0 && rec.load.solver_iter >= 1.0);
-        let mut pipe = crate::controller::Pipeline::new(
-            &cfg.controller,
-            scene.index.clone(),
-            scene.model.nv(),
-            cfg.planner.dt_s,
-        );
+        let mut pipe = pipeline(&scene, &cfg);
         let (mut a, mut b) = (
             Data::new(&scene.model).unwrap(),
             Data::new(&scene.model).unwrap(),
@@ -668,12 +655,9 @@ mod tests {
         let i = plans.len() - 1;
         let cost = task_cost(&scene, &cfg);
         crate::planner::rollout(&mut a, &mut pipe, &start, &plans[i], &cost, rec.steps).unwrap();
-        start.write_to(&mut b);
-        for k in 0..rec.steps {
-            b.ctrl_mut()
-                .copy_from_slice(&rec.ctrls[(i * rec.steps + k) * rec.nu..][..rec.nu]);
-            b.step().unwrap();
-        }
+        rec.replay_one(&mut b, &start, i);
+        // Every step replayed (replay_one stops early where a step fails).
+        assert_eq!(a.time(), b.time());
         assert_eq!(a.qpos(), b.qpos());
         assert_eq!(a.qvel(), b.qvel());
         assert!(a.time() > start.time_s);
