@@ -370,6 +370,13 @@ impl Drop for RolloutPool {
     }
 }
 
+/// The calling thread's kernel id (priorities are per thread on Linux).
+#[cfg(target_os = "linux")]
+fn current_tid() -> libc::id_t {
+    // SAFETY: gettid takes no arguments and cannot fail.
+    unsafe { libc::syscall(libc::SYS_gettid) as libc::id_t }
+}
+
 /// Lowers the calling thread's priority to niceness `nice` (Linux: per thread). Raising
 /// niceness needs no privileges; a failure is logged, never fatal.
 pub fn set_thread_nice(nice: i32) {
@@ -378,11 +385,8 @@ pub fn set_thread_nice(nice: i32) {
     }
     #[cfg(target_os = "linux")]
     {
-        // SAFETY: gettid and setpriority take plain integers and touch no memory of ours.
-        let r = unsafe {
-            let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-            libc::setpriority(libc::PRIO_PROCESS, tid, nice)
-        };
+        // SAFETY: setpriority takes plain integers and touches no memory of ours.
+        let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, current_tid(), nice) };
         if r != 0 {
             tracing::warn!(
                 "planner.nice = {nice}: setpriority failed ({}); rollouts keep nice 0",
@@ -801,11 +805,8 @@ mod tests {
     #[test]
     fn set_thread_nice_lowers_only_the_calling_thread() {
         fn own_nice() -> i32 {
-            // SAFETY: plain integer syscalls.
-            unsafe {
-                let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-                libc::getpriority(libc::PRIO_PROCESS, tid)
-            }
+            // SAFETY: getpriority takes plain integers.
+            unsafe { libc::getpriority(libc::PRIO_PROCESS, super::current_tid()) }
         }
         let before = own_nice();
         let inside = std::thread::spawn(move || {
