@@ -14,22 +14,17 @@ import json
 import sys
 import time
 
-import zenoh
+from daemon_link import add_daemon_args, open_session
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--connect", default="tcp/127.0.0.1:7447")
-    ap.add_argument("--prefix", default="singulate/sim0")
+    add_daemon_args(ap)
     ap.add_argument("--count", type=int, default=4, help="episodes to collect")
     ap.add_argument("--timeout", type=float, default=600.0, help="give up after this many seconds")
     a = ap.parse_args()
 
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    session = open_session(a.connect)
     got = []
     try:
         sub = session.declare_subscriber(f"{a.prefix}/episode", lambda s: got.append(s))

@@ -7,6 +7,7 @@ report (state rate held, tick lateness p99, missed ticks, RSS start/end, errors 
 """
 import argparse, json, random, threading, time
 import zenoh
+from daemon_link import add_daemon_args, open_session
 
 
 def rss_kb(pid):
@@ -18,17 +19,12 @@ def rss_kb(pid):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--connect", default="tcp/127.0.0.1:7447")
-    ap.add_argument("--prefix", default="singulate/sim0")
+    add_daemon_args(ap)
     ap.add_argument("--pid", type=int, required=True, help="daemon pid (for RSS)")
     ap.add_argument("--seconds", type=float, default=600)
     ap.add_argument("--rate-hz", type=float, default=200, help="per publishing client")
     a = ap.parse_args()
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    s = zenoh.open(conf)
+    s = open_session(a.connect)
     p = a.prefix
     stats = {"states": 0, "errors": 0, "metrics": [], "sent": 0, "params_ok": 0, "params_rejected": 0}
     lock = threading.Lock()
