@@ -3,13 +3,13 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use singulate::config::Config;
-use singulate::controller::Pipeline;
-use singulate::cost::Cost;
+use singulate::mpc::{rollout, Bounds, Planner, RolloutPool, SamplingPlanner};
 use singulate::mujoco::Data;
-use singulate::planner::{rollout, Bounds, Planner, RolloutPool, SamplingPlanner};
-use singulate::plant::{PlantCore, Snapshot};
-use singulate::pose::KNOT_DIM;
-use singulate::scene::Scene;
+use singulate::plan::pose::KNOT_DIM;
+use singulate::sim::controller::Pipeline;
+use singulate::sim::scene::Scene;
+use singulate::sim::{PlantCore, Snapshot};
+use singulate::task::singulation::Cost;
 use std::hint::black_box;
 use std::sync::Arc;
 
@@ -26,7 +26,7 @@ fn setup() -> (Config, PlantCore, Scene, Snapshot, Cost) {
 
 fn benches(c: &mut Criterion) {
     let (cfg, core, scene, snap, cost) = setup();
-    let plan = singulate::agent::hold_plan(&cfg, &core);
+    let plan = singulate::eval::lockstep::hold_plan(&cfg, &core);
     c.bench_function("spline_eval_cubic", |b| {
         let mut out = [0.0; KNOT_DIM];
         let mut t = 0.0;

@@ -3,7 +3,9 @@
 //! and a way to find start postures.
 //! Usage: cargo run --release --example reach_check -- SCENARIO ARM X Y Z NZ [KEY=VALUE...]
 use nalgebra::Vector3;
-use singulate::*;
+use singulate::plan::pose;
+use singulate::sim::{self, controller, plant};
+use singulate::{config, mujoco};
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 6 {

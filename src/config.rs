@@ -4,6 +4,7 @@
 //! directory. A user file is merged over them key by key; `--set a.b=v` overrides are
 //! applied last. Unknown keys and out-of-range values are rejected with the key's name.
 
+pub use crate::plan::spline::Interpolation;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -110,18 +111,6 @@ impl std::str::FromStr for PlannerKind {
     }
 }
 
-/// Spline interpolation between knots.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum Interpolation {
-    /// Zero-order hold.
-    Zero,
-    /// Piecewise linear.
-    Linear,
-    /// Cubic Hermite (Catmull-Rom tangents).
-    Cubic,
-}
-
 /// `[planner]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -175,21 +164,6 @@ impl PlannerConfig {
     /// the last knot for the rest of the horizon, so the last knot's effect is scored.
     pub fn knot_span_s(&self) -> f64 {
         self.horizon_s * self.knot_span_frac
-    }
-    /// A plan that holds `value` from `t0_s`, with this config's knots, span and
-    /// interpolation (the start of every planner).
-    pub fn hold_plan(
-        &self,
-        t0_s: f64,
-        value: &[f64; crate::pose::KNOT_DIM],
-    ) -> crate::spline::Plan {
-        crate::spline::Plan::constant(
-            t0_s,
-            self.knot_span_s(),
-            self.knots,
-            self.interpolation,
-            value,
-        )
     }
     /// Rollout steps per candidate.
     pub fn horizon_steps(&self) -> usize {

@@ -1,29 +1,30 @@
 //! singulate: a simulated dual-arm robot with flat pads singulates a corner box from a
 //! pallet layer, planned online by sampling-based MPC over MuJoCo rollouts.
 //!
-//! Data path: [`plant`] (500 Hz physics + [`controller`]) ⇄ [`planner`] (rollout pool,
-//! PS/MPPI/CEM over [`spline`] plans, [`cost`] terms) ⇄ `service` (Zenoh). See
-//! `docs/architecture.md`.
+//! One folder per layer, each using only the layers listed before it:
+//! - [`mujoco`] (the FFI and its safe wrappers) and [`os`] (thread scheduling): the only
+//!   `unsafe` code;
+//! - [`config`]: the TOML configuration; [`plan`]: pad poses and spline plans;
+//! - [`sim`]: the scene, the filter and impedance controller, the episode's referee, the
+//!   500 Hz plant;
+//! - [`task`]: the task trait and the singulation task (cost terms, phases, proposals);
+//! - [`mpc`]: PS, MPPI and CEM over a parallel rollout pool, generic over the task;
+//! - [`agent`]: the glue that drives a task for a planner;
+//! - [`eval`]: lock-step episodes, benches, perf, rendering; [`service`]: the Zenoh daemon
+//!   and clients.
+//!
+//! Data path: plant ⇄ planner ⇄ transport; see `docs/architecture.md`.
 #![warn(missing_docs)]
 // Numerical code indexes several parallel arrays by the same index; loops say it plainly.
 #![allow(clippy::needless_range_loop)]
 
 pub mod agent;
-pub mod bench;
 pub mod config;
-pub mod controller;
-pub mod cost;
-pub mod demo;
-pub mod episode;
+pub mod eval;
+pub mod mpc;
 pub mod mujoco;
-pub mod perf;
-pub mod planner;
-pub mod plant;
-pub mod pose;
-pub mod proto;
-pub mod render;
-pub mod rng;
-pub mod scene;
+pub mod os;
+pub mod plan;
 pub mod service;
 pub mod sim;
-pub mod spline;
+pub mod task;

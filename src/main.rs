@@ -2,8 +2,8 @@
 
 use anyhow::{anyhow, Context};
 use clap::{Args, Parser, Subcommand};
-use singulate::bench::{self, Sweep, SweepConfig};
 use singulate::config::{Config, ConfigError, PlannerKind, TimingMode};
+use singulate::eval::bench::{self, Sweep, SweepConfig};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -350,7 +350,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
         }
         Cmd::Bench(b) => bench_cmd(&cfg, b, cli.common.seed),
         Cmd::Perf { seconds } => {
-            let r = singulate::perf::measure(&cfg, seconds)
+            let r = singulate::eval::perf::measure(&cfg, seconds)
                 .map_err(|e| Failure::Runtime(anyhow!(e)))?;
             println!(
                 "{}",
@@ -359,14 +359,14 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             Ok(())
         }
         Cmd::Scene { write } => {
-            let xml = singulate::scene::mjcf(&cfg.scene, cfg.scene.timestep_s);
+            let xml = singulate::sim::scene::mjcf(&cfg.scene, cfg.scene.timestep_s);
             singulate::mujoco::Model::from_xml_str(&xml).map_err(|e| Failure::Runtime(e.into()))?;
             std::fs::write(&write, xml).with_context(|| format!("writing {}", write.display()))?;
             eprintln!("wrote {}", write.display());
             Ok(())
         }
         Cmd::Demo { duration_s } => {
-            singulate::demo::run(&cfg, duration_s).map_err(Failure::Runtime)
+            singulate::eval::demo::run(&cfg, duration_s).map_err(Failure::Runtime)
         }
         Cmd::Client { cmd } => client(cfg, &cli.common, cmd),
     }
@@ -382,17 +382,17 @@ fn episode(
     let seed = cfg.planner.seed;
     let mut last = std::time::Instant::now();
     let r = if let Some(dir) = &render {
-        singulate::render::episode_with_frames(cfg, scenario, seed, t, dir)?
+        singulate::eval::render::episode_with_frames(cfg, scenario, seed, t, dir)?
     } else {
-        let scene = singulate::scene::Scene::build(&cfg.scene, cfg.scene.timestep_s)?;
-        let cost = singulate::cost::Cost::for_scenario(
+        let scene = singulate::sim::scene::Scene::build(&cfg.scene, cfg.scene.timestep_s)?;
+        let cost = singulate::task::singulation::Cost::for_scenario(
             cfg,
             scene.index.clone(),
             scenario,
-            singulate::scene::goal_for(&cfg.scene, scenario),
+            singulate::sim::scene::goal_for(&cfg.scene, scenario),
         );
         let mut next_trace = 0.0;
-        singulate::agent::run_episode(cfg, scenario, seed, t, |p, data| {
+        singulate::eval::lockstep::run_episode(cfg, scenario, seed, t, |p, data| {
             if trace && p.episode_s >= next_trace {
                 next_trace += 0.1;
                 let terms = cost.terms(data);
@@ -401,7 +401,7 @@ fn episode(
                 let line = serde_json::json!({
                     "t": p.episode_s,
                     "phase": p.phase,
-                    "terms": singulate::cost::TERM_NAMES.iter().zip(terms.values).map(|(n, v)| (n.to_string(), v)).collect::<std::collections::BTreeMap<_, _>>(),
+                    "terms": singulate::task::singulation::TERM_NAMES.iter().zip(terms.values).map(|(n, v)| (n.to_string(), v)).collect::<std::collections::BTreeMap<_, _>>(),
                     "pad_l": v3(singulate::sim::pad_pos(data, idx, 0)), "pad_r": v3(singulate::sim::pad_pos(data, idx, 1)),
                     "n_l": v3(singulate::sim::pad_normal(data, idx, 0)), "n_r": v3(singulate::sim::pad_normal(data, idx, 1)),
                     "box": v3(singulate::sim::box_pos(data, idx, scenario)),

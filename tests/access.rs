@@ -5,7 +5,7 @@ mod common;
 
 use common::{rt, session_as, wait_state, Daemon};
 use prost::Message;
-use singulate::proto;
+use singulate::service::proto;
 use std::time::Duration;
 
 #[test]

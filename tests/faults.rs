@@ -5,7 +5,7 @@ mod common;
 
 use common::{next_state, rt, session, wait_state, Daemon, Sub};
 use prost::Message;
-use singulate::proto;
+use singulate::service::proto;
 use std::time::{Duration, Instant};
 
 async fn set(s: &zenoh::Session, d: &Daemon, kv: &str) {

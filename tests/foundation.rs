@@ -2,12 +2,12 @@
 #![allow(clippy::needless_range_loop)]
 
 use singulate::config::Config;
-use singulate::controller::{current_targets, Pipeline};
 use singulate::mujoco::{Data, Model};
-use singulate::pose::{PadTarget, KNOT_DIM, POSE_DIM};
-use singulate::scene::{self, Scene, SceneIndex};
+use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
+use singulate::plan::spline::Plan;
 use singulate::sim;
-use singulate::spline::Plan;
+use singulate::sim::controller::{current_targets, Pipeline};
+use singulate::sim::scene::{self, Scene, SceneIndex};
 use std::f64::consts::FRAC_PI_2;
 
 fn start(cfg: &Config) -> (Scene, Data, Pipeline) {

@@ -4,10 +4,10 @@
 
 use proptest::prelude::*;
 use singulate::config::Config;
-use singulate::plant::Command;
-use singulate::proto;
-use singulate::scene::Scene;
 use singulate::service::codec;
+use singulate::service::proto;
+use singulate::sim::scene::Scene;
+use singulate::sim::Command;
 use std::sync::OnceLock;
 
 fn scene() -> &'static Scene {

@@ -3,22 +3,24 @@
 
 use nalgebra::Vector3;
 use singulate::config::{Config, PlannerKind};
-use singulate::controller::{current_targets, Pipeline};
-use singulate::cost::Cost;
-use singulate::mujoco::Data;
-use singulate::planner::{
-    adapt_temperature, mppi_weights, Bounds, Planner, RolloutCost, RolloutPool, SamplingPlanner,
+use singulate::mpc::{
+    adapt_temperature, mppi_weights, Bounds, Planner, RolloutPool, SamplingPlanner,
 };
-use singulate::plant::{PlantCore, Snapshot};
-use singulate::pose::{PadTarget, KNOT_DIM, POSE_DIM};
-use singulate::scene::Scene;
+use singulate::mujoco::Data;
+use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
+use singulate::plan::spline::Plan;
 use singulate::sim;
-use singulate::spline::Plan;
+use singulate::sim::controller::{current_targets, Pipeline};
+use singulate::sim::scene::Scene;
+use singulate::sim::{PlantCore, Snapshot};
+use singulate::task::singulation::Cost;
+use singulate::task::singulation::SingulationTask;
+use singulate::task::{RolloutCost, SamplingShape, Task};
 use std::sync::Arc;
 
 /// Known-optimum problem: the right pad to a point 5 cm below and 3 cm in from its start.
 struct PadToPoint {
-    index: Arc<singulate::scene::SceneIndex>,
+    index: Arc<singulate::sim::scene::SceneIndex>,
     target: Vector3<f64>,
 }
 
@@ -64,7 +66,7 @@ fn setup(cfg: &Config, threads: usize) -> Setup {
         target,
     });
     let pool = RolloutPool::new(&scene, cfg, threads, cfg.planner.rollouts, cost).unwrap();
-    let hold = singulate::agent::hold_plan(cfg, &core);
+    let hold = singulate::eval::lockstep::hold_plan(cfg, &core);
     let mut planner =
         SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
     planner.set_state(&state);
@@ -243,6 +245,14 @@ fn pad_noise_correlation(s: &Setup, base: &Plan) -> f64 {
     lr / (ll * rr).sqrt().max(1e-300)
 }
 
+/// The sampling the singulation task asks for while carrying (phase 2) under `cfg`.
+fn carry_shape(cfg: &Config) -> SamplingShape {
+    let scene = Scene::build(&cfg.scene, cfg.planner.dt_s).unwrap();
+    let mut t = SingulationTask::new(cfg, scene.index.clone(), 3, [0.0, 0.4, 0.9]);
+    t.cost.set_phase(2);
+    t.sampling()
+}
+
 #[test]
 fn carry_mode_moves_both_pads_together() {
     let mut cfg = small_cfg(PlannerKind::Mppi);
@@ -254,7 +264,7 @@ fn carry_mode_moves_both_pads_together() {
     // One arm per candidate: the pads' noise never overlaps.
     assert_eq!(pad_noise_correlation(&s, &base), 0.0);
     let mut s = setup(&cfg, 1);
-    s.planner.set_coupled(true);
+    s.planner.set_sampling(carry_shape(&cfg));
     s.planner.optimize();
     // Common move c and differential d: corr = (1 − k²)/(1 + k²) ≈ 0.78 for k = 0.35.
     let corr = pad_noise_correlation(&s, &base);
@@ -262,7 +272,7 @@ fn carry_mode_moves_both_pads_together() {
     cfg.planner.couple_carry = false;
     cfg.planner.alternate_arms = false;
     let mut s = setup(&cfg, 1);
-    s.planner.set_coupled(true);
+    s.planner.set_sampling(carry_shape(&cfg));
     s.planner.optimize();
     let corr = pad_noise_correlation(&s, &base);
     assert!(corr.abs() < 0.25, "independent arms: correlation {corr}");
@@ -322,9 +332,9 @@ fn pose_pads(w: &mut World, box_pos: Vector3<f64>, targets: [PadTarget; 2]) {
 }
 
 fn facing(arm: usize, pos: Vector3<f64>, normal: Vector3<f64>) -> PadTarget {
-    let n0 = singulate::pose::nominal_rotation(arm) * Vector3::z();
+    let n0 = singulate::plan::pose::nominal_rotation(arm) * Vector3::z();
     let r = nalgebra::Rotation3::rotation_between(&n0, &normal).unwrap()
-        * singulate::pose::nominal_rotation(arm);
+        * singulate::plan::pose::nominal_rotation(arm);
     PadTarget::from_pose(arm, pos, &r)
 }
 
@@ -381,7 +391,10 @@ fn opposite_contact_is_low_on_opposite_faces_and_high_on_the_same_face() {
 fn press_is_low_while_the_far_pad_pushes_down_on_the_box_and_one_when_it_hovers() {
     // Scenario 3: the focus box is at +x, +y; the near arm is the right one, the far pad
     // (left) drags the box by pressing on its top.
-    let rest = Vector3::from(singulate::scene::box_rest_pos(&Config::default().scene, 3));
+    let rest = Vector3::from(singulate::sim::scene::box_rest_pos(
+        &Config::default().scene,
+        3,
+    ));
     let top = rest + Vector3::z() * 0.07;
     let near = facing(1, Vector3::new(rest.x, 0.205, 0.615), Vector3::z());
     let press = |depth: f64| {
@@ -480,7 +493,5 @@ fn diverged_rollouts_score_a_large_finite_cost() {
         &mut costs,
     );
     assert_eq!(n, 4);
-    assert!(costs
-        .iter()
-        .all(|c| *c == singulate::planner::DIVERGED_COST));
+    assert!(costs.iter().all(|c| *c == singulate::mpc::DIVERGED_COST));
 }

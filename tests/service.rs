@@ -5,7 +5,7 @@ mod common;
 
 use common::{next_state, rt, session, wait_state, Daemon};
 use prost::Message;
-use singulate::proto;
+use singulate::service::proto;
 use std::process::Command;
 use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
@@ -54,7 +54,7 @@ fn state_and_plan_streams_goal_and_perturbations() {
         assert_eq!(st.goal, vec![0.05, 0.30, 0.95]);
 
         // An impulse (wrench) is applied within one tick of arrival (plus transport).
-        let sent = singulate::plant::unix_ns();
+        let sent = singulate::sim::unix_ns();
         let w = proto::Perturb {
             id: 43,
             body: "box0".into(),

@@ -1,7 +1,7 @@
 //! Sharded and unsharded runs of the same sweep give the same table (modeled timing).
 
-use singulate::bench::{self, Sweep, SweepConfig};
 use singulate::config::{Config, PlannerKind, TimingMode};
+use singulate::eval::bench::{self, Sweep, SweepConfig};
 
 #[test]
 fn shards_merge_into_the_unsharded_table() {
@@ -36,7 +36,7 @@ fn shards_merge_into_the_unsharded_table() {
     }
     let merged = bench::read_jsonl(&files).unwrap();
     assert_eq!(merged.len(), all.len(), "every task in exactly one shard");
-    let strip = |mut v: Vec<singulate::episode::EpisodeResult>| {
+    let strip = |mut v: Vec<singulate::sim::episode::EpisodeResult>| {
         v.iter_mut().for_each(|e| e.wall_s = 0.0);
         v.sort_by(|a, b| {
             (a.planner.as_str(), a.scenario, a.seed).cmp(&(b.planner.as_str(), b.scenario, b.seed))
@@ -55,7 +55,7 @@ fn shards_merge_into_the_unsharded_table() {
 
 #[test]
 fn summary_percentages_add_up() {
-    use singulate::episode::{EpisodeResult, Outcome};
+    use singulate::sim::episode::{EpisodeResult, Outcome};
     let e = |o: Outcome, reached: Option<f64>, held: f64| EpisodeResult {
         scenario: 0,
         seed: 0,

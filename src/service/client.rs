@@ -3,7 +3,7 @@
 
 use super::{codec, Keys};
 use crate::config::Config;
-use crate::proto;
+use crate::service::proto;
 use anyhow::{anyhow, bail};
 use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
@@ -61,7 +61,7 @@ fn hdr() -> Option<proto::Header> {
     Some(proto::Header {
         schema_version: proto::SCHEMA_VERSION,
         seq: 0,
-        stamp_unix_ns: crate::plant::unix_ns(),
+        stamp_unix_ns: crate::sim::unix_ns(),
         sim_time_s: 0.0,
     })
 }
@@ -101,7 +101,7 @@ pub fn goal(c: &Conn, g: [f64; 3]) -> anyhow::Result<()> {
         wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
         let m = proto::Goal {
             header: hdr(),
-            id: crate::plant::unix_ns(),
+            id: crate::sim::unix_ns(),
             pos: g.to_vec(),
         };
         put(&s, &c.keys.goal, codec::encode(&m, false)).await?;
@@ -130,7 +130,7 @@ pub fn perturb(
         wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
         let m = proto::Perturb {
             header: hdr(),
-            id: crate::plant::unix_ns(),
+            id: crate::sim::unix_ns(),
             body: body.into(),
             force: force.unwrap_or_default(),
             torque: torque.unwrap_or_default(),
@@ -153,7 +153,7 @@ pub fn reset(c: &Conn, scenario: Option<u32>) -> anyhow::Result<()> {
         wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
         let m = proto::Reset {
             header: hdr(),
-            id: crate::plant::unix_ns(),
+            id: crate::sim::unix_ns(),
             scenario,
             seed: None,
         };
@@ -256,10 +256,10 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
         let goal = decode_state(&first)?.goal;
         let (mut applied, mut echo, mut ages) = (Vec::new(), Vec::new(), Vec::new());
         let mut lost = 0usize;
-        let base = crate::plant::unix_ns();
+        let base = crate::sim::unix_ns();
         for i in 0..count {
             let id = base + i as u64 + 1;
-            let sent = crate::plant::unix_ns();
+            let sent = crate::sim::unix_ns();
             let t0 = Instant::now();
             let m = proto::Goal {
                 header: hdr(),

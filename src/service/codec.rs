@@ -1,9 +1,10 @@
 //! Decoding and validating command payloads: protobuf, or JSON when the sample's encoding
 //! is `application/json`. Every failure names what was wrong.
 
-use crate::plant::Command;
-use crate::scene::SceneIndex;
-use crate::{mujoco::Model, mujoco::ObjKind, proto};
+use super::proto;
+use crate::mujoco::{Model, ObjKind};
+use crate::sim::scene::SceneIndex;
+use crate::sim::Command;
 
 /// Largest accepted command payload (bytes).
 pub const MAX_PAYLOAD: usize = 64 * 1024;

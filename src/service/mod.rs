@@ -1,9 +1,15 @@
-//! The Zenoh service: key expressions, message codec and validation, the daemon and the
-//! clients. tokio runs I/O only; the plant and the rollout workers are plain OS threads.
+//! The Zenoh service: key expressions ([`Keys`]), messages ([`proto`]) and their
+//! validation ([`codec`]), the daemon (a short I/O loop in `daemon` dispatching to
+//! `commands`, `params` and `publish`, beside the [`planner`] thread) and the clients. tokio runs I/O only; the plant and the rollout workers are plain OS threads.
 
 pub mod client;
 pub mod codec;
+mod commands;
 mod daemon;
+mod params;
+pub mod planner;
+pub mod proto;
+mod publish;
 
 pub use daemon::run_daemon;
 

@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use prost::Message;
-use singulate::proto;
+use singulate::service::proto;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 

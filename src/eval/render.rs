@@ -2,8 +2,8 @@
 //! contact-sheet strip of 5 frames like the paper's Fig. 1.
 
 use crate::config::{Config, TimingMode};
-use crate::episode::EpisodeResult;
 use crate::mujoco::render::{CameraView, Renderer};
+use crate::sim::episode::EpisodeResult;
 use std::path::{Path, PathBuf};
 
 /// Frame size (px).
@@ -67,7 +67,7 @@ pub fn episode_with_frames(
     dir: &Path,
 ) -> anyhow::Result<EpisodeResult> {
     std::fs::create_dir_all(dir)?;
-    let mut agent = crate::agent::Agent::new(cfg, scenario)?;
+    let mut agent = crate::eval::lockstep::Agent::new(cfg, scenario)?;
     agent.reset(scenario, seed)?;
     let mut r = Renderer::new(&agent.core.scene.model, FRAME_W, FRAME_H)?;
     r.set_camera(default_view(cfg));

@@ -6,8 +6,8 @@ use crate::mujoco::{MjResult, Model, ObjKind};
 use std::fmt::Write as _;
 use std::sync::Arc;
 
-const SCENE_TEMPLATE: &str = include_str!("../models/scene.xml");
-const ARM_TEMPLATE: &str = include_str!("../models/arm.xml");
+const SCENE_TEMPLATE: &str = include_str!("../../models/scene.xml");
+const ARM_TEMPLATE: &str = include_str!("../../models/arm.xml");
 
 /// Number of joints per arm.
 pub const ARM_DOF: usize = 7;

@@ -2,7 +2,7 @@
 //! scenarios × episodes, parallel episodes, deterministic shards, JSON lines, merge.
 
 use crate::config::{Config, PlannerKind, TimingMode};
-use crate::episode::{EpisodeResult, Outcome};
+use crate::sim::episode::{EpisodeResult, Outcome};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -260,7 +260,7 @@ pub fn run_tasks(
                 let modeled_workers = cfg.planner.effective_workers();
                 cfg.planner.workers = modeled_workers;
                 let threads = (cores / jobs).max(1).min(modeled_workers);
-                match crate::agent::run_episode_threads(
+                match crate::eval::lockstep::run_episode_threads(
                     &cfg,
                     t.scenario,
                     t.seed,

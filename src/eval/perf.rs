@@ -1,12 +1,12 @@
 //! `singulate perf`: bare `mj_step` and rollout throughput measured in the same run.
 
 use crate::config::Config;
-use crate::controller::current_targets;
-use crate::cost::Cost;
+use crate::mpc::{Bounds, Planner, RolloutPool, SamplingPlanner};
 use crate::mujoco::{Data, MjResult};
-use crate::planner::{Bounds, Planner, RolloutPool, SamplingPlanner};
-use crate::plant::{PlantCore, Snapshot};
-use crate::scene::Scene;
+use crate::sim::controller::current_targets;
+use crate::sim::scene::Scene;
+use crate::sim::{PlantCore, Snapshot};
+use crate::task::singulation::Cost;
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -91,7 +91,7 @@ fn task_cost(scene: &Scene, cfg: &Config) -> Cost {
         cfg,
         scene.index.clone(),
         0,
-        crate::scene::goal_for(&cfg.scene, 0),
+        crate::sim::scene::goal_for(&cfg.scene, 0),
     )
 }
 
@@ -124,8 +124,8 @@ impl StepLoad {
 }
 
 /// The rollouts' controller pipeline (filter + impedance) at the planning timestep.
-fn pipeline(scene: &Scene, cfg: &Config) -> crate::controller::Pipeline {
-    crate::controller::Pipeline::new(
+fn pipeline(scene: &Scene, cfg: &Config) -> crate::sim::controller::Pipeline {
+    crate::sim::controller::Pipeline::new(
         &cfg.controller,
         scene.index.clone(),
         scene.model.nv(),
@@ -155,12 +155,12 @@ fn breakdown(
     seconds: f64,
 ) -> MjResult<StepBreakdown> {
     let cost = task_cost(scene, cfg);
-    let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
+    let plan = crate::mpc::hold_plan(&cfg.planner, start.time_s, &start.filter);
     let mut pipe = pipeline(scene, cfg);
     let mut d = Data::new(&scene.model)?;
     let mut b = StepBreakdown::default();
     let mut n = 0u64;
-    let mut target = [0.0; crate::pose::KNOT_DIM];
+    let mut target = [0.0; crate::plan::pose::KNOT_DIM];
     let t0 = Instant::now();
     let mut sink = 0.0;
     while t0.elapsed().as_secs_f64() < seconds {
@@ -251,11 +251,11 @@ fn bare_load(scene: &Scene, start: &Snapshot) -> MjResult<StepLoad> {
 /// again (controller + cost) or replayed with plain `mj_step`, so both run on exactly the
 /// states rollouts visit.
 struct SameStates {
-    plans: Vec<crate::spline::Plan>,
+    plans: Vec<crate::plan::spline::Plan>,
     rec: Recorded,
     cost: Cost,
     data: Data,
-    pipe: crate::controller::Pipeline,
+    pipe: crate::sim::controller::Pipeline,
 }
 
 /// Recorded controls of `n` candidates × `steps` steps × `nu` actuators.
@@ -275,7 +275,7 @@ impl Recorded {
         scene: &Scene,
         cfg: &Config,
         start: &Snapshot,
-        plans: &[crate::spline::Plan],
+        plans: &[crate::plan::spline::Plan],
     ) -> MjResult<Recorded> {
         let steps = cfg.planner.horizon_steps();
         let mut data = Data::new(&scene.model)?;
@@ -351,7 +351,7 @@ impl Recorded {
 impl SameStates {
     fn new(scene: &Scene, cfg: &Config, start: &Snapshot, probe: &PoolProbe) -> MjResult<Self> {
         let n = probe.planner.rollouts();
-        let plans: Vec<crate::spline::Plan> = (0..n)
+        let plans: Vec<crate::plan::spline::Plan> = (0..n)
             .map(|i| probe.planner.pool().with_candidate(i, |c| c.clone()))
             .collect();
         let rec = Recorded::from_plans(scene, cfg, start, &plans)?;
@@ -372,7 +372,7 @@ impl SameStates {
         let (mut n, mut sink) = (0u64, 0.0);
         while t0.elapsed().as_secs_f64() < seconds || n == 0 {
             for p in &self.plans {
-                sink += crate::planner::rollout(
+                sink += crate::mpc::rollout(
                     &mut self.data,
                     &mut self.pipe,
                     start,
@@ -419,7 +419,7 @@ impl PoolProbe {
     fn fixed_batch(
         &mut self,
         start: &Snapshot,
-        plans: &[crate::spline::Plan],
+        plans: &[crate::plan::spline::Plan],
         seconds: f64,
     ) -> (f64, f64) {
         let n = plans.len();
@@ -452,7 +452,7 @@ impl PoolProbe {
     fn new(scene: &Scene, cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
         let cost = Arc::new(task_cost(scene, cfg));
         let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
-        let plan = cfg.planner.hold_plan(start.time_s, &start.filter);
+        let plan = crate::mpc::hold_plan(&cfg.planner, start.time_s, &start.filter);
         let mut planner =
             SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &plan);
         planner.set_state(start);
@@ -465,7 +465,7 @@ impl PoolProbe {
     fn rate(
         &mut self,
         seconds: f64,
-        mut record: Option<&mut Vec<crate::spline::Plan>>,
+        mut record: Option<&mut Vec<crate::plan::spline::Plan>>,
     ) -> (f64, f64) {
         let n = self.planner.rollouts();
         let mut copying = 0.0;
@@ -654,7 +654,7 @@ mod tests {
         // The last candidate of the last iteration: noisy, after the planner moved.
         let i = plans.len() - 1;
         let cost = task_cost(&scene, &cfg);
-        crate::planner::rollout(&mut a, &mut pipe, &start, &plans[i], &cost, rec.steps).unwrap();
+        crate::mpc::rollout(&mut a, &mut pipe, &start, &plans[i], &cost, rec.steps).unwrap();
         rec.replay_one(&mut b, &start, i);
         // Every step replayed (replay_one stops early where a step fails).
         assert_eq!(a.time(), b.time());

@@ -2,9 +2,9 @@
 //! the focus box, touch it with both pads), printing tracking error and tick lateness.
 
 use crate::config::Config;
-use crate::plant::{spawn_realtime, PlanSlot, PlantCore, RealtimeOptions, Snapshot, SnapshotLink};
-use crate::pose::{PadTarget, KNOT_DIM, POSE_DIM};
-use crate::spline::Plan;
+use crate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
+use crate::plan::spline::Plan;
+use crate::sim::{spawn_realtime, PlanSlot, PlantCore, RealtimeOptions, Snapshot, SnapshotLink};
 use nalgebra::Vector3;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -102,7 +102,7 @@ pub fn run(cfg: &Config, duration_s: f64) -> anyhow::Result<()> {
         .map_err(|_| anyhow::anyhow!("plant thread panicked"))?;
     eprintln!();
     for e in ev_rx.try_iter() {
-        if let crate::plant::PlantEvent::Fault(f) = e {
+        if let crate::sim::PlantEvent::Fault(f) = e {
             eprintln!("fault: {f}");
         }
     }

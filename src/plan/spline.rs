@@ -1,8 +1,20 @@
 //! Plans: time-indexed spline knots of both pads' 6D targets (d = 12), with zero-order,
 //! linear and cubic Hermite interpolation, and time shifting for warm starts.
 
-use crate::config::Interpolation;
-use crate::pose::KNOT_DIM;
+use super::pose::KNOT_DIM;
+use serde::{Deserialize, Serialize};
+
+/// Spline interpolation between knots.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Zero-order hold.
+    Zero,
+    /// Piecewise linear.
+    Linear,
+    /// Cubic Hermite (Catmull-Rom tangents).
+    Cubic,
+}
 
 /// A plan: `knots` time-indexed knot vectors of dimension [`KNOT_DIM`].
 ///

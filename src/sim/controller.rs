@@ -4,9 +4,9 @@
 
 use crate::config::ControllerConfig;
 use crate::mujoco::Data;
-use crate::pose::{rot_from_xmat, rotation_error, PadTarget, KNOT_DIM, POSE_DIM};
-use crate::scene::{SceneIndex, ARM_DOF};
-use crate::spline::Plan;
+use crate::plan::pose::{rot_from_xmat, rotation_error, PadTarget, KNOT_DIM, POSE_DIM};
+use crate::plan::spline::Plan;
+use crate::sim::scene::{SceneIndex, ARM_DOF};
 use nalgebra::{SMatrix, SVector, Vector3};
 use std::sync::Arc;
 

@@ -3,8 +3,8 @@
 
 use crate::config::EpisodeConfig;
 use crate::mujoco::Data;
-use crate::scene::SceneIndex;
 use crate::sim;
+use crate::sim::scene::SceneIndex;
 use serde::{Deserialize, Serialize};
 
 /// How an episode ended.

@@ -26,8 +26,8 @@
 
 use crate::config::CostConfig;
 use crate::mujoco::Data;
-use crate::scene::SceneIndex;
 use crate::sim;
+use crate::sim::scene::SceneIndex;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
@@ -196,116 +196,14 @@ impl Cost {
         b + q * local
     }
 
-    /// Task proposals from the plant state (`[cost.shaping]` on): constant 12-D targets the
-    /// planner scores beside its samples. Phase 1: far pad just above the box top facing
-    /// down and near pad at its support point facing up; the same with the far pad pressing
-    /// and dragging outward. Phase 2: both pads carried 10 cm towards the goal.
-    pub fn proposals(&self, data: &Data) -> Vec<[f64; crate::pose::KNOT_DIM]> {
-        use crate::pose::{PadTarget, POSE_DIM};
-        if !self.cfg.shaping.enabled {
-            return Vec::new();
-        }
-        let idx = &*self.index;
-        let far = 1 - self.near;
-        let b = sim::box_pos(data, idx, self.focus);
-        let h = idx.box_size_m / 2.0;
-        let current = crate::controller::current_targets(data, idx);
-        // A target for `arm` at `pos` with its normal along `normal`, reached by a bounded
-        // step from the current pose (5 cm, 0.3 rad), so proposals stay trackable.
-        let facing = |arm: usize, pos: Vector3<f64>, normal: Vector3<f64>| -> PadTarget {
-            let s = idx.arms[arm].pad_site;
-            let r = crate::pose::rot_from_xmat(&data.site_xmat()[9 * s..9 * s + 9]);
-            let p = sim::pad_pos(data, idx, arm);
-            let n = r * Vector3::z();
-            let turn = nalgebra::Rotation3::rotation_between(&n, &normal).unwrap_or_else(|| {
-                nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
-            });
-            let ax = nalgebra::UnitQuaternion::from_rotation_matrix(&turn).scaled_axis();
-            let ax = if ax.norm() > 0.3 {
-                ax * (0.3 / ax.norm())
-            } else {
-                ax
-            };
-            let d = pos - p;
-            let d = if d.norm() > 0.05 {
-                d * (0.05 / d.norm())
-            } else {
-                d
-            };
-            PadTarget::from_pose(arm, p + d, &(nalgebra::Rotation3::new(ax) * r))
-        };
-        let mut out = Vec::new();
-        if self.phase < 2 {
-            let support = self.support_point(data);
-            let near_t = facing(self.near, support, Vector3::z());
-            for (dz, dy) in [
-                (0.02, 0.0),
-                (-self.cfg.shaping.press_m, self.cfg.shaping.drag_m),
-            ] {
-                let mut t = current;
-                facing(
-                    far,
-                    Vector3::new(b.x, b.y, b.z + h + dz) + Vector3::y() * (self.out_sign * dy),
-                    -Vector3::z(),
-                )
-                .write(&mut t[far * POSE_DIM..]);
-                near_t.write(&mut t[self.near * POSE_DIM..]);
-                out.push(t);
-            }
-        } else {
-            // Carry: the near pad pushes up at its support point and the far pad presses
-            // down on the top (a clamp), held, or moved 5 cm towards the goal with the box;
-            // and both pads carried 10 cm towards the goal as they are.
-            let d = self.goal - b;
-            let clip = |v: Vector3<f64>, m: f64| if v.norm() > m { v * (m / v.norm()) } else { v };
-            let press = self.cfg.shaping.press_m;
-            let top = Vector3::new(b.x, b.y, b.z + h - press);
-            let support = self.support_point(data)
-                + (sim::box_quat(data, idx, self.focus) * Vector3::z()) * press;
-            for step in [Vector3::zeros(), clip(d, 0.05)] {
-                let mut t = current;
-                facing(far, top + step, -Vector3::z()).write(&mut t[far * POSE_DIM..]);
-                facing(self.near, support + step, Vector3::z())
-                    .write(&mut t[self.near * POSE_DIM..]);
-                out.push(t);
-            }
-            let step = clip(d, 0.1);
-            let mut t = current;
-            for a in 0..2 {
-                for i in 0..3 {
-                    t[a * POSE_DIM + i] += step[i];
-                }
-            }
-            out.push(t);
-        }
-        out
+    /// The shaping parameters in force.
+    pub fn shaping(&self) -> &crate::config::ShapingConfig {
+        &self.cfg.shaping
     }
 
-    /// Hold hysteresis: whether the focus box counts as held at the goal, given whether it
-    /// did at the last replan (in within `tolerance_m`, out beyond twice that).
-    pub fn holding(&self, data: &Data, was: bool, tolerance_m: f64) -> bool {
-        let d = (sim::box_pos(data, &self.index, self.focus) - self.goal).norm();
-        d <= tolerance_m || (was && d <= 2.0 * tolerance_m)
-    }
-
-    /// Whether the plant state satisfies the phase-2 switch (shaping on, still phase 1).
-    pub fn should_switch(&self, data: &Data) -> bool {
-        let s = &self.cfg.shaping;
-        if !s.enabled || self.phase >= 2 {
-            return false;
-        }
-        let idx = &*self.index;
-        let pad = sim::pad_pos(data, idx, self.near);
-        // The far pad on the box top (within the box's footprint, at most 3 cm above it),
-        // so that the carry starts from a clamp.
-        let b = sim::box_pos(data, idx, self.focus);
-        let far = sim::pad_pos(data, idx, 1 - self.near);
-        let h = idx.box_size_m / 2.0;
-        let on_top =
-            (far.x - b.x).abs() <= h && (far.y - b.y).abs() <= h && far.z - (b.z + h) <= 0.03;
-        self.travel(data) >= s.switch_travel_m
-            && (pad - self.support_point(data)).norm() <= s.switch_under_m
-            && on_top
+    /// The scene's index (bodies, geoms, sites).
+    pub fn index(&self) -> &SceneIndex {
+        &self.index
     }
 
     /// Replaces weights and parameters (live tuning).
@@ -465,7 +363,7 @@ impl Cost {
     ) -> Cost {
         let s = &cfg.scene;
         let rest = (0..s.layer_rows * s.layer_cols)
-            .map(|k| Vector3::from(crate::scene::box_rest_pos(s, k)))
+            .map(|k| Vector3::from(crate::sim::scene::box_rest_pos(s, k)))
             .collect();
         let pallet = Vector3::new(
             s.pallet_pos_m[0],

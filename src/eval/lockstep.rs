@@ -1,0 +1,226 @@
+//! The agent: plant + planner in the contract's timing modes. `measured` and `modeled`
+//! emulate asynchrony in lock-step: each replan starts from the plant's state at t, the
+//! plant then advances by the replan's compute time (measured, or modeled
+//! deterministically) on the previous plan, and only then switches to the new one.
+
+use crate::agent::TaskDriver;
+use crate::config::{Config, TimingMode};
+use crate::mpc::{
+    hold_plan as hold, Bounds, IterationReport, Planner, RolloutPool, SamplingPlanner,
+};
+use crate::mujoco::{Data, MjResult};
+use crate::plan::{Plan, KNOT_DIM};
+use crate::sim::controller::current_targets;
+use crate::sim::episode::EpisodeResult;
+use crate::sim::scene::Scene;
+use crate::sim::{PlantCore, Snapshot};
+use crate::task::singulation::SingulationTask;
+use crate::task::Task;
+use std::time::Instant;
+
+/// Progress of a running episode (for progress lines).
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    /// Episode time (s).
+    pub episode_s: f64,
+    /// Replans so far.
+    pub replans: u64,
+    /// Last iteration.
+    pub report: IterationReport,
+    /// Focus-box distance to the goal (m).
+    pub goal_dist_m: f64,
+    /// First and last knot of the plan now in use.
+    pub plan_ends: [[f64; KNOT_DIM]; 2],
+    /// Shaping phase of the task (1 drag and get under, 2 carry).
+    pub phase: u8,
+}
+
+/// The modeled compute time of one replan: rollouts × horizon steps over
+/// `timing.steps_per_s` × workers, plus the per-replan overhead.
+pub fn modeled_compute_s(cfg: &Config, rollouts: usize, workers: usize) -> f64 {
+    let steps = (rollouts * cfg.planner.horizon_steps()) as f64;
+    steps / (cfg.timing.steps_per_s * workers.max(1) as f64) + cfg.timing.overhead_s
+}
+
+/// Plant and planner for lock-step episodes.
+pub struct Agent {
+    /// The plant core (2 ms physics).
+    pub core: PlantCore,
+    /// The planner.
+    pub planner: SamplingPlanner,
+    /// The planning scene (rollout timestep).
+    pub plan_scene: Scene,
+    /// The plan the plant is following.
+    pub active: Plan,
+    snap: Snapshot,
+    /// The task, driven on the plant state before every replan.
+    pub driver: TaskDriver<SingulationTask>,
+    /// Replans in this episode.
+    pub replans: u64,
+    workers: usize,
+}
+
+impl Agent {
+    /// Builds plant, rollout pool and planner for `scenario`.
+    pub fn new(cfg: &Config, scenario: usize) -> MjResult<Agent> {
+        Agent::with_threads(cfg, scenario, cfg.planner.effective_workers())
+    }
+
+    /// Like [`Agent::new`] with `threads` rollout threads; the modeled compute time still
+    /// uses the configured worker count, and plans do not depend on the thread count.
+    pub fn with_threads(cfg: &Config, scenario: usize, threads: usize) -> MjResult<Agent> {
+        let core = PlantCore::new(cfg, scenario)?;
+        let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
+        let workers = cfg.planner.effective_workers();
+        let goal = core.tracker.goal;
+        let mut task = SingulationTask::new(cfg, plan_scene.index.clone(), scenario, goal);
+        task.reset(scenario, goal, core.data.qpos());
+        let capacity = cfg.planner.rollouts.max(2);
+        let pool = RolloutPool::new(&plan_scene, cfg, threads, capacity, task.cost())?;
+        let start = hold_plan(cfg, &core);
+        let bounds = Bounds::for_scene(&cfg.scene);
+        let planner = SamplingPlanner::new(&cfg.planner, pool, bounds, &start);
+        let mut snap = Snapshot::default();
+        snap.fill(&core, 0);
+        Ok(Agent {
+            core,
+            planner,
+            plan_scene,
+            active: start,
+            snap,
+            driver: TaskDriver::new(task),
+            replans: 0,
+            workers,
+        })
+    }
+
+    /// The singulation task's cost terms (for traces and tests).
+    pub fn cost(&self) -> &crate::task::singulation::Cost {
+        &self.driver.task.cost
+    }
+
+    /// Resets plant and planner to the start of `scenario` with planner seed `seed`.
+    pub fn reset(&mut self, scenario: usize, seed: u64) -> MjResult<()> {
+        self.core.cfg.planner.seed = seed;
+        self.core.reset(scenario)?;
+        let mut pc = self.core.cfg.planner.clone();
+        pc.seed = seed;
+        self.planner.set_config(&pc);
+        let goal = self.core.tracker.goal;
+        self.driver
+            .task
+            .reset(scenario, goal, self.core.data.qpos());
+        self.active = hold_plan(&self.core.cfg, &self.core);
+        self.planner.reset(&self.active);
+        self.replans = 0;
+        Ok(())
+    }
+
+    /// One replan from the plant's state; the plant then runs the replan's compute time on
+    /// the previous plan and switches to the new one. True when the episode ended.
+    fn replan(&mut self, mode: TimingMode) -> (IterationReport, bool) {
+        self.driver.prepare(&mut self.planner, &self.core.data);
+        self.snap.fill(&self.core, 0);
+        self.planner.set_state(&self.snap);
+        let t0 = Instant::now();
+        let report = self.planner.optimize();
+        let compute_s = match mode {
+            TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
+            TimingMode::Modeled => {
+                modeled_compute_s(&self.core.cfg, self.planner.rollouts(), self.workers)
+            }
+        };
+        let ticks = ((compute_s / self.core.cfg.scene.timestep_s).round() as u64).max(1);
+        let mut ended = false;
+        for _ in 0..ticks {
+            match self.core.step(Some(&self.active)) {
+                Ok(Some(_)) => {
+                    ended = true;
+                    break;
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    tracing::warn!("plant fault: {e}");
+                }
+            }
+        }
+        self.active.assign(self.planner.plan());
+        self.replans += 1;
+        (report, ended)
+    }
+
+    fn progress(&self, report: IterationReport) -> Progress {
+        let idx = &self.core.scene.index;
+        let b = crate::sim::box_pos(&self.core.data, idx, self.core.tracker.scenario);
+        let mut ends = [[0.0; KNOT_DIM]; 2];
+        ends[0].copy_from_slice(self.active.knot(0));
+        ends[1].copy_from_slice(self.active.knot(self.active.knots() - 1));
+        Progress {
+            episode_s: self.core.tracker.elapsed(self.core.data.time()),
+            replans: self.replans,
+            report,
+            goal_dist_m: (b - nalgebra::Vector3::from(self.core.tracker.goal)).norm(),
+            phase: self.driver.task.stage(),
+            plan_ends: ends,
+        }
+    }
+
+    /// Runs one episode to its end in `measured` or `modeled` timing.
+    pub fn run_episode(
+        &mut self,
+        mode: TimingMode,
+        mut progress: impl FnMut(&Progress, &mut Data),
+    ) -> EpisodeResult {
+        let wall = Instant::now();
+        loop {
+            let (report, ended) = self.replan(mode);
+            let p = self.progress(report);
+            progress(&p, &mut self.core.data);
+            if ended {
+                break;
+            }
+        }
+        let wall_s = wall.elapsed().as_secs_f64();
+        self.core.result(self.replans, mode.as_str(), wall_s)
+    }
+}
+
+/// A plan that holds both pads at their current poses.
+pub fn hold_plan(cfg: &Config, core: &PlantCore) -> Plan {
+    let target = current_targets(&core.data, &core.scene.index);
+    hold(&cfg.planner, core.data.time(), &target)
+}
+
+/// Runs one episode of `scenario` with `seed` from a fresh agent.
+pub fn run_episode(
+    cfg: &Config,
+    scenario: usize,
+    seed: u64,
+    mode: TimingMode,
+    progress: impl FnMut(&Progress, &mut Data),
+) -> MjResult<EpisodeResult> {
+    run_episode_threads(
+        cfg,
+        scenario,
+        seed,
+        mode,
+        cfg.planner.effective_workers(),
+        progress,
+    )
+}
+
+/// [`run_episode`] with an explicit rollout thread count.
+pub fn run_episode_threads(
+    cfg: &Config,
+    scenario: usize,
+    seed: u64,
+    mode: TimingMode,
+    threads: usize,
+    progress: impl FnMut(&Progress, &mut Data),
+) -> MjResult<EpisodeResult> {
+    let mut c = cfg.clone();
+    c.planner.seed = seed;
+    let mut agent = Agent::with_threads(&c, scenario, threads)?;
+    agent.reset(scenario, seed)?;
+    Ok(agent.run_episode(mode, progress))
+}

@@ -1,0 +1,75 @@
+//! The noise of the candidates: a mixture of two Gaussians (narrow σ1 and, with
+//! probability `p_explore`, wide σ2) per knot coordinate, shaped by what the task asks for
+//! (a scale, or the two pads' positions drawn as a common and a differential move).
+
+use super::rng::Rng;
+use crate::config::PlannerConfig;
+use crate::plan::{KNOT_DIM, POSE_DIM};
+use crate::task::SamplingShape;
+
+/// The configured std of knot coordinate `j` (0..12): position or rotation, narrow or wide.
+pub fn coord_sigma(cfg: &PlannerConfig, j: usize, wide: bool) -> f64 {
+    let within = j % POSE_DIM;
+    let base = match (within < 3, wide) {
+        (true, false) => cfg.sigma1,
+        (true, true) => cfg.sigma2,
+        (false, false) => cfg.sigma1_rot,
+        (false, true) => cfg.sigma2_rot,
+    };
+    if within == 0 {
+        base * cfg.sigma_x_scale
+    } else {
+        base
+    }
+}
+
+/// Draws iteration `iteration`'s noise for `wide.len()` candidates of `dim` coordinates into
+/// `noise` (shape `[candidates][dim]`) and marks in `wide` which used the wide Gaussian.
+/// Candidate 0 (the nominal) gets none. The draw depends only on `cfg.seed`, `iteration`,
+/// `sigma1` and `shape`.
+pub fn sample(
+    cfg: &PlannerConfig,
+    iteration: u64,
+    sigma1: &[f64],
+    shape: SamplingShape,
+    noise: &mut [f64],
+    wide: &mut [bool],
+) {
+    let dim = sigma1.len();
+    let mut rng = Rng::new(cfg.seed, iteration);
+    let scale = shape.sigma_scale;
+    for i in 0..wide.len() {
+        let w = i > 0 && rng.uniform() < cfg.p_explore;
+        wide[i] = w;
+        // With `alternate_arms`, candidate i perturbs only arm i % 2, so each sample's cost
+        // difference is credited to one arm (better credit assignment).
+        let arm_only = (cfg.alternate_arms && shape.coupled_pads.is_none()).then_some(i % 2);
+        for c in 0..dim {
+            let z = rng.normal();
+            let s = if w {
+                coord_sigma(cfg, c % KNOT_DIM, true)
+            } else {
+                sigma1[c]
+            };
+            let arm = (c % KNOT_DIM) / POSE_DIM;
+            let on = i != 0 && arm_only.is_none_or(|a| a == arm);
+            noise[i * dim + c] = if on { z * s * scale } else { 0.0 };
+        }
+        if let Some(k) = shape.coupled_pads {
+            couple(&mut noise[i * dim..(i + 1) * dim], k);
+        }
+    }
+}
+
+/// Turns one candidate's position noise into a common move and a differential: the left
+/// pad's draw becomes the common move c and the right pad's the differential d; left =
+/// c + k d, right = c − k d (rotations stay independent).
+fn couple(noise: &mut [f64], k: f64) {
+    for knot in noise.chunks_exact_mut(KNOT_DIM) {
+        for j in 0..3 {
+            let (c, d) = (knot[j], knot[POSE_DIM + j]);
+            knot[j] = c + k * d;
+            knot[POSE_DIM + j] = c - k * d;
+        }
+    }
+}

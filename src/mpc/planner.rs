@@ -1,0 +1,399 @@
+//! The sampling planner: Predictive Sampling (the best candidate), MPPI (softmax weights at
+//! a fixed temperature or with the evolutionary temperature rule) and CEM (elites with a
+//! diagonal refit). They share the warm start, the noise mixture ([`super::noise`]) and the
+//! rollout pool ([`super::pool`]); only the update rule differs. Nothing here knows the
+//! task: the cost, the sampling shape and the proposals come from outside.
+
+use super::noise::coord_sigma;
+use super::pool::RolloutPool;
+use crate::config::{ControllerConfig, PlannerConfig, PlannerKind};
+use crate::plan::{Plan, KNOT_DIM, POSE_DIM};
+use crate::sim::snapshot::Snapshot;
+use crate::task::{RolloutCost, SamplingShape};
+use std::sync::Arc;
+
+/// Most proposals per iteration.
+pub const MAX_PROPOSALS: usize = 4;
+
+/// Workspace bounds of pad positions `[min, max]` per axis (m) and of rotation vector
+/// components (rad): knots are clamped to them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Position lower bounds.
+    pub lo: [f64; 3],
+    /// Position upper bounds.
+    pub hi: [f64; 3],
+    /// Rotation-vector component bound.
+    pub rot: f64,
+}
+
+impl Bounds {
+    /// Bounds around the pallet from the scene config.
+    pub fn for_scene(s: &crate::config::SceneConfig) -> Bounds {
+        let c = s.pallet_pos_m;
+        Bounds {
+            lo: [c[0] - 0.45, c[1] - 0.6, c[2] + 0.02],
+            hi: [c[0] + 0.45, c[1] + 0.6, c[2] + 0.9],
+            rot: std::f64::consts::PI,
+        }
+    }
+    /// Clamps one knot (12 values) in place.
+    pub fn clamp(&self, knot: &mut [f64]) {
+        for a in 0..2 {
+            for i in 0..3 {
+                let v = &mut knot[a * POSE_DIM + i];
+                *v = v.clamp(self.lo[i], self.hi[i]);
+                let r = &mut knot[a * POSE_DIM + 3 + i];
+                *r = r.clamp(-self.rot, self.rot);
+            }
+        }
+    }
+}
+
+/// What one optimization iteration did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct IterationReport {
+    /// Cost of the nominal (candidate 0).
+    pub nominal_cost: f64,
+    /// Lowest cost among candidates.
+    pub best_cost: f64,
+    /// MPPI: η = Σ exp(−(Sᵢ − S_min)/λ) before normalization.
+    pub eta: f64,
+    /// MPPI temperature after the update.
+    pub lambda: f64,
+    /// Rollouts that diverged.
+    pub diverged: usize,
+    /// Rollout physics steps.
+    pub steps: u64,
+}
+
+/// The planner interface: build (constructor), reset, set state, optimize, current plan.
+pub trait Planner {
+    /// Starts over from `plan` (e.g. hold the current pose).
+    fn reset(&mut self, plan: &Plan);
+    /// Sets the state the next iteration plans from.
+    fn set_state(&mut self, state: &Snapshot);
+    /// One optimization iteration (sample, roll out, update).
+    fn optimize(&mut self) -> IterationReport;
+    /// The current best plan.
+    fn plan(&self) -> &Plan;
+}
+
+/// The shared sampling planner; [`PlannerKind`] selects the update rule.
+pub struct SamplingPlanner {
+    cfg: PlannerConfig,
+    pool: RolloutPool,
+    bounds: Bounds,
+    nominal: Plan,
+    shifted: Plan,
+    state: Snapshot,
+    noise: Vec<f64>,
+    wide: Vec<bool>,
+    costs: Vec<f64>,
+    weights: Vec<f64>,
+    order: Vec<usize>,
+    /// CEM: current narrow std per knot coordinate, shape `[knots * KNOT_DIM]`.
+    sigma1: Vec<f64>,
+    /// MPPI temperature λ.
+    pub lambda: f64,
+    iteration: u64,
+    proposals: Vec<[f64; KNOT_DIM]>,
+    shape: SamplingShape,
+    cost: Option<Arc<dyn RolloutCost>>,
+    controller: Option<ControllerConfig>,
+}
+
+impl SamplingPlanner {
+    /// Builds a planner over `pool` with config `cfg`.
+    pub fn new(
+        cfg: &PlannerConfig,
+        pool: RolloutPool,
+        bounds: Bounds,
+        start: &Plan,
+    ) -> SamplingPlanner {
+        let n = cfg.rollouts.min(pool.capacity());
+        let dim = start.knots() * KNOT_DIM;
+        let mut p = SamplingPlanner {
+            cfg: cfg.clone(),
+            pool,
+            bounds,
+            nominal: start.clone(),
+            shifted: start.clone(),
+            state: Snapshot::default(),
+            noise: vec![0.0; n * dim],
+            wide: vec![false; n],
+            costs: vec![0.0; n],
+            weights: vec![0.0; n],
+            order: (0..n).collect(),
+            sigma1: vec![0.0; dim],
+            lambda: cfg.lambda_init,
+            iteration: 0,
+            proposals: Vec::with_capacity(MAX_PROPOSALS),
+            shape: SamplingShape::default(),
+            cost: None,
+            controller: None,
+        };
+        p.reset_sigma();
+        p
+    }
+
+    fn reset_sigma(&mut self) {
+        for (i, s) in self.sigma1.iter_mut().enumerate() {
+            *s = coord_sigma(&self.cfg, i % KNOT_DIM, false);
+        }
+    }
+
+    /// Replaces the planner settings (live tuning); sizes beyond the pool are clamped.
+    pub fn set_config(&mut self, cfg: &PlannerConfig) {
+        let n = cfg.rollouts.min(self.pool.capacity());
+        let dim = self.nominal.knots() * KNOT_DIM;
+        self.noise.resize(n * dim, 0.0);
+        self.wide.resize(n, false);
+        self.costs.resize(n, 0.0);
+        self.weights.resize(n, 0.0);
+        self.order = (0..n).collect();
+        let kind_changed = cfg.kind != self.cfg.kind;
+        self.cfg = cfg.clone();
+        self.lambda = self.lambda.clamp(cfg.lambda_min, cfg.lambda_max);
+        if kind_changed {
+            self.reset_sigma();
+            self.lambda = cfg.lambda_init;
+        }
+    }
+
+    /// Proposals for the next iteration: candidates 1..=k become plans that go from the
+    /// nominal's first knot straight to each proposal (no noise). They are scored like
+    /// every other candidate; at most [`MAX_PROPOSALS`] and never more than N − 2.
+    pub fn set_proposals(&mut self, proposals: &[[f64; KNOT_DIM]]) {
+        self.proposals.clear();
+        let k = proposals
+            .len()
+            .min(MAX_PROPOSALS)
+            .min(self.costs.len().saturating_sub(2));
+        self.proposals.extend_from_slice(&proposals[..k]);
+    }
+
+    /// How the next iteration's noise is shaped (the task's wish; default: as configured).
+    pub fn set_sampling(&mut self, shape: SamplingShape) {
+        self.shape = shape;
+    }
+
+    /// Uses `cost` for the following rollouts (a new goal, stage or weights).
+    pub fn set_cost(&mut self, cost: Arc<dyn RolloutCost>) {
+        self.cost = Some(cost);
+    }
+
+    /// Uses new controller gains in the rollouts.
+    pub fn set_controller(&mut self, c: &ControllerConfig) {
+        self.controller = Some(c.clone());
+    }
+
+    /// Number of rollouts per iteration.
+    pub fn rollouts(&self) -> usize {
+        self.costs.len()
+    }
+
+    /// The rollout pool.
+    pub fn pool(&self) -> &RolloutPool {
+        &self.pool
+    }
+
+    /// The rollout pool, mutable (benchmarks evaluate fixed batches on it).
+    pub fn pool_mut(&mut self) -> &mut RolloutPool {
+        &mut self.pool
+    }
+
+    /// The CEM narrow-noise std per knot coordinate.
+    pub fn sigma1(&self) -> &[f64] {
+        &self.sigma1
+    }
+
+    /// Which candidates of the last iteration used the wide Gaussian.
+    pub fn wide_mask(&self) -> &[bool] {
+        &self.wide
+    }
+
+    /// Rolls out the nominal, the proposals and the noisy candidates from the state.
+    fn evaluate_candidates(&mut self) -> usize {
+        let n = self.costs.len();
+        let knots = self.nominal.knots();
+        let dim = knots * KNOT_DIM;
+        let (noise, bounds, base, props) =
+            (&self.noise, self.bounds, &self.shifted, &self.proposals);
+        self.pool.evaluate(
+            &self.state,
+            n,
+            |cands| {
+                for (i, c) in cands.iter_mut().enumerate() {
+                    c.assign(base);
+                    if i >= 1 && i <= props.len() {
+                        for k in 1..knots {
+                            let kv = c.knot_mut(k);
+                            kv.copy_from_slice(&props[i - 1]);
+                            bounds.clamp(kv);
+                        }
+                        continue;
+                    }
+                    for k in 0..knots {
+                        let kv = c.knot_mut(k);
+                        for j in 0..KNOT_DIM {
+                            kv[j] += noise[i * dim + k * KNOT_DIM + j];
+                        }
+                        bounds.clamp(kv);
+                    }
+                }
+            },
+            self.cost.take(),
+            self.controller.take().as_ref(),
+            &mut self.costs,
+        )
+    }
+
+    /// Sets the candidates' weights by the update rule; MPPI reports η and adapts λ.
+    fn weigh(&mut self, best: usize, report: &mut IterationReport) {
+        let n = self.costs.len();
+        self.weights.fill(0.0);
+        match self.cfg.kind {
+            PlannerKind::Ps => {
+                self.weights[best] = 1.0;
+            }
+            PlannerKind::Mppi | PlannerKind::MppiFixed => {
+                let eta = mppi_weights(&self.costs, self.lambda, &mut self.weights);
+                report.eta = eta;
+                if self.cfg.kind == PlannerKind::Mppi {
+                    self.lambda = adapt_temperature(&self.cfg, self.lambda, eta);
+                }
+                report.lambda = self.lambda;
+            }
+            PlannerKind::Cem => {
+                let costs = &self.costs;
+                self.order.sort_by(|&a, &b| costs[a].total_cmp(&costs[b]));
+                let ne = ((self.cfg.elite_frac * n as f64).round() as usize).clamp(2, n);
+                for &i in &self.order[..ne] {
+                    self.weights[i] = 1.0 / ne as f64;
+                }
+            }
+        }
+    }
+
+    /// New nominal = Σ wᵢ Uᵢ over the candidates (base + noise, clamped).
+    fn average_into_nominal(&mut self) {
+        let w = &self.weights;
+        let out = &mut self.nominal;
+        out.assign(&self.shifted);
+        out.values.fill(0.0);
+        for i in 0..w.len() {
+            if w[i] == 0.0 {
+                continue;
+            }
+            self.pool.with_candidate(i, |c| {
+                for (o, v) in out.values.iter_mut().zip(&c.values) {
+                    *o += w[i] * v;
+                }
+            });
+        }
+    }
+
+    /// CEM: diagonal refit of Σ1 on the elites around the new mean, floored at sigma_min.
+    fn refit_sigma(&mut self) {
+        let w = &self.weights;
+        let ne = w.iter().filter(|x| **x > 0.0).count() as f64;
+        for c in 0..self.sigma1.len() {
+            let mean = self.nominal.values[c];
+            let mut var = 0.0;
+            for i in 0..w.len() {
+                if w[i] > 0.0 {
+                    let v = self.pool.with_candidate(i, |p| p.values[c]);
+                    var += (v - mean).powi(2);
+                }
+            }
+            self.sigma1[c] = (var / ne).sqrt().max(self.cfg.sigma_min);
+        }
+    }
+}
+
+/// MPPI weights `wᵢ ∝ exp(−(Sᵢ − S_min)/λ)`, normalized; returns η (the sum before
+/// normalization).
+pub fn mppi_weights(costs: &[f64], lambda: f64, weights: &mut [f64]) -> f64 {
+    let smin = costs.iter().cloned().fold(f64::INFINITY, f64::min);
+    let mut eta = 0.0;
+    for (w, c) in weights.iter_mut().zip(costs) {
+        *w = (-(c - smin) / lambda).exp();
+        eta += *w;
+    }
+    for w in weights.iter_mut() {
+        *w /= eta;
+    }
+    eta
+}
+
+/// The evolutionary temperature rule: η above the band → λ·decrease, below → λ·increase,
+/// inside → unchanged; then clamped to [λ_min, λ_max].
+pub fn adapt_temperature(cfg: &PlannerConfig, lambda: f64, eta: f64) -> f64 {
+    let l = if eta > cfg.eta_max {
+        lambda * cfg.lambda_decrease
+    } else if eta < cfg.eta_min {
+        lambda * cfg.lambda_increase
+    } else {
+        lambda
+    };
+    l.clamp(cfg.lambda_min, cfg.lambda_max)
+}
+
+impl Planner for SamplingPlanner {
+    fn reset(&mut self, plan: &Plan) {
+        self.nominal.assign(plan);
+        self.shifted.assign(plan);
+        self.lambda = self.cfg.lambda_init;
+        self.reset_sigma();
+    }
+
+    fn set_state(&mut self, state: &Snapshot) {
+        self.state.assign(state);
+    }
+
+    fn optimize(&mut self) -> IterationReport {
+        let n = self.costs.len();
+        // Warm start: the previous plan shifted to the current time.
+        self.nominal
+            .shifted_into(self.state.time_s, &mut self.shifted);
+        let (iteration, shape) = (self.iteration, self.shape);
+        super::noise::sample(
+            &self.cfg,
+            iteration,
+            &self.sigma1,
+            shape,
+            &mut self.noise,
+            &mut self.wide,
+        );
+        let diverged = self.evaluate_candidates();
+        let best = (0..n)
+            .min_by(|&a, &b| self.costs[a].total_cmp(&self.costs[b]))
+            .unwrap_or(0);
+        let mut report = IterationReport {
+            nominal_cost: self.costs[0],
+            best_cost: self.costs[best],
+            eta: 0.0,
+            lambda: self.lambda,
+            diverged,
+            steps: (n * self.pool.horizon_steps) as u64,
+        };
+        self.weigh(best, &mut report);
+        self.average_into_nominal();
+        if self.cfg.kind == PlannerKind::Cem {
+            self.refit_sigma();
+        }
+        let out = &mut self.nominal;
+        if self.cfg.kind == PlannerKind::Ps || !out.is_valid() {
+            let b = if out.is_valid() { best } else { 0 };
+            self.pool.with_candidate(b, |c| out.assign(c));
+        }
+        self.iteration += 1;
+        self.proposals.clear();
+        report
+    }
+
+    fn plan(&self) -> &Plan {
+        &self.nominal
+    }
+}

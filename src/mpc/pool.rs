@@ -1,0 +1,307 @@
+//! The rollout pool: one lane per worker thread, each with its own `mjData` and controller
+//! pipeline over the shared read-only model; the calling thread is lane 0. A batch of
+//! candidate plans is rolled out from one plant snapshot and scored by the task's cost.
+
+use crate::config::{Config, ControllerConfig};
+use crate::mujoco::{Data, MjError, MjResult};
+use crate::plan::{Plan, KNOT_DIM};
+use crate::sim::controller::Pipeline;
+use crate::sim::scene::Scene;
+use crate::sim::snapshot::Snapshot;
+use crate::task::RolloutCost;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, RwLock};
+
+/// Cost given to a rollout whose simulation diverged (large but finite).
+pub const DIVERGED_COST: f64 = 1e6;
+
+struct Job {
+    state: Snapshot,
+    candidates: Vec<Plan>,
+    cost: Arc<dyn RolloutCost>,
+    pipeline: Option<ControllerConfig>,
+}
+
+struct Shared {
+    job: RwLock<Job>,
+    next: AtomicUsize,
+    costs: Vec<AtomicU64>,
+    diverged: AtomicUsize,
+    panics: AtomicUsize,
+    inject_panic: AtomicBool,
+    n: AtomicUsize,
+    steps: usize,
+    /// Time spent inside rollouts, summed over lanes (ns).
+    busy_ns: AtomicU64,
+}
+
+struct Worker {
+    handle: Option<std::thread::JoinHandle<()>>,
+    go: crossbeam_channel::Sender<bool>,
+}
+
+/// One rollout lane: its own `mjData` and controller pipeline.
+struct Lane {
+    data: Data,
+    pipe: Pipeline,
+    dt: f64,
+}
+
+impl Lane {
+    /// Takes candidates from the shared counter until the batch is exhausted.
+    fn serve(&mut self, sh: &Shared) {
+        let job = sh.job.read().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = &job.pipeline {
+            self.pipe.set_config(c, self.dt);
+        }
+        let n = sh.n.load(Ordering::Acquire);
+        loop {
+            let i = sh.next.fetch_add(1, Ordering::AcqRel);
+            if i >= n {
+                break;
+            }
+            // A panicking rollout must not take the pool down: catch it, score the
+            // candidate as diverged, count it, keep serving.
+            let inject = sh.inject_panic.swap(false, Ordering::AcqRel);
+            let t0 = std::time::Instant::now();
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                if inject {
+                    panic!("injected rollout-worker panic (fault.panic_worker)");
+                }
+                rollout(
+                    &mut self.data,
+                    &mut self.pipe,
+                    &job.state,
+                    &job.candidates[i],
+                    &*job.cost,
+                    sh.steps,
+                )
+            }));
+            let c = match r {
+                Ok(c) => c,
+                Err(_) => {
+                    sh.panics.fetch_add(1, Ordering::Relaxed);
+                    self.data.reset();
+                    None
+                }
+            };
+            let c = match c {
+                Some(c) if c.is_finite() => c,
+                _ => {
+                    sh.diverged.fetch_add(1, Ordering::Relaxed);
+                    DIVERGED_COST
+                }
+            };
+            sh.busy_ns
+                .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            sh.costs[i].store(c.to_bits(), Ordering::Release);
+        }
+    }
+}
+
+/// A rollout pool of `workers` lanes: the calling thread is lane 0 (it rolls out its share
+/// instead of waiting), lanes 1.. are persistent OS threads. Each lane owns its own
+/// `mjData`; the model is shared read-only.
+pub struct RolloutPool {
+    shared: Arc<Shared>,
+    own: Lane,
+    workers: Vec<Worker>,
+    done_rx: crossbeam_channel::Receiver<()>,
+    /// Rollout steps per candidate.
+    pub horizon_steps: usize,
+    /// Rollout timestep (s).
+    pub dt_s: f64,
+}
+
+impl RolloutPool {
+    /// Starts a pool of `workers` lanes (`workers − 1` threads) for up to
+    /// `max_candidates` candidates.
+    pub fn new(
+        scene: &Scene,
+        cfg: &Config,
+        workers: usize,
+        max_candidates: usize,
+        cost: Arc<dyn RolloutCost>,
+    ) -> MjResult<RolloutPool> {
+        let pc = &cfg.planner;
+        let steps = pc.horizon_steps();
+        let d0 = Data::new(&scene.model)?;
+        let template = Snapshot {
+            qpos: d0.qpos().to_vec(),
+            qvel: d0.qvel().to_vec(),
+            act: d0.act().to_vec(),
+            qacc_warmstart: d0.qacc_warmstart().to_vec(),
+            ..Default::default()
+        };
+        let plan = super::hold_plan(pc, 0.0, &[0.0; KNOT_DIM]);
+        let shared = Arc::new(Shared {
+            job: RwLock::new(Job {
+                state: template,
+                candidates: vec![plan; max_candidates],
+                cost,
+                pipeline: None,
+            }),
+            next: AtomicUsize::new(0),
+            costs: (0..max_candidates).map(|_| AtomicU64::new(0)).collect(),
+            diverged: AtomicUsize::new(0),
+            panics: AtomicUsize::new(0),
+            inject_panic: AtomicBool::new(false),
+            n: AtomicUsize::new(0),
+            steps,
+            busy_ns: AtomicU64::new(0),
+        });
+        let lane = || -> MjResult<Lane> {
+            Ok(Lane {
+                data: Data::new(&scene.model)?,
+                pipe: Pipeline::new(
+                    &cfg.controller,
+                    scene.index.clone(),
+                    scene.model.nv(),
+                    pc.dt_s,
+                ),
+                dt: pc.dt_s,
+            })
+        };
+        let own = lane()?;
+        let nice = pc.nice;
+        let (done_tx, done_rx) = crossbeam_channel::unbounded();
+        let mut ws = Vec::new();
+        for w in 1..workers.max(1) {
+            let (go_tx, go_rx) = crossbeam_channel::bounded::<bool>(1);
+            let mut l = lane()?;
+            let sh = shared.clone();
+            let done = done_tx.clone();
+            let handle = std::thread::Builder::new()
+                .name(format!("rollout-{w}"))
+                .spawn(move || {
+                    crate::os::set_thread_nice(nice);
+                    while let Ok(true) = go_rx.recv() {
+                        l.serve(&sh);
+                        let _ = done.send(());
+                    }
+                })
+                .map_err(|e| MjError::Runtime(format!("spawn rollout worker: {e}")))?;
+            ws.push(Worker {
+                handle: Some(handle),
+                go: go_tx,
+            });
+        }
+        Ok(RolloutPool {
+            shared,
+            own,
+            workers: ws,
+            done_rx,
+            horizon_steps: steps,
+            dt_s: pc.dt_s,
+        })
+    }
+
+    /// Rollouts that panicked (caught; the worker went on) since the pool started.
+    pub fn panics(&self) -> usize {
+        self.shared.panics.load(Ordering::Relaxed)
+    }
+
+    /// Fault injection: the next rollout panics (tests of the panic handling).
+    pub fn inject_panic(&self) {
+        self.shared.inject_panic.store(true, Ordering::Release);
+    }
+
+    /// Time spent inside rollouts since the pool started, summed over lanes (s): against
+    /// wall time × lanes it gives the share of time the lanes were busy.
+    pub fn busy_s(&self) -> f64 {
+        self.shared.busy_ns.load(Ordering::Relaxed) as f64 * 1e-9
+    }
+
+    /// Number of lanes (the calling thread and the worker threads).
+    pub fn workers(&self) -> usize {
+        self.workers.len() + 1
+    }
+
+    /// Maximum candidates per batch.
+    pub fn capacity(&self) -> usize {
+        self.shared.costs.len()
+    }
+
+    /// Rolls out `n` candidates prepared by `fill` from `state`; costs into `costs`.
+    /// The calling thread rolls out its share. Returns the number of diverged rollouts.
+    pub fn evaluate(
+        &mut self,
+        state: &Snapshot,
+        n: usize,
+        fill: impl FnOnce(&mut [Plan]),
+        cost: Option<Arc<dyn RolloutCost>>,
+        controller: Option<&ControllerConfig>,
+        costs: &mut [f64],
+    ) -> usize {
+        assert!(n <= self.capacity());
+        {
+            let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
+            job.state.assign(state);
+            fill(&mut job.candidates[..n]);
+            if let Some(c) = cost {
+                job.cost = c;
+            }
+            job.pipeline = controller.cloned();
+        }
+        self.shared.next.store(0, Ordering::Release);
+        self.shared.n.store(n, Ordering::Release);
+        self.shared.diverged.store(0, Ordering::Release);
+        for w in &self.workers {
+            let _ = w.go.send(true);
+        }
+        self.own.serve(&self.shared);
+        for _ in 0..self.workers.len() {
+            let _ = self.done_rx.recv();
+        }
+        for (i, c) in costs.iter_mut().enumerate().take(n) {
+            *c = f64::from_bits(self.shared.costs[i].load(Ordering::Acquire));
+        }
+        self.shared.diverged.load(Ordering::Acquire)
+    }
+
+    /// Reads candidate `i` of the last batch.
+    pub fn with_candidate<R>(&self, i: usize, f: impl FnOnce(&Plan) -> R) -> R {
+        let job = self.shared.job.read().unwrap_or_else(|e| e.into_inner());
+        f(&job.candidates[i])
+    }
+}
+
+impl Drop for RolloutPool {
+    fn drop(&mut self) {
+        for w in &self.workers {
+            let _ = w.go.send(false);
+        }
+        for w in &mut self.workers {
+            if let Some(h) = w.handle.take() {
+                let _ = h.join();
+            }
+        }
+    }
+}
+
+/// One rollout: set the state, play `plan` through the controller pipeline for `steps`
+/// steps, accumulate the cost. `None` if the simulation diverged.
+pub fn rollout(
+    data: &mut Data,
+    pipe: &mut Pipeline,
+    state: &Snapshot,
+    plan: &Plan,
+    cost: &dyn RolloutCost,
+    steps: usize,
+) -> Option<f64> {
+    state.write_to(data);
+    data.ctrl_mut().fill(0.0);
+    pipe.set_scenario(state.scenario);
+    pipe.sync_filter_state(&state.filter);
+    let mut total = 0.0;
+    for k in 0..steps {
+        pipe.step(data, plan).ok()?;
+        let c = cost.eval(data);
+        total += if k + 1 == steps {
+            c * cost.terminal_scale()
+        } else {
+            c
+        };
+    }
+    Some(total)
+}

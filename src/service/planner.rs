@@ -1,0 +1,247 @@
+//! The daemon's planner thread: replans back to back from the newest plant snapshot on the
+//! rollout pool and publishes each plan to the plant's slot (and, in lock-step timing,
+//! answers with the replan's compute time). It drives the task through the same
+//! [`TaskDriver`] as the lock-step episodes.
+
+use crate::agent::TaskDriver;
+use crate::config::{Config, TimingMode};
+use crate::mpc::{hold_plan, Bounds, Planner, RolloutPool, SamplingPlanner};
+use crate::mujoco::Data;
+use crate::plan::Plan;
+use crate::sim::scene::{goal_for, Scene};
+use crate::sim::{PlanSlot, Snapshot, SnapshotLink};
+use crate::task::singulation::SingulationTask;
+use crate::task::Task;
+use crossbeam_channel::{Receiver, Sender};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Largest batch the daemon's pool is built for (`planner.rollouts` above it needs a
+/// restart).
+pub const POOL_CAPACITY: usize = 512;
+
+/// One published plan, for the `plan` topic.
+pub struct PlanInfo {
+    /// Sequence number.
+    pub seq: u64,
+    /// Simulation time it was planned from (s).
+    pub start_s: f64,
+    /// The plan.
+    pub plan: Plan,
+    /// Lowest candidate cost.
+    pub best_cost: f64,
+    /// Compute time (measured or modeled, s).
+    pub compute_s: f64,
+    /// Rollouts of the iteration.
+    pub rollouts: usize,
+}
+
+/// Counters the planner thread shares with the I/O loop.
+#[derive(Default)]
+pub struct PlannerStats {
+    /// Replans so far.
+    pub replans: AtomicU64,
+    /// Rollout steps so far.
+    pub steps: AtomicU64,
+    /// Compute times since the last metrics report (s).
+    pub latency: Mutex<Vec<f64>>,
+}
+
+/// What the planner thread is connected to.
+pub struct PlannerLinks {
+    /// The plant's plan slot.
+    pub slot: Arc<PlanSlot>,
+    /// Plant snapshots (latest value).
+    pub link: SnapshotLink,
+    /// New configurations from `params`.
+    pub params: Receiver<Config>,
+    /// Published plans, for the `plan` topic.
+    pub out: Sender<PlanInfo>,
+    /// Set to stop.
+    pub stop: Arc<AtomicBool>,
+    /// Shared counters.
+    pub stats: Arc<PlannerStats>,
+    /// Fault reports, for `<prefix>/errors`.
+    pub faults: Sender<String>,
+    /// Lock-step timing: where to send each replan's compute time.
+    pub lockstep: Option<Sender<f64>>,
+}
+
+/// Runs the planner until `links.stop` is set.
+pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Result<()> {
+    let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
+    // planner.workers = 0: every core, in realtime too. The 500 Hz plant thread needs ~3 %
+    // of a core and preempts the rollout threads from SCHED_FIFO (plant.rt_priority); the
+    // rollouts (this thread included) run at `planner.nice`.
+    crate::os::set_thread_nice(cfg.planner.nice);
+    let scenario = cfg.episode.scenario;
+    let task = SingulationTask::new(
+        &cfg,
+        scene.index.clone(),
+        scenario,
+        goal_for(&cfg.scene, scenario),
+    );
+    let workers = cfg.planner.effective_workers();
+    let pool = RolloutPool::new(&scene, &cfg, workers, POOL_CAPACITY, task.cost())?;
+    let mut lp = PlannerLoop {
+        scratch: Data::new(&scene.model)?,
+        driver: TaskDriver::new(task),
+        pool: Some(pool),
+        planner: None,
+        last: (f64::INFINITY, usize::MAX, [f64::NAN; 3]),
+        seq: 0,
+        last_panics: 0,
+        timing,
+        cur: cfg,
+        links,
+    };
+    while !lp.links.stop.load(Ordering::Relaxed) {
+        let changed = lp.take_params();
+        let Some(snap) = lp.links.link.latest(Duration::from_millis(100)) else {
+            continue;
+        };
+        let go_on = lp.iterate(&snap, changed);
+        lp.links.link.recycle(snap);
+        if !go_on {
+            break;
+        }
+    }
+    Ok(())
+}
+
+struct PlannerLoop {
+    cur: Config,
+    links: PlannerLinks,
+    timing: TimingMode,
+    scratch: Data,
+    driver: TaskDriver<SingulationTask>,
+    /// The pool until the planner is built from the first snapshot.
+    pool: Option<RolloutPool>,
+    planner: Option<SamplingPlanner>,
+    /// Time, scenario and goal of the last snapshot (a reset shows as time going back).
+    last: (f64, usize, [f64; 3]),
+    seq: u64,
+    last_panics: usize,
+}
+
+impl PlannerLoop {
+    /// Takes the newest configuration from `params`; true if there was one.
+    fn take_params(&mut self) -> bool {
+        let mut changed = false;
+        while let Ok(c) = self.links.params.try_recv() {
+            self.cur = c;
+            changed = true;
+        }
+        changed
+    }
+
+    /// One replan from `snap`; false when the lock-step plant has gone away.
+    fn iterate(&mut self, snap: &Snapshot, changed: bool) -> bool {
+        self.prepare(snap, changed);
+        let p = self.planner.as_mut().expect("built in prepare");
+        p.set_state(snap);
+        let t0 = Instant::now();
+        let rep = p.optimize();
+        self.inject_and_report_faults(rep.diverged);
+        self.stall();
+        let p = self.planner.as_ref().expect("built in prepare");
+        let compute_s = match self.timing {
+            // Modeled like `episode`/`bench`.
+            TimingMode::Modeled => crate::eval::lockstep::modeled_compute_s(
+                &self.cur,
+                p.rollouts(),
+                self.cur.planner.effective_workers(),
+            ),
+            TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
+        };
+        self.seq += 1;
+        self.links
+            .slot
+            .store(self.seq, snap.time_s, p.plan().clone());
+        if let Some(tx) = &self.links.lockstep {
+            if tx.send(compute_s).is_err() {
+                return false;
+            }
+        }
+        let st = &self.links.stats;
+        st.replans.fetch_add(1, Ordering::Relaxed);
+        st.steps.fetch_add(rep.steps, Ordering::Relaxed);
+        if let Ok(mut l) = st.latency.lock() {
+            l.push(compute_s);
+        }
+        let _ = self.links.out.try_send(PlanInfo {
+            seq: self.seq,
+            start_s: snap.time_s,
+            plan: p.plan().clone(),
+            best_cost: rep.best_cost,
+            compute_s,
+            rollouts: p.rollouts(),
+        });
+        true
+    }
+
+    /// New settings, episode resets and goals go to the planner and the task; then the
+    /// task's transition on the plant state.
+    fn prepare(&mut self, snap: &Snapshot, changed: bool) {
+        let cur = &self.cur;
+        let pool = &mut self.pool;
+        let p = self.planner.get_or_insert_with(|| {
+            let plan = hold_plan(&cur.planner, snap.time_s, &snap.filter);
+            let pool = pool.take().expect("pool");
+            SamplingPlanner::new(&cur.planner, pool, Bounds::for_scene(&cur.scene), &plan)
+        });
+        if changed {
+            p.set_config(&cur.planner);
+            p.set_controller(&cur.controller);
+        }
+        let (last_t, last_scenario, last_goal) = self.last;
+        let reset = snap.time_s < last_t || snap.scenario != last_scenario;
+        snap.write_to(&mut self.scratch);
+        self.scratch.kinematics();
+        let task = &mut self.driver.task;
+        if reset {
+            task.reset(snap.scenario, snap.goal, &snap.qpos);
+        }
+        if changed {
+            task.configure(cur);
+        }
+        if snap.goal != last_goal {
+            task.set_goal(snap.goal);
+        }
+        if reset || (changed && p.plan().knots() != cur.planner.knots) {
+            p.reset(&hold_plan(&cur.planner, snap.time_s, &snap.filter));
+        }
+        self.last = (snap.time_s, snap.scenario, snap.goal);
+        self.driver.prepare(p, &self.scratch);
+    }
+
+    /// `fault.panic_worker` (one-shot), and reports of caught rollout panics.
+    fn inject_and_report_faults(&mut self, diverged: usize) {
+        let p = self.planner.as_ref().expect("built in prepare");
+        if self.cur.fault.panic_worker {
+            self.cur.fault.panic_worker = false;
+            p.pool().inject_panic();
+        }
+        let panics = p.pool().panics();
+        if panics > self.last_panics {
+            let _ = self.links.faults.try_send(format!(
+                "{} rollout(s) panicked (caught; the worker went on, the candidate scored as \
+                 diverged)",
+                panics - self.last_panics
+            ));
+            self.last_panics = panics;
+        }
+        if diverged > 0 {
+            tracing::debug!("{diverged} rollouts diverged");
+        }
+    }
+
+    /// Fault injection: a stalled planner (sleeps in slices so shutdown stays prompt).
+    fn stall(&self) {
+        let until = Instant::now() + Duration::from_secs_f64(self.cur.fault.stall_s);
+        while Instant::now() < until && !self.links.stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(20).min(until - Instant::now()));
+        }
+    }
+}

@@ -1,0 +1,227 @@
+//! What the daemon publishes: `state`, `plan`, `metrics`, `episode` and `errors`, each
+//! encoded as the daemon's `zenoh.encoding` says, with its own sequence numbers.
+
+use super::codec;
+use super::planner::{PlanInfo, PlannerStats};
+use super::proto;
+use crate::mujoco::Data;
+use crate::sim::episode::EpisodeResult;
+use crate::sim::scene::SceneIndex;
+use crate::sim::{PlantStats, Snapshot};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+use zenoh::pubsub::Publisher;
+
+/// A message header stamped now.
+pub fn header(seq: u64, sim_time_s: f64) -> Option<proto::Header> {
+    Some(proto::Header {
+        schema_version: proto::SCHEMA_VERSION,
+        seq,
+        stamp_unix_ns: crate::sim::unix_ns(),
+        sim_time_s,
+    })
+}
+
+/// The daemon's publishers and the counters they keep.
+pub struct Outbox {
+    /// `<prefix>/state`.
+    pub state: Publisher<'static>,
+    /// `<prefix>/plan`.
+    pub plan: Publisher<'static>,
+    /// `<prefix>/metrics`.
+    pub metrics: Publisher<'static>,
+    /// `<prefix>/episode`.
+    pub episode: Publisher<'static>,
+    /// `<prefix>/errors`.
+    pub errors: Publisher<'static>,
+    /// JSON instead of protobuf.
+    pub json: bool,
+    seq_state: u64,
+    seq_err: u64,
+    seq_misc: u64,
+    /// Errors reported (published or answered).
+    pub n_errors: u64,
+    /// Episodes ended.
+    pub n_episodes: u64,
+    last_replans: (Instant, u64, u64),
+}
+
+impl Outbox {
+    /// The outbox over the five publishers.
+    pub fn new(pubs: [Publisher<'static>; 5], json: bool) -> Outbox {
+        let [state, plan, metrics, episode, errors] = pubs;
+        Outbox {
+            state,
+            plan,
+            metrics,
+            episode,
+            errors,
+            json,
+            seq_state: 0,
+            seq_err: 0,
+            seq_misc: 0,
+            n_errors: 0,
+            n_episodes: 0,
+            last_replans: (Instant::now(), 0, 0),
+        }
+    }
+
+    /// Reports a rejected command or a fault on `<prefix>/errors` (and in the log).
+    pub async fn error(&mut self, key: &str, reason: String, cmd_id: u64) {
+        self.n_errors += 1;
+        self.seq_err += 1;
+        tracing::warn!(key = %key, "rejected: {reason}");
+        let m = proto::Error {
+            header: header(self.seq_err, 0.0),
+            key: key.to_string(),
+            reason,
+            cmd_id,
+        };
+        let _ = self.errors.put(codec::encode(&m, self.json)).await;
+    }
+
+    /// Publishes a plant snapshot; `scratch` computes the pad poses.
+    pub async fn state(&mut self, s: &Snapshot, idx: &SceneIndex, scratch: &mut Data, up_s: f64) {
+        self.seq_state += 1;
+        let pads = pad_poses(scratch, idx, s);
+        let m = state_msg(s, idx, self.seq_state, up_s, &pads);
+        let _ = self.state.put(codec::encode(&m, self.json)).await;
+    }
+
+    /// Publishes a plan.
+    pub async fn plan(&mut self, p: &PlanInfo) {
+        let m = proto::Plan {
+            header: header(p.seq, p.start_s),
+            seq: p.seq,
+            start_time_s: p.start_s,
+            knot_times: p.plan.times.clone(),
+            knot_values: p.plan.values.clone(),
+            interpolation: format!("{:?}", p.plan.interp).to_lowercase(),
+            best_cost: p.best_cost,
+            compute_s: p.compute_s,
+            rollouts: p.rollouts as u32,
+        };
+        let _ = self.plan.put(codec::encode(&m, self.json)).await;
+    }
+
+    /// Publishes an episode's result.
+    pub async fn episode(&mut self, r: &EpisodeResult) {
+        self.n_episodes += 1;
+        self.seq_misc += 1;
+        let outcome = r.outcome.as_str();
+        tracing::info!(
+            scenario = r.scenario,
+            outcome,
+            held_s = r.held_s,
+            "episode ended"
+        );
+        let m = proto::Episode {
+            header: header(self.seq_misc, 0.0),
+            json: serde_json::to_string(r).unwrap_or_default(),
+            success: r.success,
+            outcome: outcome.into(),
+            scenario: r.scenario as u32,
+        };
+        let _ = self.episode.put(codec::encode(&m, self.json)).await;
+    }
+
+    /// Publishes the metrics of the window since the last call.
+    pub async fn metrics(&mut self, planner: &PlannerStats, plant: &PlantStats) {
+        let now = Instant::now();
+        let replans = planner.replans.load(Ordering::Relaxed);
+        let steps = planner.steps.load(Ordering::Relaxed);
+        let (t0, replans0, steps0) = self.last_replans;
+        let dt = (now - t0).as_secs_f64().max(1e-9);
+        let mut lat = {
+            let mut l = planner.latency.lock().unwrap_or_else(|e| e.into_inner());
+            std::mem::take(&mut *l)
+        };
+        let s = |ns: &std::sync::atomic::AtomicU64| ns.load(Ordering::Relaxed) as f64 * 1e-9;
+        self.seq_misc += 1;
+        let m = proto::Metrics {
+            header: header(self.seq_misc, 0.0),
+            replan_hz: (replans - replans0) as f64 / dt,
+            planner_latency_p50_s: quantile(&mut lat, 0.5),
+            planner_latency_p99_s: quantile(&mut lat, 0.99),
+            tick_lateness_p50_s: s(&plant.late_p50_ns),
+            tick_lateness_p99_s: s(&plant.late_p99_ns),
+            tick_lateness_max_s: s(&plant.late_max_ns),
+            missed_ticks: plant.missed.load(Ordering::Relaxed),
+            rollouts_per_s: (steps - steps0) as f64 / dt,
+            faults: plant.faults.load(Ordering::Relaxed),
+        };
+        self.last_replans = (now, replans, steps);
+        let _ = self.metrics.put(codec::encode(&m, self.json)).await;
+    }
+}
+
+/// The q-quantile of `v` (sorts it; 0 if empty).
+pub fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() as f64 * q).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
+/// The `state` message of a snapshot with the pad poses `pads` (pos + quat).
+pub fn state_msg(
+    s: &Snapshot,
+    core_idx: &SceneIndex,
+    seq: u64,
+    uptime: f64,
+    pads: &[[f64; 7]; 2],
+) -> proto::State {
+    let pose = |a: usize| proto::Pose {
+        pos: s.qpos[a..a + 3].to_vec(),
+        quat: s.qpos[a + 3..a + 7].to_vec(),
+    };
+    let mut q = Vec::with_capacity(14);
+    let mut qd = Vec::with_capacity(14);
+    for arm in &core_idx.arms {
+        q.extend(arm.qpos.iter().map(|&i| s.qpos[i]));
+        qd.extend(arm.dof.iter().map(|&i| s.qvel[i]));
+    }
+    proto::State {
+        header: header(seq, s.time_s),
+        tick: s.tick,
+        q,
+        qd,
+        pads: pads
+            .iter()
+            .map(|p| proto::Pose {
+                pos: p[..3].to_vec(),
+                quat: p[3..].to_vec(),
+            })
+            .collect(),
+        boxes: core_idx.box_qpos.iter().map(|&a| pose(a)).collect(),
+        pallet: Some(pose(core_idx.pallet_qpos)),
+        scenario: s.scenario as u32,
+        episode_s: s.episode_s,
+        outcome: s
+            .outcome
+            .map(|o| o.as_str().to_string())
+            .unwrap_or_default(),
+        plan_seq: s.plan_seq,
+        plan_age_s: s.plan_age_s,
+        last_cmd_id: s.last_cmd_id,
+        last_cmd_applied_unix_ns: s.last_cmd_applied_unix_ns,
+        goal: s.goal.to_vec(),
+        wall_time_s: uptime,
+    }
+}
+
+/// Pad poses (pos + quat) from a snapshot's qpos via forward kinematics on a scratch Data.
+pub fn pad_poses(d: &mut Data, idx: &SceneIndex, s: &Snapshot) -> [[f64; 7]; 2] {
+    d.qpos_mut().copy_from_slice(&s.qpos);
+    d.kinematics();
+    let mut out = [[0.0; 7]; 2];
+    for a in 0..2 {
+        let p = crate::sim::pad_pos(d, idx, a);
+        let site = idx.arms[a].pad_site;
+        let r = crate::plan::pose::rot_from_xmat(&d.site_xmat()[9 * site..9 * site + 9]);
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&r);
+        out[a] = [p.x, p.y, p.z, q.w, q.i, q.j, q.k];
+    }
+    out
+}

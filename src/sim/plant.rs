@@ -1,0 +1,289 @@
+//! The plant: physics at 500 Hz following the newest plan through the low-pass filter and
+//! impedance controller; applies queued commands between steps; tracks the episode.
+//!
+//! [`PlantCore`] is the single-threaded core, also driven in lock-step by the `measured`
+//! and `modeled` timing modes; `super::realtime` runs it on its own OS thread.
+
+use super::controller::{current_targets, Pipeline, TrackingError};
+use super::episode::{EpisodeTracker, Outcome};
+use super::scene::{self, Scene};
+use super::state;
+use crate::config::{Config, ControllerConfig};
+use crate::mujoco::{Data, MjError, MjResult};
+use crate::plan::{Plan, KNOT_DIM};
+use std::time::Instant;
+
+/// A command from outside, applied by the plant between physics steps.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// New goal position of the focus box.
+    Goal([f64; 3]),
+    /// A world-frame wrench `[fx, fy, fz, tx, ty, tz]` on a body for a duration.
+    Wrench {
+        /// Body id.
+        body: usize,
+        /// Force (N) and torque (N m).
+        wrench: [f64; 6],
+        /// Duration (s).
+        duration_s: f64,
+    },
+    /// New pose and velocity of a free body (a box or the pallet).
+    BodyState {
+        /// qpos address of the body's free joint.
+        qpos_adr: usize,
+        /// dof address of the body's free joint.
+        dof_adr: usize,
+        /// Position (m).
+        pos: [f64; 3],
+        /// Orientation quaternion (w, x, y, z), normalized by the plant.
+        quat: [f64; 4],
+        /// Linear velocity (m/s).
+        linvel: [f64; 3],
+        /// Angular velocity (rad/s).
+        angvel: [f64; 3],
+    },
+    /// Reset to the start of a scenario.
+    Reset {
+        /// Focus box index.
+        scenario: usize,
+    },
+    /// New controller gains / filter cutoff.
+    Controller(ControllerConfig),
+    /// Fault injection: make the state non-finite before the next step.
+    InjectDivergence,
+}
+
+/// A command with the id the sender chose (echoed in `state` once applied).
+#[derive(Debug, Clone)]
+pub struct Stamped {
+    /// Command id.
+    pub id: u64,
+    /// The command.
+    pub cmd: Command,
+    /// When it was received (for latency).
+    pub received: Instant,
+}
+
+const MAX_WRENCHES: usize = 8;
+
+/// Events the plant reports (faults, applied commands, episode ends).
+#[derive(Debug, Clone)]
+pub enum PlantEvent {
+    /// A fault: the plant held its last command and, for divergence, reset the episode.
+    Fault(String),
+    /// A command was applied at this simulation tick; latency from receipt.
+    Applied {
+        /// Command id.
+        id: u64,
+        /// Receipt → applied (s).
+        latency_s: f64,
+    },
+    /// An episode ended.
+    EpisodeEnd(super::episode::EpisodeResult),
+}
+
+/// The plant's state for one scenario: physics data, controller pipeline, episode.
+pub struct PlantCore {
+    /// The scene (2 ms model).
+    pub scene: Scene,
+    /// Simulation state.
+    pub data: Data,
+    /// Filter + impedance.
+    pub pipe: Pipeline,
+    /// Episode bookkeeping.
+    pub tracker: EpisodeTracker,
+    /// Configuration in force.
+    pub cfg: Config,
+    wrenches: [(usize, [f64; 6], f64); MAX_WRENCHES],
+    nwrench: usize,
+    /// Id of the last applied command (0 = none).
+    pub last_cmd_id: u64,
+    /// Wall clock (Unix ns) when it was applied.
+    pub last_cmd_applied_unix_ns: u64,
+    /// Count of faults.
+    pub faults: u64,
+    /// Last tracking errors.
+    pub tracking: [TrackingError; 2],
+}
+
+impl PlantCore {
+    /// Builds the plant for `scenario`.
+    pub fn new(cfg: &Config, scenario: usize) -> MjResult<PlantCore> {
+        let scene = Scene::build(&cfg.scene, cfg.scene.timestep_s)?;
+        let data = Data::new(&scene.model)?;
+        let pipe = Pipeline::new(
+            &cfg.controller,
+            scene.index.clone(),
+            scene.model.nv(),
+            cfg.scene.timestep_s,
+        );
+        let goal = scene::goal_for(&cfg.scene, scenario);
+        let tracker = EpisodeTracker::new(&cfg.episode, scenario, goal, 0.0, 0.0);
+        let mut p = PlantCore {
+            scene,
+            data,
+            pipe,
+            tracker,
+            cfg: cfg.clone(),
+            wrenches: [(0, [0.0; 6], 0.0); MAX_WRENCHES],
+            nwrench: 0,
+            last_cmd_id: 0,
+            last_cmd_applied_unix_ns: 0,
+            faults: 0,
+            tracking: Default::default(),
+        };
+        p.reset(scenario)?;
+        Ok(p)
+    }
+
+    /// Resets to the start of `scenario` (time 0, filter at the current pad poses).
+    pub fn reset(&mut self, scenario: usize) -> MjResult<()> {
+        let nbox = self.scene.index.nbox();
+        if scenario >= nbox {
+            return Err(MjError::Runtime(format!(
+                "scenario {scenario} out of range (layer has {nbox} boxes)"
+            )));
+        }
+        state::reset_to_start(&mut self.data, &self.scene.index, scenario)?;
+        self.pipe.set_scenario(scenario);
+        let hold = current_targets(&self.data, &self.scene.index);
+        self.pipe.sync_filter_state(&hold);
+        let goal = scene::goal_for(&self.cfg.scene, scenario);
+        let z0 = state::box_pos(&self.data, &self.scene.index, scenario).z;
+        self.tracker = EpisodeTracker::new(&self.cfg.episode, scenario, goal, self.data.time(), z0);
+        self.nwrench = 0;
+        self.data.xfrc_applied_mut().fill(0.0);
+        Ok(())
+    }
+
+    /// The episode's result so far (final once the tracker has an outcome).
+    pub fn result(&self, replans: u64, timing: &str, wall_s: f64) -> super::episode::EpisodeResult {
+        let t = &self.tracker;
+        let dur = t.elapsed(self.data.time());
+        let outcome = t.outcome.unwrap_or(Outcome::Timeout);
+        let p = &self.cfg.planner;
+        super::episode::EpisodeResult {
+            scenario: t.scenario,
+            seed: p.seed,
+            success: outcome == Outcome::Success,
+            outcome,
+            reached_at_s: t.reached_at_s,
+            held_s: t.held_s,
+            duration_s: dur,
+            replans,
+            replan_hz: if dur > 0.0 { replans as f64 / dur } else { 0.0 },
+            max_lift_m: t.max_lift_m,
+            planner: p.kind.as_str().into(),
+            rollouts: p.rollouts,
+            eta: [p.eta_min, p.eta_max],
+            elite_frac: p.elite_frac,
+            timing: timing.into(),
+            config_hash: self.cfg.hash_hex(),
+            wall_s,
+        }
+    }
+
+    /// The 12-D target that holds both pads where they are now.
+    pub fn hold_target(&self) -> [f64; KNOT_DIM] {
+        current_targets(&self.data, &self.scene.index)
+    }
+
+    /// Applies one command (between steps).
+    pub fn apply(&mut self, cmd: &Command) -> MjResult<()> {
+        match cmd {
+            Command::Goal(g) => self.tracker.goal = *g,
+            Command::Wrench {
+                body,
+                wrench,
+                duration_s,
+            } => {
+                if self.nwrench == MAX_WRENCHES {
+                    return Err(MjError::Runtime(format!(
+                        "too many concurrent wrenches (max {MAX_WRENCHES})"
+                    )));
+                }
+                self.wrenches[self.nwrench] = (*body, *wrench, self.data.time() + duration_s);
+                self.nwrench += 1;
+            }
+            Command::BodyState {
+                qpos_adr,
+                dof_adr,
+                pos,
+                quat,
+                linvel,
+                angvel,
+            } => {
+                let n = quat.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let q = self.data.qpos_mut();
+                q[*qpos_adr..qpos_adr + 3].copy_from_slice(pos);
+                for i in 0..4 {
+                    q[qpos_adr + 3 + i] = quat[i] / n;
+                }
+                let v = self.data.qvel_mut();
+                v[*dof_adr..dof_adr + 3].copy_from_slice(linvel);
+                v[dof_adr + 3..dof_adr + 6].copy_from_slice(angvel);
+            }
+            Command::Reset { scenario } => self.reset(*scenario)?,
+            Command::Controller(c) => {
+                self.cfg.controller = c.clone();
+                self.pipe.set_config(c, self.cfg.scene.timestep_s);
+            }
+            Command::InjectDivergence => {
+                self.data.qvel_mut()[0] = f64::NAN;
+            }
+        }
+        Ok(())
+    }
+
+    fn apply_wrenches(&mut self) {
+        let t = self.data.time();
+        let mut i = 0;
+        while i < self.nwrench {
+            if t >= self.wrenches[i].2 {
+                let (b, _, _) = self.wrenches[i];
+                self.data.xfrc_applied_mut()[6 * b..6 * b + 6].fill(0.0);
+                self.wrenches[i] = self.wrenches[self.nwrench - 1];
+                self.nwrench -= 1;
+            } else {
+                i += 1;
+            }
+        }
+        let xf = self.data.xfrc_applied_mut();
+        xf.fill(0.0);
+        for &(b, w, _) in &self.wrenches[..self.nwrench] {
+            for j in 0..6 {
+                xf[6 * b + j] += w[j];
+            }
+        }
+    }
+
+    /// One physics step following `plan` (or holding still if `plan` is `None`).
+    /// On a simulation fault the episode restarts and the error is returned.
+    pub fn step(&mut self, plan: Option<&Plan>) -> Result<Option<Outcome>, String> {
+        if self.nwrench > 0 || self.data.xfrc_applied().iter().any(|v| *v != 0.0) {
+            self.apply_wrenches();
+        }
+        let r = match plan {
+            Some(p) => self.pipe.step(&mut self.data, p),
+            None => {
+                let h = *self.pipe.filter.state();
+                self.pipe.step_to(&mut self.data, &h)
+            }
+        };
+        match r {
+            Ok(e) => {
+                self.tracking = e;
+                Ok(self.tracker.update(&self.data, &self.scene.index))
+            }
+            Err(e) => {
+                self.faults += 1;
+                let scenario = self.tracker.scenario;
+                let msg = format!("t={:.3}s: {e}; episode reset", self.data.time());
+                if let Err(e2) = self.reset(scenario) {
+                    return Err(format!("{msg}; reset failed: {e2}"));
+                }
+                Err(msg)
+            }
+        }
+    }
+}

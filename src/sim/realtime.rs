@@ -1,0 +1,385 @@
+//! The plant on its own OS thread: 500 Hz against the wall clock with deadline scheduling
+//! (sleep most of the way, then spin), or lock-step on virtual time for `measured` and
+//! `modeled` timing. Commands are applied between physics steps; lateness is recorded
+//! without allocating.
+
+use super::plant::{PlantCore, PlantEvent, Stamped};
+use super::snapshot::{unix_ns, PlanSlot, SnapshotLink};
+use crate::plan::Plan;
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Fixed-bucket latency histogram (1 µs buckets up to 50 ms); records without allocating.
+#[derive(Debug, Clone)]
+pub struct Histogram {
+    buckets: Vec<u32>,
+    count: u64,
+    max_ns: u64,
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Histogram {
+            buckets: vec![0; 50_000],
+            count: 0,
+            max_ns: 0,
+        }
+    }
+}
+
+impl Histogram {
+    /// Records one sample.
+    pub fn record(&mut self, d: Duration) {
+        let ns = d.as_nanos() as u64;
+        let b = ((ns / 1000) as usize).min(self.buckets.len() - 1);
+        self.buckets[b] += 1;
+        self.count += 1;
+        self.max_ns = self.max_ns.max(ns);
+    }
+    /// Samples recorded.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+    /// The q-quantile in seconds (bucket upper edge).
+    pub fn quantile_s(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let target = ((self.count as f64) * q).ceil().max(1.0) as u64;
+        let mut acc = 0u64;
+        for (i, &c) in self.buckets.iter().enumerate() {
+            acc += c as u64;
+            if acc >= target {
+                return (i + 1) as f64 * 1e-6;
+            }
+        }
+        self.max_s()
+    }
+    /// Maximum in seconds.
+    pub fn max_s(&self) -> f64 {
+        self.max_ns as f64 * 1e-9
+    }
+    /// Clears all samples.
+    pub fn clear(&mut self) {
+        self.buckets.fill(0);
+        self.count = 0;
+        self.max_ns = 0;
+    }
+}
+
+/// Counters of the realtime plant, readable from any thread.
+#[derive(Debug, Default)]
+pub struct PlantStats {
+    /// Ticks stepped.
+    pub ticks: AtomicU64,
+    /// Ticks skipped because the loop fell more than a period behind.
+    pub missed: AtomicU64,
+    /// Faults.
+    pub faults: AtomicU64,
+    /// Tick lateness p50/p99/max over the last report window (ns).
+    pub late_p50_ns: AtomicU64,
+    /// p99 (ns).
+    pub late_p99_ns: AtomicU64,
+    /// max (ns).
+    pub late_max_ns: AtomicU64,
+    /// Plan age at use, last tick (ns).
+    pub plan_age_ns: AtomicU64,
+}
+
+/// Handles to a running realtime plant.
+pub struct RealtimePlant {
+    /// Join handle; the thread returns its core and lateness histogram.
+    pub handle: std::thread::JoinHandle<(PlantCore, Histogram)>,
+    /// Set to stop the thread.
+    pub stop: Arc<AtomicBool>,
+    /// Live counters.
+    pub stats: Arc<PlantStats>,
+}
+
+/// Options of the realtime loop.
+#[derive(Clone)]
+pub struct RealtimeOptions {
+    /// Tick period.
+    pub period: Duration,
+    /// Busy-wait before each deadline.
+    pub spin: Duration,
+    /// Publish to `state_link` every this many ticks.
+    pub state_every: u64,
+    /// Plans older than this (sim s) are not followed; the pads hold still.
+    pub max_plan_age_s: f64,
+    /// Stop after this many ticks (None = until `stop`).
+    pub max_ticks: Option<u64>,
+    /// Start the next scenario automatically when an episode ends.
+    pub auto_reset: bool,
+    /// Lock-step (virtual time, `measured`/`modeled` timing): instead of following the
+    /// wall clock, the plant publishes a snapshot to the planner and waits; the planner
+    /// answers on this channel with the replan's compute time c (s) after storing the
+    /// plan; the plant then runs c of simulated time on the previous plan, switches to the
+    /// new one and publishes the next snapshot. The same rule as `episode`/`bench`.
+    pub lockstep: Option<Receiver<f64>>,
+    /// The timing mode written into episode records (`realtime`, or the lock-step mode).
+    pub timing: &'static str,
+    /// SCHED_FIFO priority of the plant thread in realtime (0 = the normal scheduler).
+    pub rt_priority: i32,
+}
+
+/// Runs `core` on a dedicated OS thread at the configured rate against the wall clock, or
+/// in lock-step with the planner when `opts.lockstep` is set.
+pub fn spawn_realtime(
+    core: PlantCore,
+    plans: Arc<PlanSlot>,
+    commands: Receiver<Stamped>,
+    planner_link: SnapshotLink,
+    state_link: Option<SnapshotLink>,
+    events: Sender<PlantEvent>,
+    opts: RealtimeOptions,
+) -> std::io::Result<RealtimePlant> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let stats = Arc::new(PlantStats::default());
+    let mut lp = PlantLoop {
+        active: plans.current.load_full(),
+        seq0: plans.current.load().0,
+        last_t: core.data.time(),
+        core,
+        plans,
+        commands,
+        planner_link,
+        state_link,
+        events,
+        stop: stop.clone(),
+        stats: stats.clone(),
+        hist: Histogram::default(),
+        window: Histogram::default(),
+        start: Instant::now(),
+        tick: 0,
+        holding: false,
+        owed: 0,
+        opts,
+    };
+    let handle = std::thread::Builder::new()
+        .name("plant".into())
+        .spawn(move || {
+            if lp.opts.lockstep.is_none() {
+                crate::os::set_realtime_priority(lp.opts.rt_priority);
+            }
+            lp.run();
+            (lp.core, lp.hist)
+        })?;
+    Ok(RealtimePlant {
+        handle,
+        stop,
+        stats,
+    })
+}
+
+/// The plant thread's state between ticks.
+struct PlantLoop {
+    core: PlantCore,
+    plans: Arc<PlanSlot>,
+    commands: Receiver<Stamped>,
+    planner_link: SnapshotLink,
+    state_link: Option<SnapshotLink>,
+    events: Sender<PlantEvent>,
+    opts: RealtimeOptions,
+    stop: Arc<AtomicBool>,
+    stats: Arc<PlantStats>,
+    hist: Histogram,
+    window: Histogram,
+    start: Instant,
+    tick: u64,
+    /// Whether the pads are held still because the plan is stale.
+    holding: bool,
+    /// Lock-step: the plan in use, and the ticks still owed to it before switching.
+    active: Arc<(u64, f64, Plan)>,
+    owed: u64,
+    /// Replans in the current episode: plan sequence numbers since its start (time going
+    /// backwards marks a reset, by command or automatic).
+    seq0: u64,
+    last_t: f64,
+}
+
+impl PlantLoop {
+    fn run(&mut self) {
+        let mut deadline = self.start;
+        while !self.stop.load(Ordering::Relaxed) {
+            if self.opts.max_ticks.is_some_and(|m| self.tick >= m) {
+                break;
+            }
+            if self.opts.lockstep.is_some() && !self.lockstep_wait() {
+                break;
+            }
+            self.apply_commands();
+            let (seq, age) = self.step_once();
+            self.tick += 1;
+            self.stats.ticks.store(self.tick, Ordering::Relaxed);
+            if self.opts.lockstep.is_none() {
+                self.planner_link.publish(&self.core, self.tick, seq, age);
+            }
+            if let Some(l) = &self.state_link {
+                if self.tick.is_multiple_of(self.opts.state_every) {
+                    l.publish(&self.core, self.tick, seq, age);
+                }
+            }
+            if self.opts.lockstep.is_none() {
+                deadline = self.wait_for_deadline(deadline);
+            }
+        }
+    }
+
+    /// Lock-step: once the ticks owed to the active plan are spent, switch to the newest
+    /// plan, publish a snapshot to the planner and wait for its compute time. False when
+    /// the loop must stop.
+    fn lockstep_wait(&mut self) -> bool {
+        let Some(rx) = &self.opts.lockstep else {
+            return true;
+        };
+        if self.owed == 0 {
+            if self.tick > 0 {
+                self.active = self.plans.current.load_full();
+            }
+            self.planner_link
+                .publish(&self.core, self.tick, self.active.0, 0.0);
+            let dt = self.core.cfg.scene.timestep_s;
+            loop {
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(c) => {
+                        self.owed = ((c / dt).round() as u64).max(1);
+                        break;
+                    }
+                    Err(RecvTimeoutError::Timeout) => {
+                        if self.stop.load(Ordering::Relaxed) {
+                            return false;
+                        }
+                    }
+                    Err(_) => return false,
+                }
+            }
+        }
+        self.owed -= 1;
+        true
+    }
+
+    /// Commands: applied between physics steps, never written from other threads.
+    fn apply_commands(&mut self) {
+        while let Ok(s) = self.commands.try_recv() {
+            match self.core.apply(&s.cmd) {
+                Ok(()) => {
+                    self.core.last_cmd_id = s.id;
+                    self.core.last_cmd_applied_unix_ns = unix_ns();
+                    let _ = self.events.try_send(PlantEvent::Applied {
+                        id: s.id,
+                        latency_s: s.received.elapsed().as_secs_f64(),
+                    });
+                }
+                Err(e) => {
+                    let msg = format!("command {}: {e}", s.id);
+                    let _ = self.events.try_send(PlantEvent::Fault(msg));
+                }
+            }
+        }
+    }
+
+    /// One physics step on the plan in use (or holding still if it is stale); ends and
+    /// restarts episodes. Returns the plan's sequence number and age.
+    fn step_once(&mut self) -> (u64, f64) {
+        let guard = match self.opts.lockstep {
+            Some(_) => arc_swap::Guard::from_inner(self.active.clone()),
+            None => self.plans.current.load(),
+        };
+        let (seq, t_plan, ref plan) = **guard;
+        if self.core.data.time() < self.last_t {
+            self.seq0 = seq;
+        }
+        self.last_t = self.core.data.time();
+        let raw_age = self.core.data.time() - t_plan;
+        let age = raw_age.max(0.0);
+        self.stats
+            .plan_age_ns
+            .store((age * 1e9) as u64, Ordering::Relaxed);
+        // A plan from before an episode reset lies in the future of the new episode's
+        // clock: it is not followed either (the pads hold still until a plan for the new
+        // episode arrives).
+        let use_plan = raw_age >= -1e-9 && age <= self.opts.max_plan_age_s;
+        if use_plan == self.holding {
+            self.holding = !use_plan;
+            self.report_staleness(seq, age, raw_age);
+        }
+        match self.core.step(use_plan.then_some(plan)) {
+            Ok(Some(_)) => self.end_episode(seq),
+            Ok(None) => {}
+            Err(e) => {
+                self.stats.faults.fetch_add(1, Ordering::Relaxed);
+                let _ = self.events.try_send(PlantEvent::Fault(e));
+            }
+        }
+        (seq, age)
+    }
+
+    fn report_staleness(&self, seq: u64, age: f64, raw_age: f64) {
+        let msg = if self.holding && raw_age < 0.0 {
+            format!("plan {seq} predates the episode reset: holding the pads still")
+        } else if self.holding {
+            format!(
+                "plan {seq} is {age:.3} s old (> plant.max_plan_age_s {}): holding the pads still",
+                self.opts.max_plan_age_s
+            )
+        } else {
+            format!("fresh plan {seq}: following plans again")
+        };
+        let _ = self.events.try_send(PlantEvent::Fault(msg));
+    }
+
+    /// Reports the episode's result and starts the next one.
+    fn end_episode(&mut self, seq: u64) {
+        let replans = seq.saturating_sub(self.seq0);
+        let wall_s = self.start.elapsed().as_secs_f64();
+        let r = self.core.result(replans, self.opts.timing, wall_s);
+        let _ = self.events.try_send(PlantEvent::EpisodeEnd(r));
+        let next = if self.opts.auto_reset {
+            (self.core.tracker.scenario + 1) % self.core.scene.index.nbox()
+        } else {
+            self.core.tracker.scenario
+        };
+        if let Err(e) = self.core.reset(next) {
+            let _ = self.events.try_send(PlantEvent::Fault(e.to_string()));
+        }
+    }
+
+    /// Deadline scheduling: sleep most of the way, then spin; records the lateness.
+    fn wait_for_deadline(&mut self, mut deadline: Instant) -> Instant {
+        let period = self.opts.period;
+        deadline += period;
+        let now = Instant::now();
+        if now > deadline + period {
+            let behind = ((now - deadline).as_nanos() / period.as_nanos()) as u32;
+            self.stats
+                .missed
+                .fetch_add(behind as u64, Ordering::Relaxed);
+            deadline += period * behind;
+        }
+        let now = Instant::now();
+        if deadline > now + self.opts.spin {
+            std::thread::sleep(deadline - now - self.opts.spin);
+        }
+        while Instant::now() < deadline {
+            std::hint::spin_loop();
+        }
+        let late = Instant::now().saturating_duration_since(deadline);
+        self.hist.record(late);
+        self.window.record(late);
+        if self.window.count() >= 500 {
+            let st = &self.stats;
+            let ns = |s: f64| (s * 1e9) as u64;
+            st.late_p50_ns
+                .store(ns(self.window.quantile_s(0.5)), Ordering::Relaxed);
+            st.late_p99_ns
+                .store(ns(self.window.quantile_s(0.99)), Ordering::Relaxed);
+            st.late_max_ns
+                .store(ns(self.window.max_s()), Ordering::Relaxed);
+            self.window.clear();
+        }
+        deadline
+    }
+}

@@ -1,0 +1,68 @@
+//! The task interface between the plant and the planner, after MuJoCo MPC's `Task`: what
+//! the rollouts score ([`RolloutCost`]), what changes between planning iterations on the
+//! plant's state ([`Task::transition`]: stages, targets), and how the task wants this
+//! iteration's candidates drawn ([`SamplingShape`], [`Task::proposals`]). The planners in
+//! `crate::mpc` know nothing of any task; `crate::agent` glues the two together.
+//!
+//! The one task today is [`singulation`]: the paper's box singulation from a pallet layer.
+
+pub mod singulation;
+
+use crate::config::Config;
+use crate::mujoco::Data;
+use crate::plan::KNOT_DIM;
+use std::sync::Arc;
+
+/// Something a rollout is scored with: the cost of one simulation state.
+pub trait RolloutCost: Send + Sync {
+    /// Cost of the state in `data` (after a step: contacts listed).
+    fn eval(&self, data: &Data) -> f64;
+    /// Weight of the final step relative to the others.
+    fn terminal_scale(&self) -> f64;
+}
+
+/// How the task wants the next iteration's candidates sampled. The planner applies it to
+/// its noise mixture; the default leaves the configured noise unchanged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SamplingShape {
+    /// Scale on every noise std (1 = as configured).
+    pub sigma_scale: f64,
+    /// `Some(k)`: the two pads' position noise is drawn as one common move `c` and one
+    /// differential `d`, left = c + k d and right = c − k d (both pads carry one object).
+    pub coupled_pads: Option<f64>,
+}
+
+impl Default for SamplingShape {
+    fn default() -> Self {
+        SamplingShape {
+            sigma_scale: 1.0,
+            coupled_pads: None,
+        }
+    }
+}
+
+/// A task: its cost, its transition between planning iterations, and the sampling it
+/// wants. Every method but [`Task::cost`] sees the plant's state (kinematics computed).
+pub trait Task: Send {
+    /// Starts over for `scenario` with `goal`, from the start state `qpos`.
+    fn reset(&mut self, scenario: usize, goal: [f64; 3], qpos: &[f64]);
+    /// Takes new settings (live tuning). The next [`Task::transition`] reports a change.
+    fn configure(&mut self, cfg: &Config);
+    /// Moves the goal.
+    fn set_goal(&mut self, goal: [f64; 3]);
+    /// Between planning iterations, on the plant's state: switches stages and moves
+    /// targets. True when the cost changed since the last call (the planner must take
+    /// [`Task::cost`] again).
+    fn transition(&mut self, data: &Data) -> bool;
+    /// The cost the rollouts score with, for the task's current stage.
+    fn cost(&self) -> Arc<dyn RolloutCost>;
+    /// How the next iteration's candidates should be drawn.
+    fn sampling(&self) -> SamplingShape;
+    /// Ancillary proposals for the next iteration (constant 12-D targets), appended to
+    /// `out`; none by default.
+    fn proposals(&self, _data: &Data, _out: &mut Vec<[f64; KNOT_DIM]>) {}
+    /// The task's current stage (for progress lines and traces).
+    fn stage(&self) -> u8 {
+        0
+    }
+}

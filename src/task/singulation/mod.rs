@@ -1,0 +1,141 @@
+//! The paper's task: singulate the focus box from a pallet layer and hold it at the goal.
+//!
+//! - [`terms`]: the nine cost terms of the paper and our switchable shaping terms;
+//! - [`phases`]: the phase switch (drag and get under → carry) and the hold hysteresis;
+//! - [`proposals`]: the ancillary proposals computed from the plant's state;
+//! - [`SingulationTask`]: all three behind [`crate::task::Task`], with the sampling shape
+//!   the task asks for (coupled pads while carrying, smaller noise while holding).
+//!
+//! The episode's referee (success, falls, AR, AH) is `crate::sim::episode`: the plant ends
+//! episodes on its own clock, whatever the planner thinks.
+
+pub mod phases;
+pub mod proposals;
+pub mod terms;
+
+pub use terms::{Cost, Terms, NTERMS, TERM_NAMES};
+
+use super::{RolloutCost, SamplingShape, Task};
+use crate::config::Config;
+use crate::mujoco::Data;
+use crate::plan::KNOT_DIM;
+use crate::sim::scene::SceneIndex;
+use std::sync::Arc;
+
+/// Share of the differential (squeeze) noise while carrying (see
+/// [`SamplingShape::coupled_pads`]).
+pub const COUPLED_DIFFERENTIAL: f64 = 0.35;
+
+impl RolloutCost for Cost {
+    fn eval(&self, data: &Data) -> f64 {
+        Cost::eval(self, data)
+    }
+    fn terminal_scale(&self) -> f64 {
+        Cost::terminal_scale(self)
+    }
+}
+
+/// The singulation task's state between planning iterations.
+#[derive(Debug, Clone)]
+pub struct SingulationTask {
+    /// The cost terms at the current phase.
+    pub cost: Cost,
+    holding: bool,
+    fresh: bool,
+    changed: bool,
+    proposals: bool,
+    couple_carry: bool,
+    hold_sigma_scale: f64,
+    goal_tolerance_m: f64,
+}
+
+impl SingulationTask {
+    /// The task for `scenario` with `goal`, rest poses from the scene layout.
+    pub fn new(cfg: &Config, index: Arc<SceneIndex>, scenario: usize, goal: [f64; 3]) -> Self {
+        let mut t = SingulationTask {
+            cost: Cost::for_scenario(cfg, index, scenario, goal),
+            holding: false,
+            fresh: true,
+            changed: true,
+            proposals: false,
+            couple_carry: false,
+            hold_sigma_scale: 1.0,
+            goal_tolerance_m: 0.0,
+        };
+        t.take_flags(cfg);
+        t
+    }
+
+    fn take_flags(&mut self, cfg: &Config) {
+        self.proposals = cfg.planner.proposals;
+        self.couple_carry = cfg.planner.couple_carry;
+        self.hold_sigma_scale = cfg.planner.hold_sigma_scale;
+        self.goal_tolerance_m = cfg.episode.goal_tolerance_m;
+    }
+
+    /// Whether the focus box counts as held at the goal (after the last transition).
+    pub fn holding(&self) -> bool {
+        self.holding
+    }
+}
+
+impl Task for SingulationTask {
+    fn reset(&mut self, scenario: usize, goal: [f64; 3], qpos: &[f64]) {
+        self.cost.set_phase(1);
+        self.cost.set_rest_from(qpos);
+        self.cost.set_task(scenario, goal);
+        self.holding = false;
+        self.fresh = true;
+        self.changed = true;
+    }
+
+    fn configure(&mut self, cfg: &Config) {
+        self.cost.set_config(&cfg.cost);
+        self.take_flags(cfg);
+        self.changed = true;
+    }
+
+    fn set_goal(&mut self, goal: [f64; 3]) {
+        let focus = self.cost.focus;
+        self.cost.set_task(focus, goal);
+        self.changed = true;
+    }
+
+    fn transition(&mut self, data: &Data) -> bool {
+        if phases::should_switch(&self.cost, data) {
+            self.cost.set_phase(2);
+            tracing::debug!(t = data.time(), "shaping: phase 2 (carry)");
+            self.changed = true;
+        }
+        let tol = self.goal_tolerance_m;
+        self.holding = !self.fresh && phases::holding(&self.cost, data, self.holding, tol);
+        self.fresh = false;
+        std::mem::take(&mut self.changed)
+    }
+
+    fn cost(&self) -> Arc<dyn RolloutCost> {
+        Arc::new(self.cost.clone())
+    }
+
+    fn sampling(&self) -> SamplingShape {
+        SamplingShape {
+            sigma_scale: if self.holding {
+                self.hold_sigma_scale
+            } else {
+                1.0
+            },
+            coupled_pads: (self.cost.phase >= 2 && self.couple_carry)
+                .then_some(COUPLED_DIFFERENTIAL),
+        }
+    }
+
+    fn proposals(&self, data: &Data, out: &mut Vec<[f64; KNOT_DIM]>) {
+        if self.proposals {
+            proposals::proposals(&self.cost, data, out);
+        }
+    }
+
+    fn stage(&self) -> u8 {
+        self.cost.phase
+    }
+}
