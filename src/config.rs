@@ -193,6 +193,7 @@ pub struct CostWeights {
 #[allow(missing_docs)]
 pub struct ShapingConfig {
     pub enabled: bool,
+    pub phase_switch: bool,
     pub overhang: f64,
     pub overhang_target_m: f64,
     pub under: f64,
@@ -296,6 +297,7 @@ pub struct TimingConfig {
     pub mode: TimingMode,
     pub steps_per_s: f64,
     pub overhead_s: f64,
+    pub modeled_workers: usize,
 }
 
 /// `[episode]`.
@@ -508,251 +510,267 @@ impl Config {
 
     /// Checks every value's range; the error names the key.
     pub fn validate(&self) -> ConfigResult<()> {
-        fn bad(key: &str, value: impl std::fmt::Display, reason: &str) -> ConfigError {
-            ConfigError::Invalid {
-                key: key.into(),
-                value: value.to_string(),
-                reason: reason.into(),
-            }
-        }
-        fn range(key: &str, v: f64, lo: f64, hi: f64) -> ConfigResult<()> {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(bad(
-                    key,
-                    v,
-                    &format!("must be a finite number in [{lo}, {hi}]"),
-                ))
-            }
-        }
-        fn finite3(key: &str, v: &[f64]) -> ConfigResult<()> {
-            if v.iter().all(|x| x.is_finite() && x.abs() < 100.0) {
-                Ok(())
-            } else {
-                Err(bad(
-                    key,
-                    format!("{v:?}"),
-                    "every component must be finite, |x| < 100",
-                ))
-            }
-        }
-        let s = &self.scene;
-        range("scene.box_size_m", s.box_size_m, 0.02, 0.5)?;
-        range("scene.box_mass_kg", s.box_mass_kg, 0.01, 20.0)?;
-        range("scene.box_friction", s.box_friction, 0.01, 3.0)?;
-        range("scene.pad_friction", s.pad_friction, 0.01, 3.0)?;
-        range("scene.layer_rows", s.layer_rows as f64, 1.0, 6.0)?;
-        range("scene.layer_cols", s.layer_cols as f64, 1.0, 6.0)?;
-        range("scene.box_gap_m", s.box_gap_m, 0.0, 0.05)?;
-        for (i, v) in s.pallet_size_m.iter().enumerate() {
-            range(&format!("scene.pallet_size_m[{i}]"), *v, 0.02, 3.0)?;
-        }
-        range("scene.pallet_mass_kg", s.pallet_mass_kg, 0.1, 100.0)?;
-        finite3("scene.pallet_pos_m", &s.pallet_pos_m)?;
-        finite3("scene.goal_pos_m", &s.goal_pos_m)?;
-        finite3("scene.left_base_pos_m", &s.left_base_pos_m)?;
-        finite3("scene.right_base_pos_m", &s.right_base_pos_m)?;
-        for (i, v) in s.home_q_rad.iter().enumerate() {
-            range(&format!("scene.home_q_rad[{i}]"), *v, -3.8, 3.8)?;
-        }
-        for (i, v) in s.home_q_near_rad.iter().enumerate() {
-            range(&format!("scene.home_q_near_rad[{i}]"), *v, -3.8, 3.8)?;
-        }
-        for (i, v) in s.pad_size_m.iter().enumerate() {
-            range(&format!("scene.pad_size_m[{i}]"), *v, 0.002, 0.5)?;
-        }
-        range("scene.detector_range_m", s.detector_range_m, 0.001, 0.5)?;
-        range("scene.timestep_s", s.timestep_s, 1e-4, 0.02)?;
-        range(
-            "scene.solver_iterations",
-            s.solver_iterations as f64,
-            1.0,
-            200.0,
-        )?;
-
-        let p = &self.planner;
-        range("planner.rollouts", p.rollouts as f64, 2.0, 4096.0)?;
-        range("planner.horizon_s", p.horizon_s, 0.01, 10.0)?;
-        range("planner.dt_s", p.dt_s, 1e-4, 0.05)?;
-        if p.dt_s > p.horizon_s {
-            return Err(bad(
-                "planner.dt_s",
-                p.dt_s,
-                "must not exceed planner.horizon_s",
-            ));
-        }
-        range("planner.knots", p.knots as f64, 2.0, 64.0)?;
-        range("planner.knot_span_frac", p.knot_span_frac, 0.1, 1.0)?;
-        range("planner.sigma1", p.sigma1, 0.0, 1.0)?;
-        range("planner.sigma1_rot", p.sigma1_rot, 0.0, 3.2)?;
-        range("planner.sigma2", p.sigma2, 0.0, 2.0)?;
-        range("planner.sigma2_rot", p.sigma2_rot, 0.0, 6.3)?;
-        if p.sigma2 < p.sigma1 {
-            return Err(bad("planner.sigma2", p.sigma2, "must be >= planner.sigma1"));
-        }
-        if p.sigma2_rot < p.sigma1_rot {
-            return Err(bad(
-                "planner.sigma2_rot",
-                p.sigma2_rot,
-                "must be >= planner.sigma1_rot",
-            ));
-        }
-        range("planner.p_explore", p.p_explore, 0.0, 1.0)?;
-        range("planner.sigma_x_scale", p.sigma_x_scale, 0.0, 10.0)?;
-        range("planner.eta_min", p.eta_min, 1.0, 1e6)?;
-        range("planner.eta_max", p.eta_max, 1.0, 1e6)?;
-        if p.eta_max < p.eta_min {
-            return Err(bad(
-                "planner.eta_max",
-                p.eta_max,
-                "must be >= planner.eta_min",
-            ));
-        }
-        range("planner.lambda_min", p.lambda_min, 1e-12, 1e12)?;
-        range("planner.lambda_max", p.lambda_max, 1e-12, 1e12)?;
-        if p.lambda_max < p.lambda_min {
-            return Err(bad(
-                "planner.lambda_max",
-                p.lambda_max,
-                "must be >= planner.lambda_min",
-            ));
-        }
-        range(
-            "planner.lambda_init",
-            p.lambda_init,
-            p.lambda_min,
-            p.lambda_max,
-        )?;
-        range("planner.lambda_decrease", p.lambda_decrease, 0.01, 0.999)?;
-        range("planner.lambda_increase", p.lambda_increase, 1.001, 100.0)?;
-        range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
-        range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
-        range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
-        range("planner.workers", p.workers as f64, 0.0, 256.0)?;
-        range("planner.nice", p.nice as f64, 0.0, 19.0)?;
-
-        let c = &self.cost;
-        range("cost.terminal_scale", c.terminal_scale, 0.0, 1e4)?;
-        range("cost.contact_range_m", c.contact_range_m, 0.0, 0.5)?;
-        range("cost.pallet_scale_per_m", c.pallet_scale_per_m, 0.0, 1e6)?;
-        range(
-            "cost.obstacle_scale_per_m",
-            c.obstacle_scale_per_m,
-            0.0,
-            1e6,
-        )?;
-        range("cost.fall_cost", c.fall_cost, 0.0, 1e6)?;
-        let sh = &c.shaping;
-        for (k, v, hi) in [
-            ("overhang", sh.overhang, 1e4),
-            ("overhang_target_m", sh.overhang_target_m, 0.5),
-            ("under", sh.under, 1e4),
-            ("tilt", sh.tilt, 1e4),
-            ("phase2_bring", sh.phase2_bring, 1e4),
-            ("phase2_tilt", sh.phase2_tilt, 1e4),
-            ("phase2_under", sh.phase2_under, 1e4),
-            ("switch_travel_m", sh.switch_travel_m, 0.5),
-            ("switch_under_m", sh.switch_under_m, 0.5),
-            ("under_gap_m", sh.under_gap_m, 0.2),
-            ("press_m", sh.press_m, 0.1),
-            ("drag_m", sh.drag_m, 0.2),
-            ("press", sh.press, 1e4),
-        ] {
-            range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
-        }
-        range("cost.shaping.press_force_n", sh.press_force_n, 0.1, 1e3)?;
-        let w = &c.weights;
-        for (k, v) in [
-            ("reach_left", w.reach_left),
-            ("reach_right", w.reach_right),
-            ("bring", w.bring),
-            ("opposite_contact", w.opposite_contact),
-            ("surface_alignment", w.surface_alignment),
-            ("anti_parallel", w.anti_parallel),
-            ("y_difference", w.y_difference),
-            ("careful", w.careful),
-            ("pallet", w.pallet),
-        ] {
-            range(&format!("cost.weights.{k}"), v, 0.0, 1e4)?;
-        }
-
-        let k = &self.controller;
-        range("controller.stiffness_pos", k.stiffness_pos, 0.0, 1e5)?;
-        range("controller.damping_pos", k.damping_pos, 0.0, 1e4)?;
-        range("controller.stiffness_rot", k.stiffness_rot, 0.0, 1e4)?;
-        range("controller.damping_rot", k.damping_rot, 0.0, 1e3)?;
-        range(
-            "controller.nullspace_stiffness",
-            k.nullspace_stiffness,
-            0.0,
-            1e3,
-        )?;
-        range(
-            "controller.nullspace_damping",
-            k.nullspace_damping,
-            0.0,
-            1e3,
-        )?;
-        for (i, v) in k.torque_limits.iter().enumerate() {
-            range(&format!("controller.torque_limits[{i}]"), *v, 0.0, 1000.0)?;
-        }
-        range(
-            "controller.filter_cutoff_hz",
-            k.filter_cutoff_hz,
-            0.01,
-            1000.0,
-        )?;
-
-        range("plant.rate_hz", self.plant.rate_hz, 1.0, 5000.0)?;
-        range("plant.spin_s", self.plant.spin_s, 0.0, 0.01)?;
-        range(
-            "plant.rt_priority",
-            self.plant.rt_priority as f64,
-            0.0,
-            99.0,
-        )?;
-        range(
-            "plant.max_plan_age_s",
-            self.plant.max_plan_age_s,
-            0.001,
-            1e6,
-        )?;
-        range("timing.steps_per_s", self.timing.steps_per_s, 1.0, 1e9)?;
-        range("timing.overhead_s", self.timing.overhead_s, 0.0, 10.0)?;
-
-        let e = &self.episode;
-        range("episode.duration_s", e.duration_s, 0.01, 86400.0)?;
-        range("episode.goal_tolerance_m", e.goal_tolerance_m, 0.001, 1.0)?;
-        range("episode.fall_height_m", e.fall_height_m, -10.0, 10.0)?;
-        let nbox = s.layer_rows * s.layer_cols;
-        if e.scenario >= nbox {
-            return Err(bad(
-                "episode.scenario",
-                e.scenario,
-                &format!("must be < {nbox} (boxes in the layer)"),
-            ));
-        }
-        let z = &self.zenoh;
-        if z.prefix.is_empty() || z.prefix.contains(['*', '$', '#', '?']) || z.prefix.ends_with('/')
-        {
-            return Err(bad(
-                "zenoh.prefix",
-                &z.prefix,
-                "must be a non-empty key expression without wildcards or a trailing /",
-            ));
-        }
-        if z.encoding != "protobuf" && z.encoding != "json" {
-            return Err(bad(
-                "zenoh.encoding",
-                &z.encoding,
-                "must be protobuf or json",
-            ));
-        }
-        range("zenoh.state_rate_hz", z.state_rate_hz, 0.1, 1000.0)?;
-        range("fault.stall_s", self.fault.stall_s, 0.0, 60.0)?;
-        Ok(())
+        validate_scene(&self.scene)?;
+        validate_planner(&self.planner)?;
+        validate_cost(&self.cost)?;
+        validate_controller(&self.controller)?;
+        validate_runtime(self)
     }
+}
+
+fn bad(key: &str, value: impl std::fmt::Display, reason: &str) -> ConfigError {
+    ConfigError::Invalid {
+        key: key.into(),
+        value: value.to_string(),
+        reason: reason.into(),
+    }
+}
+fn range(key: &str, v: f64, lo: f64, hi: f64) -> ConfigResult<()> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(bad(
+            key,
+            v,
+            &format!("must be a finite number in [{lo}, {hi}]"),
+        ))
+    }
+}
+fn finite3(key: &str, v: &[f64]) -> ConfigResult<()> {
+    if v.iter().all(|x| x.is_finite() && x.abs() < 100.0) {
+        Ok(())
+    } else {
+        Err(bad(
+            key,
+            format!("{v:?}"),
+            "every component must be finite, |x| < 100",
+        ))
+    }
+}
+/// `[scene]`.
+fn validate_scene(s: &SceneConfig) -> ConfigResult<()> {
+    range("scene.box_size_m", s.box_size_m, 0.02, 0.5)?;
+    range("scene.box_mass_kg", s.box_mass_kg, 0.01, 20.0)?;
+    range("scene.box_friction", s.box_friction, 0.01, 3.0)?;
+    range("scene.pad_friction", s.pad_friction, 0.01, 3.0)?;
+    range("scene.layer_rows", s.layer_rows as f64, 1.0, 6.0)?;
+    range("scene.layer_cols", s.layer_cols as f64, 1.0, 6.0)?;
+    range("scene.box_gap_m", s.box_gap_m, 0.0, 0.05)?;
+    for (i, v) in s.pallet_size_m.iter().enumerate() {
+        range(&format!("scene.pallet_size_m[{i}]"), *v, 0.02, 3.0)?;
+    }
+    range("scene.pallet_mass_kg", s.pallet_mass_kg, 0.1, 100.0)?;
+    finite3("scene.pallet_pos_m", &s.pallet_pos_m)?;
+    finite3("scene.goal_pos_m", &s.goal_pos_m)?;
+    finite3("scene.left_base_pos_m", &s.left_base_pos_m)?;
+    finite3("scene.right_base_pos_m", &s.right_base_pos_m)?;
+    for (i, v) in s.home_q_rad.iter().enumerate() {
+        range(&format!("scene.home_q_rad[{i}]"), *v, -3.8, 3.8)?;
+    }
+    for (i, v) in s.home_q_near_rad.iter().enumerate() {
+        range(&format!("scene.home_q_near_rad[{i}]"), *v, -3.8, 3.8)?;
+    }
+    for (i, v) in s.pad_size_m.iter().enumerate() {
+        range(&format!("scene.pad_size_m[{i}]"), *v, 0.002, 0.5)?;
+    }
+    range("scene.detector_range_m", s.detector_range_m, 0.001, 0.5)?;
+    range("scene.timestep_s", s.timestep_s, 1e-4, 0.02)?;
+    range(
+        "scene.solver_iterations",
+        s.solver_iterations as f64,
+        1.0,
+        200.0,
+    )?;
+    Ok(())
+}
+
+/// `[planner]`.
+fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
+    range("planner.rollouts", p.rollouts as f64, 2.0, 4096.0)?;
+    range("planner.horizon_s", p.horizon_s, 0.01, 10.0)?;
+    range("planner.dt_s", p.dt_s, 1e-4, 0.05)?;
+    if p.dt_s > p.horizon_s {
+        return Err(bad(
+            "planner.dt_s",
+            p.dt_s,
+            "must not exceed planner.horizon_s",
+        ));
+    }
+    range("planner.knots", p.knots as f64, 2.0, 64.0)?;
+    range("planner.knot_span_frac", p.knot_span_frac, 0.1, 1.0)?;
+    range("planner.sigma1", p.sigma1, 0.0, 1.0)?;
+    range("planner.sigma1_rot", p.sigma1_rot, 0.0, 3.2)?;
+    range("planner.sigma2", p.sigma2, 0.0, 2.0)?;
+    range("planner.sigma2_rot", p.sigma2_rot, 0.0, 6.3)?;
+    if p.sigma2 < p.sigma1 {
+        return Err(bad("planner.sigma2", p.sigma2, "must be >= planner.sigma1"));
+    }
+    if p.sigma2_rot < p.sigma1_rot {
+        return Err(bad(
+            "planner.sigma2_rot",
+            p.sigma2_rot,
+            "must be >= planner.sigma1_rot",
+        ));
+    }
+    range("planner.p_explore", p.p_explore, 0.0, 1.0)?;
+    range("planner.sigma_x_scale", p.sigma_x_scale, 0.0, 10.0)?;
+    range("planner.eta_min", p.eta_min, 1.0, 1e6)?;
+    range("planner.eta_max", p.eta_max, 1.0, 1e6)?;
+    if p.eta_max < p.eta_min {
+        return Err(bad(
+            "planner.eta_max",
+            p.eta_max,
+            "must be >= planner.eta_min",
+        ));
+    }
+    range("planner.lambda_min", p.lambda_min, 1e-12, 1e12)?;
+    range("planner.lambda_max", p.lambda_max, 1e-12, 1e12)?;
+    if p.lambda_max < p.lambda_min {
+        return Err(bad(
+            "planner.lambda_max",
+            p.lambda_max,
+            "must be >= planner.lambda_min",
+        ));
+    }
+    range(
+        "planner.lambda_init",
+        p.lambda_init,
+        p.lambda_min,
+        p.lambda_max,
+    )?;
+    range("planner.lambda_decrease", p.lambda_decrease, 0.01, 0.999)?;
+    range("planner.lambda_increase", p.lambda_increase, 1.001, 100.0)?;
+    range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
+    range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
+    range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
+    range("planner.workers", p.workers as f64, 0.0, 256.0)?;
+    range("planner.nice", p.nice as f64, 0.0, 19.0)?;
+    Ok(())
+}
+
+/// `[cost]`, its shaping and its weights.
+fn validate_cost(c: &CostConfig) -> ConfigResult<()> {
+    range("cost.terminal_scale", c.terminal_scale, 0.0, 1e4)?;
+    range("cost.contact_range_m", c.contact_range_m, 0.0, 0.5)?;
+    range("cost.pallet_scale_per_m", c.pallet_scale_per_m, 0.0, 1e6)?;
+    range(
+        "cost.obstacle_scale_per_m",
+        c.obstacle_scale_per_m,
+        0.0,
+        1e6,
+    )?;
+    range("cost.fall_cost", c.fall_cost, 0.0, 1e6)?;
+    let sh = &c.shaping;
+    for (k, v, hi) in [
+        ("overhang", sh.overhang, 1e4),
+        ("overhang_target_m", sh.overhang_target_m, 0.5),
+        ("under", sh.under, 1e4),
+        ("tilt", sh.tilt, 1e4),
+        ("phase2_bring", sh.phase2_bring, 1e4),
+        ("phase2_tilt", sh.phase2_tilt, 1e4),
+        ("phase2_under", sh.phase2_under, 1e4),
+        ("switch_travel_m", sh.switch_travel_m, 0.5),
+        ("switch_under_m", sh.switch_under_m, 0.5),
+        ("under_gap_m", sh.under_gap_m, 0.2),
+        ("press_m", sh.press_m, 0.1),
+        ("drag_m", sh.drag_m, 0.2),
+        ("press", sh.press, 1e4),
+    ] {
+        range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
+    }
+    range("cost.shaping.press_force_n", sh.press_force_n, 0.1, 1e3)?;
+    let w = &c.weights;
+    for (k, v) in [
+        ("reach_left", w.reach_left),
+        ("reach_right", w.reach_right),
+        ("bring", w.bring),
+        ("opposite_contact", w.opposite_contact),
+        ("surface_alignment", w.surface_alignment),
+        ("anti_parallel", w.anti_parallel),
+        ("y_difference", w.y_difference),
+        ("careful", w.careful),
+        ("pallet", w.pallet),
+    ] {
+        range(&format!("cost.weights.{k}"), v, 0.0, 1e4)?;
+    }
+    Ok(())
+}
+
+/// `[controller]`.
+fn validate_controller(k: &ControllerConfig) -> ConfigResult<()> {
+    range("controller.stiffness_pos", k.stiffness_pos, 0.0, 1e5)?;
+    range("controller.damping_pos", k.damping_pos, 0.0, 1e4)?;
+    range("controller.stiffness_rot", k.stiffness_rot, 0.0, 1e4)?;
+    range("controller.damping_rot", k.damping_rot, 0.0, 1e3)?;
+    range(
+        "controller.nullspace_stiffness",
+        k.nullspace_stiffness,
+        0.0,
+        1e3,
+    )?;
+    range(
+        "controller.nullspace_damping",
+        k.nullspace_damping,
+        0.0,
+        1e3,
+    )?;
+    for (i, v) in k.torque_limits.iter().enumerate() {
+        range(&format!("controller.torque_limits[{i}]"), *v, 0.0, 1000.0)?;
+    }
+    range(
+        "controller.filter_cutoff_hz",
+        k.filter_cutoff_hz,
+        0.01,
+        1000.0,
+    )?;
+    Ok(())
+}
+
+/// `[plant]`, `[timing]`, `[episode]`, `[zenoh]` and `[fault]`.
+fn validate_runtime(c: &Config) -> ConfigResult<()> {
+    range("plant.rate_hz", c.plant.rate_hz, 1.0, 5000.0)?;
+    range("plant.spin_s", c.plant.spin_s, 0.0, 0.01)?;
+    range("plant.rt_priority", c.plant.rt_priority as f64, 0.0, 99.0)?;
+    range("plant.max_plan_age_s", c.plant.max_plan_age_s, 0.001, 1e6)?;
+    range("timing.steps_per_s", c.timing.steps_per_s, 1.0, 1e9)?;
+    range("timing.overhead_s", c.timing.overhead_s, 0.0, 10.0)?;
+    range(
+        "timing.modeled_workers",
+        c.timing.modeled_workers as f64,
+        1.0,
+        1024.0,
+    )?;
+
+    let e = &c.episode;
+    range("episode.duration_s", e.duration_s, 0.01, 86400.0)?;
+    range("episode.goal_tolerance_m", e.goal_tolerance_m, 0.001, 1.0)?;
+    range("episode.fall_height_m", e.fall_height_m, -10.0, 10.0)?;
+    let nbox = c.scene.layer_rows * c.scene.layer_cols;
+    if e.scenario >= nbox {
+        return Err(bad(
+            "episode.scenario",
+            e.scenario,
+            &format!("must be < {nbox} (boxes in the layer)"),
+        ));
+    }
+    let z = &c.zenoh;
+    if z.prefix.is_empty() || z.prefix.contains(['*', '$', '#', '?']) || z.prefix.ends_with('/') {
+        return Err(bad(
+            "zenoh.prefix",
+            &z.prefix,
+            "must be a non-empty key expression without wildcards or a trailing /",
+        ));
+    }
+    if z.encoding != "protobuf" && z.encoding != "json" {
+        return Err(bad(
+            "zenoh.encoding",
+            &z.encoding,
+            "must be protobuf or json",
+        ));
+    }
+    range("zenoh.state_rate_hz", z.state_rate_hz, 0.1, 1000.0)?;
+    range("fault.stall_s", c.fault.stall_s, 0.0, 60.0)?;
+    Ok(())
 }
 
 #[cfg(test)]

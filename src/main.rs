@@ -2,8 +2,8 @@
 
 use anyhow::{anyhow, Context};
 use clap::{Args, Parser, Subcommand};
-use singulate::config::{Config, ConfigError, PlannerKind, TimingMode};
-use singulate::eval::bench::{self, Sweep, SweepConfig};
+use singulate::config::{Config, ConfigError, TimingMode};
+use singulate::eval::bench::{self, Sweep, SweepFlags};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -125,16 +125,16 @@ planning work in ~3 (step_load_planning_states). Run it on a quiet machine."
 struct BenchArgs {
     #[command(subcommand)]
     merge: Option<BenchSub>,
-    /// Planners: ps, mppi, mppi-fixed, cem (comma-separated).
-    #[arg(long, default_value = "mppi")]
-    planner: String,
-    /// Rollout counts N (comma-separated).
-    #[arg(long, default_value = "39")]
-    rollouts: String,
-    /// MPPI η bands, each MIN,MAX (repeatable).
+    /// Planners: ps, mppi, mppi-fixed, cem (comma-separated) [default: planner.kind].
+    #[arg(long)]
+    planner: Option<String>,
+    /// Rollout counts N (comma-separated) [default: planner.rollouts].
+    #[arg(long)]
+    rollouts: Option<String>,
+    /// MPPI η bands, each MIN,MAX (repeatable) [default: planner.eta_min,eta_max].
     #[arg(long)]
     eta: Vec<String>,
-    /// CEM elite fractions (comma-separated).
+    /// CEM elite fractions (comma-separated) [default: planner.elite_frac].
     #[arg(long)]
     elite_frac: Option<String>,
     /// Episodes per scenario and configuration.
@@ -348,7 +348,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             }
             episode(&cfg, scenario, t, render, trace).map_err(Failure::Runtime)
         }
-        Cmd::Bench(b) => bench_cmd(&cfg, b, cli.common.seed),
+        Cmd::Bench(b) => bench_cmd(&cfg, b, &cli.common.set, cli.common.seed),
         Cmd::Perf { seconds } => {
             let r = singulate::eval::perf::measure(&cfg, seconds)
                 .map_err(|e| Failure::Runtime(anyhow!(e)))?;
@@ -427,24 +427,15 @@ fn episode(
     Ok(())
 }
 
-fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failure> {
-    if let Some(BenchSub::Merge { files, out }) = b.merge {
-        if files.is_empty() {
-            return Err(Failure::Usage("bench merge needs at least one file".into()));
-        }
-        let eps = bench::read_jsonl(&files)?;
-        let sums = bench::summarize_all(&eps);
-        if let Some(o) = out {
-            bench::write_jsonl(&o, &eps, &sums)?;
-        }
-        print!("{}", bench::markdown(&sums));
-        return Ok(());
-    }
-    let planners: Vec<PlannerKind> = parse_list(&b.planner, "--planner").map_err(Failure::Usage)?;
-    let rollouts: Vec<usize> = parse_list(&b.rollouts, "--rollouts").map_err(Failure::Usage)?;
+fn usage<T>(r: Result<T, String>) -> Result<T, Failure> {
+    r.map_err(Failure::Usage)
+}
+
+/// The sweep flags as given (absent flags take the configuration's values).
+fn sweep_flags(b: &BenchArgs) -> Result<SweepFlags, Failure> {
     let mut etas = Vec::new();
     for e in &b.eta {
-        let v: Vec<f64> = parse_list(e, "--eta").map_err(Failure::Usage)?;
+        let v: Vec<f64> = usage(parse_list(e, "--eta"))?;
         if v.len() != 2 || v[0] > v[1] || v[0] < 1.0 {
             return Err(Failure::Usage(format!(
                 "--eta {e}: expected MIN,MAX with 1 <= MIN <= MAX"
@@ -452,14 +443,43 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
         }
         etas.push([v[0], v[1]]);
     }
-    if etas.is_empty() {
-        etas.push([cfg.planner.eta_min, cfg.planner.eta_max]);
+    Ok(SweepFlags {
+        planners: usage(opt_list(&b.planner, "--planner"))?,
+        rollouts: usage(opt_list(&b.rollouts, "--rollouts"))?,
+        etas: (!etas.is_empty()).then_some(etas),
+        elite_fracs: usage(opt_list(&b.elite_frac, "--elite-frac"))?,
+    })
+}
+
+/// A comma-separated flag that may be absent.
+fn opt_list<T: std::str::FromStr>(s: &Option<String>, what: &str) -> Result<Option<Vec<T>>, String>
+where
+    T::Err: std::fmt::Display,
+{
+    s.as_ref().map(|s| parse_list(s, what)).transpose()
+}
+
+/// `--shard I/N` as (I, N).
+fn parse_shard(s: &str) -> Result<(usize, usize), Failure> {
+    let bad = |what: &str| Failure::Usage(format!("--shard {s}: {what}"));
+    let (i, n) = s.split_once('/').ok_or_else(|| bad("expected I/N"))?;
+    let i: usize = i.parse().map_err(|_| bad("bad I"))?;
+    let n: usize = n.parse().map_err(|_| bad("bad N"))?;
+    if n == 0 || i >= n {
+        return Err(bad("need 0 <= I < N"));
     }
-    let elites: Vec<f64> = match &b.elite_frac {
-        Some(s) => parse_list(s, "--elite-frac").map_err(Failure::Usage)?,
-        None => vec![cfg.planner.elite_frac],
-    };
-    let scenarios: Vec<usize> = parse_list(&b.scenarios, "--scenarios").map_err(Failure::Usage)?;
+    Ok((i, n))
+}
+
+/// The sweep the flags describe over `cfg`.
+fn sweep_of(
+    cfg: &Config,
+    b: &BenchArgs,
+    sets: &[String],
+    seed: Option<u64>,
+) -> Result<Sweep, Failure> {
+    let configs = usage(sweep_flags(b)?.configs(cfg, sets))?;
+    let scenarios: Vec<usize> = usage(parse_list(&b.scenarios, "--scenarios"))?;
     let nbox = cfg.scene.layer_rows * cfg.scene.layer_cols;
     if let Some(s) = scenarios.iter().find(|s| **s >= nbox) {
         return Err(Failure::Usage(format!(
@@ -472,103 +492,58 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
             "bench supports --timing modeled|measured".into(),
         ));
     }
-    let mut configs = Vec::new();
-    for &p in &planners {
-        for &n in &rollouts {
-            if n < 2 {
-                return Err(Failure::Usage(format!("--rollouts {n}: need at least 2")));
-            }
-            match p {
-                PlannerKind::Mppi => etas.iter().for_each(|e| {
-                    configs.push(SweepConfig {
-                        planner: p,
-                        rollouts: n,
-                        eta: *e,
-                        elite_frac: cfg.planner.elite_frac,
-                    })
-                }),
-                PlannerKind::Cem => elites.iter().for_each(|f| {
-                    configs.push(SweepConfig {
-                        planner: p,
-                        rollouts: n,
-                        eta: [cfg.planner.eta_min, cfg.planner.eta_max],
-                        elite_frac: *f,
-                    })
-                }),
-                _ => configs.push(SweepConfig {
-                    planner: p,
-                    rollouts: n,
-                    eta: [cfg.planner.eta_min, cfg.planner.eta_max],
-                    elite_frac: cfg.planner.elite_frac,
-                }),
-            }
-        }
-    }
-    for c in &configs {
-        c.apply(cfg)
-            .validate()
-            .map_err(|e| Failure::Usage(e.to_string()))?;
-    }
-    let sweep = Sweep {
+    Ok(Sweep {
         configs,
         scenarios,
         episodes: b.episodes,
         seed: seed.unwrap_or(cfg.planner.seed),
         timing,
-    };
-    let tasks = match &b.shard {
-        Some(s) => {
-            let (i, n) = s
-                .split_once('/')
-                .ok_or_else(|| Failure::Usage(format!("--shard {s}: expected I/N")))?;
-            let (i, n): (usize, usize) = (
-                i.parse()
-                    .map_err(|_| Failure::Usage(format!("--shard {s}: bad I")))?,
-                n.parse()
-                    .map_err(|_| Failure::Usage(format!("--shard {s}: bad N")))?,
-            );
-            if n == 0 || i >= n {
-                return Err(Failure::Usage(format!("--shard {s}: need 0 <= I < N")));
-            }
-            sweep.shard(i, n)
-        }
-        None => sweep.tasks(),
-    };
-    let total = tasks.len();
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let succ = std::sync::atomic::AtomicUsize::new(0);
-    let start = std::time::Instant::now();
-    eprintln!(
-        "bench: {} episodes ({} configurations × {} scenarios × {}), {} parallel",
-        total,
-        sweep.configs.len(),
-        sweep.scenarios.len(),
-        sweep.episodes,
-        b.jobs
-    );
-    // Each episode is appended to `<out>.partial` as it completes, so an interrupted sweep
-    // keeps what it measured (`bench merge` reads the file); removed once `--out` is written.
-    let partial = b.out.as_ref().map(|o| {
-        let mut p = o.clone().into_os_string();
-        p.push(".partial");
-        std::path::PathBuf::from(p)
-    });
-    let partial_file = partial
-        .as_ref()
-        .map(|p| std::fs::File::create(p).with_context(|| format!("{}", p.display())))
-        .transpose()?
-        .map(std::sync::Mutex::new);
-    let eps = bench::run_tasks(cfg, &sweep, &tasks, b.jobs, |r| {
-        if let (Some(f), Ok(line)) = (&partial_file, serde_json::to_string(r)) {
+    })
+}
+
+fn bench_merge(files: &[PathBuf], out: Option<&PathBuf>) -> Result<(), Failure> {
+    if files.is_empty() {
+        return Err(Failure::Usage("bench merge needs at least one file".into()));
+    }
+    let eps = bench::read_jsonl(files)?;
+    let sums = bench::summarize_all(&eps);
+    if let Some(o) = out {
+        bench::write_jsonl(o, &eps, &sums)?;
+    }
+    print!("{}", bench::markdown(&sums));
+    Ok(())
+}
+
+/// `<out>.partial`: each episode is appended as it completes, so an interrupted sweep keeps
+/// what it measured (`bench merge` reads the file); removed once `--out` is written.
+fn partial_path(out: &std::path::Path) -> PathBuf {
+    let mut p = out.to_path_buf().into_os_string();
+    p.push(".partial");
+    PathBuf::from(p)
+}
+
+/// The progress bar and the partial file, fed with each finished episode.
+struct BenchProgress {
+    total: usize,
+    done: std::sync::atomic::AtomicUsize,
+    succ: std::sync::atomic::AtomicUsize,
+    start: std::time::Instant,
+    partial: Option<std::sync::Mutex<std::fs::File>>,
+}
+
+impl BenchProgress {
+    fn episode(&self, r: &singulate::sim::episode::EpisodeResult) {
+        use std::sync::atomic::Ordering::SeqCst;
+        if let (Some(f), Ok(line)) = (&self.partial, serde_json::to_string(r)) {
             let mut f = f.lock().unwrap_or_else(|e| e.into_inner());
             if let Err(e) = writeln!(f, "{line}") {
                 tracing::warn!("writing the partial results: {e}");
             }
         }
-        let d = done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-        let s = succ.fetch_add(r.success as usize, std::sync::atomic::Ordering::SeqCst)
-            + r.success as usize;
-        let el = start.elapsed().as_secs_f64();
+        let d = self.done.fetch_add(1, SeqCst) + 1;
+        let s = self.succ.fetch_add(r.success as usize, SeqCst) + r.success as usize;
+        let total = self.total;
+        let el = self.start.elapsed().as_secs_f64();
         let eta = el / d as f64 * (total - d) as f64;
         let w = 30;
         let filled = w * d / total.max(1);
@@ -578,7 +553,47 @@ fn bench_cmd(cfg: &Config, b: BenchArgs, seed: Option<u64>) -> Result<(), Failur
             ".".repeat(w - filled)
         );
         let _ = std::io::stderr().flush();
-    })?;
+    }
+}
+
+fn bench_cmd(
+    cfg: &Config,
+    b: BenchArgs,
+    sets: &[String],
+    seed: Option<u64>,
+) -> Result<(), Failure> {
+    if let Some(BenchSub::Merge { files, out }) = &b.merge {
+        return bench_merge(files, out.as_ref());
+    }
+    let sweep = sweep_of(cfg, &b, sets, seed)?;
+    let tasks = match &b.shard {
+        Some(s) => {
+            let (i, n) = parse_shard(s)?;
+            sweep.shard(i, n)
+        }
+        None => sweep.tasks(),
+    };
+    eprintln!(
+        "bench: {} episodes ({} configurations × {} scenarios × {}), {} parallel",
+        tasks.len(),
+        sweep.configs.len(),
+        sweep.scenarios.len(),
+        sweep.episodes,
+        b.jobs
+    );
+    let partial = b.out.as_deref().map(partial_path);
+    let progress = BenchProgress {
+        total: tasks.len(),
+        done: Default::default(),
+        succ: Default::default(),
+        start: std::time::Instant::now(),
+        partial: partial
+            .as_ref()
+            .map(|p| std::fs::File::create(p).with_context(|| format!("{}", p.display())))
+            .transpose()?
+            .map(std::sync::Mutex::new),
+    };
+    let eps = bench::run_tasks(cfg, &sweep, &tasks, b.jobs, |r| progress.episode(r))?;
     eprintln!();
     let sums = bench::summarize_all(&eps);
     if let Some(o) = &b.out {

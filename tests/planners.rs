@@ -109,11 +109,15 @@ fn every_planner_lowers_the_cost_and_reaches_the_point() {
         let first = s.planner.optimize();
         let mut last = first;
         for _ in 0..50 {
+            let prev = last;
             last = s.planner.optimize();
             if kind == PlannerKind::Ps {
+                // From a fixed state, PS's nominal is the last winner: it never gets worse.
                 assert!(
-                    last.best_cost <= last.nominal_cost,
-                    "PS: best includes the nominal"
+                    last.nominal_cost <= prev.nominal_cost + 1e-12,
+                    "PS: nominal {} after {}",
+                    last.nominal_cost,
+                    prev.nominal_cost
                 );
             }
         }
@@ -145,12 +149,13 @@ fn ps_never_returns_a_plan_worse_than_the_nominal() {
     let mut prev = s.planner.optimize().best_cost;
     for _ in 0..15 {
         let r = s.planner.optimize();
-        assert!(
-            r.nominal_cost <= prev + 1e-12,
+        // The same rollout from the same state: the very cost, bit for bit.
+        assert_eq!(
+            r.nominal_cost.to_bits(),
+            prev.to_bits(),
             "nominal {} vs previous best {prev}",
             r.nominal_cost
         );
-        assert!(r.best_cost <= r.nominal_cost);
         prev = r.best_cost;
     }
 }
@@ -162,7 +167,16 @@ fn mppi_weights_sum_to_one_and_favour_low_cost() {
     for lambda in [0.01, 0.5, 1.0, 100.0] {
         let eta = mppi_weights(&costs, lambda, &mut w);
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-        assert!((1.0..=5.0).contains(&eta));
+        // Known answer: η = Σ exp(−(Sᵢ − S_min)/λ) and wᵢ = exp(−(Sᵢ − S_min)/λ) / η.
+        let terms: Vec<f64> = costs.iter().map(|c| (-(c - 1.0) / lambda).exp()).collect();
+        let expected: f64 = terms.iter().sum();
+        assert!(
+            (eta - expected).abs() < 1e-12,
+            "λ {lambda}: η {eta} vs {expected}"
+        );
+        for (wi, ti) in w.iter().zip(&terms) {
+            assert!((wi - ti / expected).abs() < 1e-12);
+        }
         assert!(w[1] >= w[4] && w[4] >= w[2] && w[2] >= w[0] && w[0] >= w[3]);
     }
 }

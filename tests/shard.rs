@@ -67,11 +67,16 @@ fn summary_percentages_add_up() {
         replans: 100,
         replan_hz: 3.3,
         max_lift_m: 0.0,
+        longest_hold_s: held,
+        at_goal_end: o == Outcome::Success,
         planner: "mppi".into(),
         rollouts: 39,
         eta: [5.0, 10.0],
         elite_frac: 0.1,
         timing: "modeled".into(),
+        steps_per_s: 9000.0,
+        modeled_workers: 2,
+        host_cores: 2,
         config_hash: String::new(),
         wall_s: 0.0,
     };
@@ -81,7 +86,7 @@ fn summary_percentages_add_up() {
         e(Outcome::FocusFell, None, 0.0),
         e(Outcome::Timeout, None, 0.0),
     ]);
-    assert_eq!(s.s + s.f1 + s.f2 + s.t, 100.0);
+    assert_eq!(s.s + s.f1 + s.f2 + s.t + s.fault, 100.0);
     assert_eq!(
         (s.s, s.ah, s.ar, s.f1, s.t),
         (50.0, 15.0, Some(5.0), 25.0, 25.0)

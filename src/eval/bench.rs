@@ -137,16 +137,56 @@ pub struct Summary {
     /// Time-out %.
     #[serde(rename = "T")]
     pub t: f64,
+    /// Simulation fault % (S + F1 + F2 + T + fault = 100).
+    #[serde(default)]
+    pub fault: f64,
+    /// Successes that held the box ≥ 5 s without a break, %.
+    #[serde(rename = "S_hold5", default)]
+    pub s_hold5: f64,
+    /// Focus box within the goal tolerance at the episode's end, %.
+    #[serde(rename = "S_end", default)]
+    pub s_end: f64,
+    /// 95 % Wilson interval of S, [low, high] in %.
+    #[serde(rename = "S_ci95", default)]
+    pub s_ci95: [f64; 2],
+    /// `modeled` timing: steps per second per worker of the reference machine.
+    #[serde(default)]
+    pub steps_per_s: f64,
+    /// `modeled` timing: workers of the reference machine.
+    #[serde(default)]
+    pub modeled_workers: usize,
+    /// Cores of the hosts that computed the episodes (the largest).
+    #[serde(default)]
+    pub host_cores: usize,
     /// Mean replan rate (Hz).
     pub replan_hz: f64,
     /// Mean max lift of the focus box (m).
     pub max_lift_m: f64,
 }
 
+/// The 95 % Wilson score interval of `k` successes in `n` trials, in % ([0, 100] for n = 0).
+pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 100.0];
+    }
+    let (k, n, z) = (k as f64, n as f64, 1.959963984540054);
+    let p = k / n;
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    [
+        100.0 * (centre - half).max(0.0),
+        100.0 * (centre + half).min(1.0),
+    ]
+}
+
 /// Summarizes episodes of one configuration (order-independent).
 pub fn summarize(eps: &[EpisodeResult]) -> Summary {
     let n = eps.len().max(1) as f64;
-    let pct = |o: Outcome| 100.0 * eps.iter().filter(|e| e.outcome == o).count() as f64 / n;
+    let count = |f: &dyn Fn(&EpisodeResult) -> bool| eps.iter().filter(|e| f(e)).count();
+    let pct = |o: Outcome| 100.0 * count(&|e| e.outcome == o) as f64 / n;
+    let wins = count(&|e| e.success);
+    let hold5 = count(&|e| e.success && e.longest_hold_s >= 5.0);
+    let at_end = count(&|e| e.outcome == Outcome::Success && e.at_goal_end);
     let succ: Vec<&EpisodeResult> = eps.iter().filter(|e| e.success).collect();
     let mean = |v: Vec<f64>| {
         if v.is_empty() {
@@ -172,6 +212,13 @@ pub fn summarize(eps: &[EpisodeResult]) -> Summary {
         f1: pct(Outcome::FocusFell),
         f2: pct(Outcome::OtherFell),
         t: pct(Outcome::Timeout),
+        fault: pct(Outcome::Fault),
+        s_hold5: 100.0 * hold5 as f64 / n,
+        s_end: 100.0 * at_end as f64 / n,
+        s_ci95: wilson95(wins, eps.len()),
+        steps_per_s: first.map(|e| e.steps_per_s).unwrap_or(0.0),
+        modeled_workers: first.map(|e| e.modeled_workers).unwrap_or(0),
+        host_cores: eps.iter().map(|e| e.host_cores).max().unwrap_or(0),
         replan_hz: mean(sorted.iter().map(|e| e.replan_hz).collect()).unwrap_or(0.0),
         max_lift_m: mean(sorted.iter().map(|e| e.max_lift_m).collect()).unwrap_or(0.0),
     }
@@ -213,16 +260,34 @@ pub fn summarize_all(eps: &[EpisodeResult]) -> Vec<Summary> {
     order.into_iter().map(|i| summarize(&groups[i])).collect()
 }
 
-/// The markdown table in the paper's columns.
+/// The markdown table in the paper's columns, with the stricter success rates beside S.
 pub fn markdown(rows: &[Summary]) -> String {
     let mut s = String::from(
-        "| planner | N | η band | elites | timing | episodes | S (%) | AH (s) | AR (s) | F1 (%) | F2 (%) | T (%) | replan Hz |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| planner | N | η band | elites | timing | episodes | S (%) | S 95 % CI | S_hold5 (%) \
+         | S_end (%) | AH (s) | AR (s) | F1 (%) | F2 (%) | T (%) | replan Hz |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let ar = r.ar.map_or("inf".to_string(), |v| format!("{v:.1}"));
+        let [lo, hi] = r.s_ci95;
         s += &format!(
-            "| {} | {} | [{}, {}] | {} | {} | {} | {:.0} | {:.1} | {} | {:.0} | {:.0} | {:.0} | {:.1} |\n",
-            r.planner, r.rollouts, r.eta[0], r.eta[1], r.elite_frac, r.timing, r.episodes, r.s, r.ah, ar, r.f1, r.f2, r.t, r.replan_hz
+            "| {} | {} | [{}, {}] | {} | {} | {} | {:.0} | {lo:.0}–{hi:.0} | {:.0} | {:.0} \
+             | {:.1} | {ar} | {:.0} | {:.0} | {:.0} | {:.1} |\n",
+            r.planner,
+            r.rollouts,
+            r.eta[0],
+            r.eta[1],
+            r.elite_frac,
+            r.timing,
+            r.episodes,
+            r.s,
+            r.s_hold5,
+            r.s_end,
+            r.ah,
+            r.f1,
+            r.f2,
+            r.t,
+            r.replan_hz
         );
     }
     s
@@ -253,13 +318,11 @@ pub fn run_tasks(
                     break;
                 }
                 let t = &tasks[i];
-                let mut cfg = sweep.configs[t.config].apply(base);
-                // The modeled compute time keeps the configured worker count; the threads
-                // actually used are shared out between parallel episodes (results are
-                // identical for any thread count).
-                let modeled_workers = cfg.planner.effective_workers();
-                cfg.planner.workers = modeled_workers;
-                let threads = (cores / jobs).max(1).min(modeled_workers);
+                let cfg = sweep.configs[t.config].apply(base);
+                // The host's cores are shared out between parallel episodes; results are
+                // identical for any thread count (the modeled compute time does not depend
+                // on it either).
+                let threads = (cores / jobs).max(1).min(cfg.planner.effective_workers());
                 match crate::eval::lockstep::run_episode_threads(
                     &cfg,
                     t.scenario,
@@ -334,4 +397,114 @@ pub fn write_jsonl(
         writeln!(f, "{}", serde_json::to_string(s)?)?;
     }
     Ok(())
+}
+
+/// The sweep flags of `singulate bench`; `None` takes the configuration's value, so that a
+/// bench without flags measures the configuration it is given.
+#[derive(Debug, Clone, Default)]
+pub struct SweepFlags {
+    /// `--planner`.
+    pub planners: Option<Vec<PlannerKind>>,
+    /// `--rollouts`.
+    pub rollouts: Option<Vec<usize>>,
+    /// `--eta` (MPPI bands).
+    pub etas: Option<Vec<[f64; 2]>>,
+    /// `--elite-frac` (CEM).
+    pub elite_fracs: Option<Vec<f64>>,
+}
+
+impl SweepFlags {
+    /// The sweep's configurations over `cfg` (the configuration after `--config` and
+    /// `--set`). `sets` are the `--set` overrides: a sweep flag that contradicts one is an
+    /// error naming the key, never silently overridden.
+    pub fn configs(&self, cfg: &Config, sets: &[String]) -> Result<Vec<SweepConfig>, String> {
+        self.check_against_sets(cfg, sets)?;
+        let p = &cfg.planner;
+        let planners = self.planners.clone().unwrap_or_else(|| vec![p.kind]);
+        let rollouts = self.rollouts.clone().unwrap_or_else(|| vec![p.rollouts]);
+        let etas = self
+            .etas
+            .clone()
+            .unwrap_or_else(|| vec![[p.eta_min, p.eta_max]]);
+        let elites = self
+            .elite_fracs
+            .clone()
+            .unwrap_or_else(|| vec![p.elite_frac]);
+        let own = |kind, n| SweepConfig {
+            planner: kind,
+            rollouts: n,
+            eta: [p.eta_min, p.eta_max],
+            elite_frac: p.elite_frac,
+        };
+        let mut out = Vec::new();
+        for &kind in &planners {
+            for &n in &rollouts {
+                if n < 2 {
+                    return Err(format!("--rollouts {n}: need at least 2"));
+                }
+                match kind {
+                    PlannerKind::Mppi => out.extend(etas.iter().map(|&eta| SweepConfig {
+                        eta,
+                        ..own(kind, n)
+                    })),
+                    PlannerKind::Cem => out.extend(elites.iter().map(|&elite_frac| SweepConfig {
+                        elite_frac,
+                        ..own(kind, n)
+                    })),
+                    _ => out.push(own(kind, n)),
+                }
+            }
+        }
+        for c in &out {
+            c.apply(cfg).validate().map_err(|e| e.to_string())?;
+        }
+        Ok(out)
+    }
+
+    /// A flag whose values differ from what a `--set` put in the configuration.
+    fn check_against_sets(&self, cfg: &Config, sets: &[String]) -> Result<(), String> {
+        let p = &cfg.planner;
+        let set_keys: Vec<&str> = sets
+            .iter()
+            .filter_map(|s| s.split_once('=').map(|(k, _)| k.trim()))
+            .collect();
+        let conflict = |flag: &str, key: &str, differs: bool| -> Result<(), String> {
+            if differs && set_keys.contains(&key) {
+                let value = cfg.get(key).map(|v| v.to_string()).unwrap_or_default();
+                Err(format!(
+                    "{flag} contradicts --set {key}={value}: give one of them (without {flag} \
+                     the bench runs the configuration's {key})"
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        if let Some(v) = &self.planners {
+            conflict("--planner", "planner.kind", v.iter().any(|k| *k != p.kind))?;
+        }
+        if let Some(v) = &self.rollouts {
+            conflict(
+                "--rollouts",
+                "planner.rollouts",
+                v.iter().any(|n| *n != p.rollouts),
+            )?;
+        }
+        if let Some(v) = &self.etas {
+            conflict(
+                "--eta",
+                "planner.eta_min",
+                v.iter().any(|e| e[0] != p.eta_min),
+            )?;
+            conflict(
+                "--eta",
+                "planner.eta_max",
+                v.iter().any(|e| e[1] != p.eta_max),
+            )?;
+        }
+        if let Some(v) = &self.elite_fracs {
+            let differs = v.iter().any(|f| *f != p.elite_frac);
+            conflict("--elite-frac", "planner.elite_frac", differs)?;
+        }
+        Ok(())
+    }
 }

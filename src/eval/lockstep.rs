@@ -36,10 +36,12 @@ pub struct Progress {
 }
 
 /// The modeled compute time of one replan: rollouts × horizon steps over
-/// `timing.steps_per_s` × workers, plus the per-replan overhead.
-pub fn modeled_compute_s(cfg: &Config, rollouts: usize, workers: usize) -> f64 {
+/// `timing.steps_per_s` × `timing.modeled_workers`, plus the per-replan overhead. It never
+/// depends on the host's cores or on `planner.workers`.
+pub fn modeled_compute_s(cfg: &Config, rollouts: usize) -> f64 {
     let steps = (rollouts * cfg.planner.horizon_steps()) as f64;
-    steps / (cfg.timing.steps_per_s * workers.max(1) as f64) + cfg.timing.overhead_s
+    let workers = cfg.timing.modeled_workers.max(1) as f64;
+    steps / (cfg.timing.steps_per_s * workers) + cfg.timing.overhead_s
 }
 
 /// Plant and planner for lock-step episodes.
@@ -57,7 +59,6 @@ pub struct Agent {
     pub driver: TaskDriver<SingulationTask>,
     /// Replans in this episode.
     pub replans: u64,
-    workers: usize,
 }
 
 impl Agent {
@@ -66,12 +67,11 @@ impl Agent {
         Agent::with_threads(cfg, scenario, cfg.planner.effective_workers())
     }
 
-    /// Like [`Agent::new`] with `threads` rollout threads; the modeled compute time still
-    /// uses the configured worker count, and plans do not depend on the thread count.
+    /// Like [`Agent::new`] with `threads` rollout threads; plans do not depend on the
+    /// thread count, nor does the modeled compute time.
     pub fn with_threads(cfg: &Config, scenario: usize, threads: usize) -> MjResult<Agent> {
         let core = PlantCore::new(cfg, scenario)?;
         let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
-        let workers = cfg.planner.effective_workers();
         let goal = core.tracker.goal;
         let mut task = SingulationTask::new(cfg, plan_scene.index.clone(), scenario, goal);
         task.reset(scenario, goal, core.data.qpos());
@@ -90,7 +90,6 @@ impl Agent {
             snap,
             driver: TaskDriver::new(task),
             replans: 0,
-            workers,
         })
     }
 
@@ -126,9 +125,7 @@ impl Agent {
         let report = self.planner.optimize();
         let compute_s = match mode {
             TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
-            TimingMode::Modeled => {
-                modeled_compute_s(&self.core.cfg, self.planner.rollouts(), self.workers)
-            }
+            TimingMode::Modeled => modeled_compute_s(&self.core.cfg, self.planner.rollouts()),
         };
         let ticks = ((compute_s / self.core.cfg.scene.timestep_s).round() as u64).max(1);
         let mut ended = false;
@@ -140,7 +137,10 @@ impl Agent {
                 }
                 Ok(None) => {}
                 Err(e) => {
-                    tracing::warn!("plant fault: {e}");
+                    // The episode ends here with the `fault` outcome (never restarted).
+                    tracing::warn!("plant fault: {e}; the episode ends");
+                    ended = true;
+                    break;
                 }
             }
         }

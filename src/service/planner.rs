@@ -148,11 +148,9 @@ impl PlannerLoop {
         let p = self.planner.as_ref().expect("built in prepare");
         let compute_s = match self.timing {
             // Modeled like `episode`/`bench`.
-            TimingMode::Modeled => crate::eval::lockstep::modeled_compute_s(
-                &self.cur,
-                p.rollouts(),
-                self.cur.planner.effective_workers(),
-            ),
+            TimingMode::Modeled => {
+                crate::eval::lockstep::modeled_compute_s(&self.cur, p.rollouts())
+            }
             TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
         };
         self.seq += 1;

@@ -19,6 +19,8 @@ pub enum Outcome {
     OtherFell,
     /// The goal was never reached in time.
     Timeout,
+    /// The simulation faulted (diverged); the episode ended there.
+    Fault,
 }
 
 impl Outcome {
@@ -29,6 +31,7 @@ impl Outcome {
             Outcome::FocusFell => "focus_fell",
             Outcome::OtherFell => "other_fell",
             Outcome::Timeout => "timeout",
+            Outcome::Fault => "fault",
         }
     }
 }
@@ -51,6 +54,11 @@ pub struct EpisodeTracker {
     pub outcome: Option<Outcome>,
     /// Highest focus-box lift above its start height (m).
     pub max_lift_m: f64,
+    /// Longest stretch held within tolerance without a break (s).
+    pub longest_hold_s: f64,
+    /// Whether the focus box is within tolerance now (at the end: `S_end`).
+    pub at_goal: bool,
+    streak_s: f64,
     start_z: f64,
     last_t: f64,
 }
@@ -73,14 +81,29 @@ impl EpisodeTracker {
             held_s: 0.0,
             outcome: None,
             max_lift_m: 0.0,
+            longest_hold_s: 0.0,
+            at_goal: false,
+            streak_s: 0.0,
             start_z,
             last_t: start_s,
         }
     }
 
+    /// Simulation time of the last update (the last good step).
+    pub fn last_time_s(&self) -> f64 {
+        self.last_t
+    }
+
     /// Elapsed episode time at `t`.
     pub fn elapsed(&self, t: f64) -> f64 {
         t - self.start_s
+    }
+
+    /// Ends the episode with [`Outcome::Fault`] (the simulation diverged).
+    pub fn fault(&mut self) {
+        if self.outcome.is_none() {
+            self.outcome = Some(Outcome::Fault);
+        }
     }
 
     /// Updates with the state after a physics step; returns the outcome once it ends.
@@ -105,11 +128,16 @@ impl EpisodeTracker {
         let p = sim::box_pos(data, index, self.scenario);
         self.max_lift_m = self.max_lift_m.max(p.z - self.start_z);
         let g = nalgebra::Vector3::from(self.goal);
-        if (p - g).norm() <= self.cfg.goal_tolerance_m {
+        self.at_goal = (p - g).norm() <= self.cfg.goal_tolerance_m;
+        if self.at_goal {
             if self.reached_at_s.is_none() {
                 self.reached_at_s = Some(self.elapsed(t));
             }
             self.held_s += dt;
+            self.streak_s += dt;
+            self.longest_hold_s = self.longest_hold_s.max(self.streak_s);
+        } else {
+            self.streak_s = 0.0;
         }
         if self.elapsed(t) >= self.cfg.duration_s - 1e-9 {
             self.outcome = Some(if self.reached_at_s.is_some() {
@@ -131,7 +159,7 @@ pub struct EpisodeResult {
     pub seed: u64,
     /// True on success.
     pub success: bool,
-    /// success | focus_fell | other_fell | timeout.
+    /// success | focus_fell | other_fell | timeout | fault.
     pub outcome: Outcome,
     /// First time the goal was reached (s), null if never.
     pub reached_at_s: Option<f64>,
@@ -145,6 +173,12 @@ pub struct EpisodeResult {
     pub replan_hz: f64,
     /// Highest lift of the focus box above its start (m).
     pub max_lift_m: f64,
+    /// Longest stretch at the goal without a break (s); `S_hold5` counts ≥ 5 s.
+    #[serde(default)]
+    pub longest_hold_s: f64,
+    /// The focus box within the goal tolerance at the episode's end (`S_end`).
+    #[serde(default)]
+    pub at_goal_end: bool,
     /// Planner name.
     pub planner: String,
     /// Rollouts per iteration.
@@ -155,6 +189,16 @@ pub struct EpisodeResult {
     pub elite_frac: f64,
     /// Timing mode.
     pub timing: String,
+    /// `modeled` timing: rollout steps per second per worker of the reference machine.
+    #[serde(default)]
+    pub steps_per_s: f64,
+    /// `modeled` timing: the reference machine's workers.
+    #[serde(default)]
+    pub modeled_workers: usize,
+    /// Cores of the host that computed the episode (results do not depend on it in
+    /// `modeled` timing).
+    #[serde(default)]
+    pub host_cores: usize,
     /// Hash of the full configuration.
     pub config_hash: String,
     /// Wall-clock seconds the episode took to compute.

@@ -159,7 +159,7 @@ impl PlantCore {
     /// The episode's result so far (final once the tracker has an outcome).
     pub fn result(&self, replans: u64, timing: &str, wall_s: f64) -> super::episode::EpisodeResult {
         let t = &self.tracker;
-        let dur = t.elapsed(self.data.time());
+        let dur = t.elapsed(t.last_time_s());
         let outcome = t.outcome.unwrap_or(Outcome::Timeout);
         let p = &self.cfg.planner;
         super::episode::EpisodeResult {
@@ -173,11 +173,16 @@ impl PlantCore {
             replans,
             replan_hz: if dur > 0.0 { replans as f64 / dur } else { 0.0 },
             max_lift_m: t.max_lift_m,
+            longest_hold_s: t.longest_hold_s,
+            at_goal_end: t.at_goal,
             planner: p.kind.as_str().into(),
             rollouts: p.rollouts,
             eta: [p.eta_min, p.eta_max],
             elite_frac: p.elite_frac,
             timing: timing.into(),
+            steps_per_s: self.cfg.timing.steps_per_s,
+            modeled_workers: self.cfg.timing.modeled_workers,
+            host_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
             config_hash: self.cfg.hash_hex(),
             wall_s,
         }
@@ -257,8 +262,9 @@ impl PlantCore {
         }
     }
 
-    /// One physics step following `plan` (or holding still if `plan` is `None`).
-    /// On a simulation fault the episode restarts and the error is returned.
+    /// One physics step following `plan` (or holding still if `plan` is `None`). On a
+    /// simulation fault the episode ends with [`Outcome::Fault`] and the error is returned;
+    /// the caller decides whether to reset.
     pub fn step(&mut self, plan: Option<&Plan>) -> Result<Option<Outcome>, String> {
         if self.nwrench > 0 || self.data.xfrc_applied().iter().any(|v| *v != 0.0) {
             self.apply_wrenches();
@@ -277,12 +283,8 @@ impl PlantCore {
             }
             Err(e) => {
                 self.faults += 1;
-                let scenario = self.tracker.scenario;
-                let msg = format!("t={:.3}s: {e}; episode reset", self.data.time());
-                if let Err(e2) = self.reset(scenario) {
-                    return Err(format!("{msg}; reset failed: {e2}"));
-                }
-                Err(msg)
+                self.tracker.fault();
+                Err(format!("t={:.3}s: {e}", self.tracker.last_time_s()))
             }
         }
     }

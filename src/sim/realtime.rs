@@ -307,11 +307,14 @@ impl PlantLoop {
             self.report_staleness(seq, age, raw_age);
         }
         match self.core.step(use_plan.then_some(plan)) {
-            Ok(Some(_)) => self.end_episode(seq),
+            Ok(Some(_)) => self.end_episode(seq, self.opts.auto_reset),
             Ok(None) => {}
             Err(e) => {
+                // The episode ends with the `fault` outcome and restarts on its scenario.
                 self.stats.faults.fetch_add(1, Ordering::Relaxed);
-                let _ = self.events.try_send(PlantEvent::Fault(e));
+                let msg = format!("{e}; episode reset");
+                let _ = self.events.try_send(PlantEvent::Fault(msg));
+                self.end_episode(seq, false);
             }
         }
         (seq, age)
@@ -331,13 +334,14 @@ impl PlantLoop {
         let _ = self.events.try_send(PlantEvent::Fault(msg));
     }
 
-    /// Reports the episode's result and starts the next one.
-    fn end_episode(&mut self, seq: u64) {
+    /// Reports the episode's result and starts the next one (the next scenario if
+    /// `advance`, else the same).
+    fn end_episode(&mut self, seq: u64, advance: bool) {
         let replans = seq.saturating_sub(self.seq0);
         let wall_s = self.start.elapsed().as_secs_f64();
         let r = self.core.result(replans, self.opts.timing, wall_s);
         let _ = self.events.try_send(PlantEvent::EpisodeEnd(r));
-        let next = if self.opts.auto_reset {
+        let next = if advance {
             (self.core.tracker.scenario + 1) % self.core.scene.index.nbox()
         } else {
             self.core.tracker.scenario

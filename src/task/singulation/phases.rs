@@ -3,33 +3,66 @@
 //! iterations, never inside a rollout.
 
 use super::terms::Cost;
+use crate::config::ShapingConfig;
 use crate::mujoco::Data;
 use crate::sim;
+use nalgebra::Vector3;
 
-/// Whether the plant state satisfies the phase-2 switch (shaping on, still phase 1): the
-/// box dragged `switch_travel_m` outward, the near pad within `switch_under_m` of its
-/// support point, and the far pad on the box top.
+/// Whether the plant state satisfies the phase-2 switch (shaping and the switch on, still
+/// phase 1): see [`switch_ready`].
 pub fn should_switch(cost: &Cost, data: &Data) -> bool {
     let s = cost.shaping();
-    if !s.enabled || cost.phase >= 2 {
+    if !s.enabled || !s.phase_switch || cost.phase >= 2 {
         return false;
     }
     let idx = cost.index();
-    let pad = sim::pad_pos(data, idx, cost.near);
-    // The far pad on the box top (within the box's footprint, at most 3 cm above it), so
-    // that the carry starts from a clamp.
-    let b = sim::box_pos(data, idx, cost.focus);
-    let far = sim::pad_pos(data, idx, 1 - cost.near);
-    let h = idx.box_size_m / 2.0;
+    let at = SwitchState {
+        travel_m: cost.travel(data),
+        near_pad: sim::pad_pos(data, idx, cost.near),
+        support: cost.support_point(data),
+        far_pad: sim::pad_pos(data, idx, 1 - cost.near),
+        box_pos: sim::box_pos(data, idx, cost.focus),
+        half_m: idx.box_size_m / 2.0,
+    };
+    switch_ready(&at, s)
+}
+
+/// What the phase switch looks at.
+#[derive(Debug, Clone, Copy)]
+pub struct SwitchState {
+    /// Outward travel of the focus box since the start (m).
+    pub travel_m: f64,
+    /// Near pad centre.
+    pub near_pad: Vector3<f64>,
+    /// The near pad's support point under the box.
+    pub support: Vector3<f64>,
+    /// Far pad centre.
+    pub far_pad: Vector3<f64>,
+    /// Focus box centre.
+    pub box_pos: Vector3<f64>,
+    /// Half the box edge (m).
+    pub half_m: f64,
+}
+
+/// The switch rule: the box dragged `switch_travel_m` outward, the near pad within
+/// `switch_under_m` of its support point, and the far pad on the box top (within its
+/// footprint, at most 3 cm above it) so that the carry starts from a clamp.
+pub fn switch_ready(at: &SwitchState, s: &ShapingConfig) -> bool {
+    let (far, b, h) = (at.far_pad, at.box_pos, at.half_m);
     let on_top = (far.x - b.x).abs() <= h && (far.y - b.y).abs() <= h && far.z - (b.z + h) <= 0.03;
-    cost.travel(data) >= s.switch_travel_m
-        && (pad - cost.support_point(data)).norm() <= s.switch_under_m
+    at.travel_m >= s.switch_travel_m
+        && (at.near_pad - at.support).norm() <= s.switch_under_m
         && on_top
 }
 
 /// Hold hysteresis: whether the focus box counts as held at the goal, given whether it did
-/// at the last replan (in within `tolerance_m`, out beyond twice that).
+/// at the last replan (see [`hold_hysteresis`]).
 pub fn holding(cost: &Cost, data: &Data, was: bool, tolerance_m: f64) -> bool {
     let d = (sim::box_pos(data, cost.index(), cost.focus) - cost.goal).norm();
-    d <= tolerance_m || (was && d <= 2.0 * tolerance_m)
+    hold_hysteresis(d, was, tolerance_m)
+}
+
+/// In within `tolerance_m` of the goal, out only beyond twice that.
+pub fn hold_hysteresis(dist_m: f64, was: bool, tolerance_m: f64) -> bool {
+    dist_m <= tolerance_m || (was && dist_m <= 2.0 * tolerance_m)
 }

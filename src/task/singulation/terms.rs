@@ -113,6 +113,16 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
     ]
 }
 
+/// What the contact list says, for [`Cost::terms`].
+struct Contacts {
+    /// Each pad's detector normal on the focus box (the nearest in front of the pad).
+    sensed: [Option<Vector3<f64>>; 2],
+    /// Unintended contacts (arm–box, pad–obstacle, pad–pallet at ½).
+    careless: f64,
+    /// The far pad's normal force on the focus box (N).
+    press_force: f64,
+}
+
 /// Distance from `p` to the surface of an axis-aligned-in-its-frame box (0 inside).
 fn box_distance(
     p: &Vector3<f64>,
@@ -245,7 +255,51 @@ impl Cost {
         v[1] = box_distance(&pads[1], &b, &bq, half);
         v[2] = (b - self.goal).norm();
 
-        // Contacts: detector senses, and unintended touches.
+        let Contacts {
+            sensed,
+            careless,
+            press_force,
+        } = self.contacts(data, &normals);
+        v[3] = match sensed {
+            [Some(l), Some(r)] => 0.5 * (1.0 + l.dot(&r)),
+            _ => 1.0,
+        };
+        v[4] = match sensed {
+            [Some(l), Some(r)] => 0.25 * ((1.0 - normals[0].dot(&l)) + (1.0 - normals[1].dot(&r))),
+            _ => 1.0,
+        };
+        v[5] = 0.5 * (1.0 + normals[0].dot(&normals[1]));
+        v[6] = ((pads[0].y - pads[1].y + 0.02).max(0.0) / 0.1).min(1.0);
+        let mut displaced = 0.0;
+        let mut fallen = 0.0;
+        for k in 0..idx.nbox() {
+            let p = sim::box_pos(data, idx, k);
+            if p.z < self.fall_height_m {
+                fallen += 1.0;
+            }
+            if k != self.focus {
+                displaced += (p - self.rest[k]).norm();
+            }
+        }
+        v[7] = careless + self.cfg.obstacle_scale_per_m * displaced + self.cfg.fall_cost * fallen;
+        v[8] = self.cfg.pallet_scale_per_m * (sim::pallet_pos(data, idx) - self.pallet_rest).norm();
+        if self.cfg.shaping.enabled {
+            let s = &self.cfg.shaping;
+            let travel = (b - self.rest[self.focus]).y * self.out_sign;
+            v[9] = 1.0 - (travel / s.overhang_target_m.max(1e-6)).clamp(0.0, 1.0);
+            let zb = bq * Vector3::z();
+            let d = (pads[self.near] - self.support_point(data)).norm();
+            v[10] = d / 0.2 + 0.5 * (1.0 - normals[self.near].dot(&zb));
+            v[11] = 1.0 - zb.z;
+            v[12] = 1.0 - (press_force / s.press_force_n).clamp(0.0, 1.0);
+        }
+        Terms { values: v }
+    }
+
+    /// One pass over the contact list: what each pad's detector senses of the focus box,
+    /// the unintended touches, and the far pad's normal force on the focus box.
+    fn contacts(&self, data: &Data, normals: &[Vector3<f64>; 2]) -> Contacts {
+        let idx = &*self.index;
         let focus_geom = idx.box_geom[self.focus];
         let mut sensed: [Option<Vector3<f64>>; 2] = [None, None];
         let mut sensed_dist = [f64::INFINITY; 2];
@@ -306,40 +360,11 @@ impl Cost {
                 }
             }
         }
-        v[3] = match sensed {
-            [Some(l), Some(r)] => 0.5 * (1.0 + l.dot(&r)),
-            _ => 1.0,
-        };
-        v[4] = match sensed {
-            [Some(l), Some(r)] => 0.25 * ((1.0 - normals[0].dot(&l)) + (1.0 - normals[1].dot(&r))),
-            _ => 1.0,
-        };
-        v[5] = 0.5 * (1.0 + normals[0].dot(&normals[1]));
-        v[6] = ((pads[0].y - pads[1].y + 0.02).max(0.0) / 0.1).min(1.0);
-        let mut displaced = 0.0;
-        let mut fallen = 0.0;
-        for k in 0..idx.nbox() {
-            let p = sim::box_pos(data, idx, k);
-            if p.z < self.fall_height_m {
-                fallen += 1.0;
-            }
-            if k != self.focus {
-                displaced += (p - self.rest[k]).norm();
-            }
+        Contacts {
+            sensed,
+            careless,
+            press_force,
         }
-        v[7] = careless + self.cfg.obstacle_scale_per_m * displaced + self.cfg.fall_cost * fallen;
-        v[8] = self.cfg.pallet_scale_per_m * (sim::pallet_pos(data, idx) - self.pallet_rest).norm();
-        if self.cfg.shaping.enabled {
-            let s = &self.cfg.shaping;
-            let travel = (b - self.rest[self.focus]).y * self.out_sign;
-            v[9] = 1.0 - (travel / s.overhang_target_m.max(1e-6)).clamp(0.0, 1.0);
-            let zb = bq * Vector3::z();
-            let d = (pads[self.near] - self.support_point(data)).norm();
-            v[10] = d / 0.2 + 0.5 * (1.0 - normals[self.near].dot(&zb));
-            v[11] = 1.0 - zb.z;
-            v[12] = 1.0 - (press_force / s.press_force_n).clamp(0.0, 1.0);
-        }
-        Terms { values: v }
     }
 
     /// Σ wᵢ · termᵢ.

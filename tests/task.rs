@@ -1,0 +1,269 @@
+//! The singulation task's bookkeeping on hand-built states: the episode referee's outcomes
+//! and times, the phase switch and hold hysteresis, the proposals' bounded steps, the
+//! modeled compute time, and a lock-step plant fault.
+
+use nalgebra::Vector3;
+use singulate::config::{Config, TimingMode};
+use singulate::eval::bench;
+use singulate::eval::lockstep::{modeled_compute_s, Agent};
+use singulate::plan::{KNOT_DIM, POSE_DIM};
+use singulate::sim::controller::current_targets;
+use singulate::sim::episode::{EpisodeResult, Outcome};
+use singulate::sim::PlantCore;
+use singulate::task::singulation::phases::{hold_hysteresis, switch_ready, SwitchState};
+use singulate::task::singulation::{proposals, SingulationTask};
+
+/// Plays a hand-built trajectory of box positions through the plant's referee: `at(t)`
+/// gives (box index, position) moves for time t; steps of `dt` from 0 to the episode's end.
+fn referee(at: impl Fn(f64) -> Vec<(usize, [f64; 3])>, dt: f64) -> EpisodeResult {
+    let cfg = Config::default();
+    let mut core = PlantCore::new(&cfg, 0).unwrap();
+    let idx = core.scene.index.clone();
+    let mut t = 0.0;
+    while core.tracker.outcome.is_none() {
+        t += dt;
+        core.data.set_time(t);
+        for (k, p) in at(t) {
+            let a = idx.box_qpos[k];
+            core.data.qpos_mut()[a..a + 3].copy_from_slice(&p);
+        }
+        core.tracker.update(&core.data, &idx);
+    }
+    core.result(0, "modeled", 0.0)
+}
+
+fn goal_and_start() -> ([f64; 3], [f64; 3]) {
+    let cfg = Config::default();
+    let goal = singulate::sim::scene::goal_for(&cfg.scene, 0);
+    let core = PlantCore::new(&cfg, 0).unwrap();
+    let b = singulate::sim::box_pos(&core.data, &core.scene.index, 0);
+    (goal, [b.x, b.y, b.z])
+}
+
+#[test]
+fn referee_success_reach_and_hold_times() {
+    let (goal, start) = goal_and_start();
+    // At the goal from t = 2 s to the end (30 s): AR 2 s, AH 28 s, one unbroken hold.
+    let r = referee(
+        |t| vec![(0, if t >= 2.0 - 1e-9 { goal } else { start })],
+        0.01,
+    );
+    assert_eq!(r.outcome, Outcome::Success);
+    assert!((r.reached_at_s.unwrap() - 2.0).abs() < 0.011, "{r:?}");
+    assert!((r.held_s - 28.0).abs() < 0.03, "{r:?}");
+    assert!((r.longest_hold_s - 28.0).abs() < 0.03, "{r:?}");
+    assert!(r.at_goal_end);
+}
+
+#[test]
+fn a_one_tick_touch_counts_for_s_but_not_for_s_hold5_or_s_end() {
+    let (goal, start) = goal_and_start();
+    let touch = referee(
+        |t| vec![(0, if (t - 3.0).abs() < 0.005 { goal } else { start })],
+        0.01,
+    );
+    assert_eq!(touch.outcome, Outcome::Success);
+    assert!(
+        touch.longest_hold_s < 0.05 && !touch.at_goal_end,
+        "{touch:?}"
+    );
+    // Two holds of 4 s with a break between: 8 s held, but never 5 s without a break.
+    let broken = referee(
+        |t| {
+            let at = (2.0..6.0).contains(&t) || (7.0..11.0).contains(&t);
+            vec![(0, if at { goal } else { start })]
+        },
+        0.01,
+    );
+    assert!((broken.held_s - 8.0).abs() < 0.05, "{broken:?}");
+    assert!((broken.longest_hold_s - 4.0).abs() < 0.05, "{broken:?}");
+    let full = referee(|_| vec![(0, goal)], 0.01);
+    let s = bench::summarize(&[touch, broken, full]);
+    assert!((s.s - 100.0).abs() < 1e-9);
+    assert!((s.s_hold5 - 100.0 / 3.0).abs() < 1e-9, "{s:?}");
+    assert!((s.s_end - 100.0 / 3.0).abs() < 1e-9, "{s:?}");
+    let [lo, hi] = s.s_ci95;
+    assert!(
+        lo > 40.0 && lo < 50.0 && hi == 100.0,
+        "Wilson 3/3: {lo}–{hi}"
+    );
+}
+
+#[test]
+fn referee_falls_and_timeout() {
+    let (goal, start) = goal_and_start();
+    let low = [start[0], start[1], -1.0];
+    // The focus box drops below the fall height at 4 s, after reaching the goal.
+    let r = referee(
+        |t| {
+            vec![(
+                0,
+                if t < 2.0 {
+                    goal
+                } else if t < 4.0 {
+                    start
+                } else {
+                    low
+                },
+            )]
+        },
+        0.01,
+    );
+    assert_eq!(r.outcome, Outcome::FocusFell);
+    assert!(!r.success && r.duration_s < 4.1, "{r:?}");
+    // Another box falls.
+    let cfg = Config::default();
+    let other = singulate::sim::scene::box_rest_pos(&cfg.scene, 2);
+    let r = referee(
+        |t| {
+            vec![(
+                2,
+                if t < 1.0 {
+                    other
+                } else {
+                    [other[0], other[1], -1.0]
+                },
+            )]
+        },
+        0.01,
+    );
+    assert_eq!(r.outcome, Outcome::OtherFell);
+    // Never at the goal: a time-out, AR null.
+    let r = referee(|_| vec![(0, start)], 0.05);
+    assert_eq!(r.outcome, Outcome::Timeout);
+    assert!(r.reached_at_s.is_none() && r.held_s == 0.0);
+    assert!((r.duration_s - 30.0).abs() < 0.06);
+}
+
+#[test]
+fn a_lockstep_plant_fault_ends_the_episode_with_the_fault_outcome() {
+    let cfg = Config::load(None, &["episode.duration_s=3".into()]).unwrap();
+    let mut agent = Agent::new(&cfg, 1).unwrap();
+    agent.reset(1, 1001).unwrap();
+    let mut calls = 0;
+    let r = agent.run_episode(TimingMode::Modeled, |p, data| {
+        calls += 1;
+        if p.episode_s > 1.0 && calls < 1000 {
+            data.qvel_mut()[0] = f64::NAN; // the simulation diverges at the next step
+            calls = 1000;
+        }
+    });
+    assert_eq!(r.outcome, Outcome::Fault, "{r:?}");
+    assert!(!r.success);
+    assert!(
+        r.duration_s > 1.0 && r.duration_s < 1.5,
+        "ended at the fault, not restarted: {r:?}"
+    );
+}
+
+fn sw(travel: f64, near_off: f64, far_above: f64, far_side: f64) -> SwitchState {
+    let b = Vector3::new(0.0, 0.1, 0.9);
+    let support = Vector3::new(0.0, 0.15, 0.8);
+    SwitchState {
+        travel_m: travel,
+        near_pad: support + Vector3::new(0.0, near_off, 0.0),
+        support,
+        far_pad: b + Vector3::new(far_side, 0.0, 0.07 + far_above),
+        box_pos: b,
+        half_m: 0.07,
+    }
+}
+
+#[test]
+fn the_phase_switch_needs_travel_the_near_pad_under_and_the_far_pad_on_top() {
+    let s = Config::default().cost.shaping;
+    let (tr, un) = (s.switch_travel_m, s.switch_under_m);
+    assert!(switch_ready(&sw(tr, 0.0, 0.01, 0.0), &s));
+    assert!(switch_ready(&sw(tr + 0.05, un * 0.99, 0.029, 0.069), &s));
+    // Each condition alone blocks it.
+    assert!(!switch_ready(&sw(tr - 1e-3, 0.0, 0.01, 0.0), &s), "travel");
+    assert!(!switch_ready(&sw(tr, un * 1.01, 0.01, 0.0), &s), "near pad");
+    assert!(
+        !switch_ready(&sw(tr, 0.0, 0.031, 0.0), &s),
+        "far pad too high"
+    );
+    assert!(
+        !switch_ready(&sw(tr, 0.0, 0.01, 0.071), &s),
+        "far pad off the top"
+    );
+}
+
+#[test]
+fn the_hold_hysteresis_enters_at_the_tolerance_and_leaves_at_twice_it() {
+    let tol = 0.05;
+    assert!(hold_hysteresis(0.05, false, tol));
+    assert!(!hold_hysteresis(0.06, false, tol), "not yet held");
+    assert!(hold_hysteresis(0.06, true, tol), "still held");
+    assert!(hold_hysteresis(0.10, true, tol));
+    assert!(
+        !hold_hysteresis(0.101, true, tol),
+        "released beyond 2 × tolerance"
+    );
+}
+
+/// Every proposal moves each pad by at most the bounded step from where it is: 5 cm and
+/// 0.3 rad for the targets, 10 cm for the carry move.
+#[test]
+fn proposals_are_bounded_steps_from_the_current_pads() {
+    let cfg = Config::default();
+    for scenario in 0..4 {
+        let core = PlantCore::new(&cfg, scenario).unwrap();
+        let idx = core.scene.index.clone();
+        let goal = core.tracker.goal;
+        let mut task = SingulationTask::new(&cfg, idx.clone(), scenario, goal);
+        let current = current_targets(&core.data, &idx);
+        for phase in [1, 2] {
+            task.cost.set_phase(phase);
+            let mut out = Vec::new();
+            proposals::proposals(&task.cost, &core.data, &mut out);
+            assert_eq!(out.len(), if phase == 1 { 2 } else { 3 });
+            for (i, t) in out.iter().enumerate() {
+                let max_step = if phase == 2 && i == 2 { 0.1 } else { 0.05 };
+                for a in 0..2 {
+                    let at = a * POSE_DIM;
+                    let d = (Vector3::from_column_slice(&t[at..at + 3])
+                        - Vector3::from_column_slice(&current[at..at + 3]))
+                    .norm();
+                    assert!(
+                        d <= max_step + 1e-9,
+                        "s{scenario} p{phase} #{i} arm {a}: {d}"
+                    );
+                    let r = |v: &[f64; KNOT_DIM]| {
+                        singulate::plan::pose::PadTarget::from_slice(&v[at..at + 6]).rotation(a)
+                    };
+                    let turn = nalgebra::UnitQuaternion::from_rotation_matrix(
+                        &(r(t) * r(&current).inverse()),
+                    )
+                    .angle();
+                    assert!(
+                        turn <= 0.3 + 1e-6,
+                        "s{scenario} p{phase} #{i} arm {a}: {turn} rad"
+                    );
+                }
+            }
+        }
+        // Without shaping there are none.
+        let mut off = cfg.clone();
+        off.cost.shaping.enabled = false;
+        let t = SingulationTask::new(&off, idx, scenario, goal);
+        let mut out = Vec::new();
+        proposals::proposals(&t.cost, &core.data, &mut out);
+        assert!(out.is_empty());
+    }
+}
+
+#[test]
+fn modeled_compute_time_follows_the_reference_machine_not_the_host() {
+    let mut cfg = Config::default();
+    let h = cfg.planner.horizon_steps() as f64;
+    let expect = 39.0 * h / (cfg.timing.steps_per_s * 2.0) + cfg.timing.overhead_s;
+    assert!((modeled_compute_s(&cfg, 39) - expect).abs() < 1e-15);
+    for w in [0, 1, 4, 64] {
+        cfg.planner.workers = w;
+        assert_eq!(modeled_compute_s(&cfg, 39), expect, "planner.workers = {w}");
+    }
+    cfg.timing.modeled_workers = 4;
+    let four = 39.0 * h / (cfg.timing.steps_per_s * 4.0) + cfg.timing.overhead_s;
+    assert!((modeled_compute_s(&cfg, 39) - four).abs() < 1e-15);
+    assert!(modeled_compute_s(&cfg, 78) > modeled_compute_s(&cfg, 39));
+}
