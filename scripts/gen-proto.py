@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""Generates src/proto.rs (prost derive structs + serde) from proto/singulate.proto.
+"""Generates src/service/proto.rs (prost derive structs + serde) from proto/singulate.proto.
 
 No protoc needed. Supports the subset the .proto uses: scalar, repeated, optional and
-message fields. Usage: python3 scripts/gen-proto.py > src/proto.rs && cargo fmt
+message fields. Usage: python3 scripts/gen-proto.py > src/service/proto.rs && cargo fmt
 """
 import re, sys, pathlib
 src = (pathlib.Path(__file__).parent.parent / "proto" / "singulate.proto").read_text()
@@ -11,7 +11,7 @@ rt = {'uint32': 'u32', 'uint64': 'u64', 'double': 'f64', 'string': 'String', 'bo
 out = ['//! Wire messages of `proto/singulate.proto` (package `singulate.v1`) as prost types with',
        '//! serde for the JSON encoding. Generated from the .proto by `scripts/gen-proto.py`',
        '//! (prost derive attributes, field for field); regenerate after editing the .proto:',
-       '//! `python3 scripts/gen-proto.py > src/proto.rs && cargo fmt`.',
+       '//! `python3 scripts/gen-proto.py > src/service/proto.rs && cargo fmt`.',
        '#![allow(missing_docs)]', '', 'use serde::{Deserialize, Serialize};', '',
        '/// Schema version carried in every header.', 'pub const SCHEMA_VERSION: u32 = 1;', '']
 for name, body in msgs:

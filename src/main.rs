@@ -75,7 +75,7 @@ enum Cmd {
         /// Write PNG frames and a contact-sheet strip to this directory.
         #[arg(long)]
         render: Option<PathBuf>,
-        /// Print the plant state's cost terms, pad and box positions every 0.5 s (stderr, JSON lines).
+        /// Print the plant state's cost terms, pad and box positions every 0.1 s (stderr, JSON lines).
         #[arg(long)]
         trace: bool,
     },
@@ -385,7 +385,7 @@ fn episode(
         singulate::eval::render::episode_with_frames(cfg, scenario, seed, t, dir)?
     } else {
         let scene = singulate::sim::scene::Scene::build(&cfg.scene, cfg.scene.timestep_s)?;
-        let cost = singulate::task::singulation::Cost::for_scenario(
+        let mut cost = singulate::task::singulation::Cost::for_scenario(
             cfg,
             scene.index.clone(),
             scenario,
@@ -395,6 +395,9 @@ fn episode(
         singulate::eval::lockstep::run_episode(cfg, scenario, seed, t, |p, data| {
             if trace && p.episode_s >= next_trace {
                 next_trace += 0.1;
+                if cost.phase != p.phase {
+                    cost.set_phase(p.phase); // the terms of the phase the planner is in
+                }
                 let terms = cost.terms(data);
                 let idx = &scene.index;
                 let v3 = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];

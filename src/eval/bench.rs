@@ -63,7 +63,7 @@ pub struct Sweep {
 
 /// One unit of work.
 #[derive(Debug, Clone)]
-pub struct Task {
+pub struct Job {
     /// Index into `configs`.
     pub config: usize,
     /// Scenario.
@@ -75,12 +75,12 @@ pub struct Task {
 impl Sweep {
     /// Every episode of the sweep in a fixed order; the seed depends only on the base
     /// seed, the scenario and the episode number (paired across configurations).
-    pub fn tasks(&self) -> Vec<Task> {
+    pub fn tasks(&self) -> Vec<Job> {
         let mut t = Vec::new();
         for (ci, _) in self.configs.iter().enumerate() {
             for &s in &self.scenarios {
                 for e in 0..self.episodes {
-                    t.push(Task {
+                    t.push(Job {
                         config: ci,
                         scenario: s,
                         seed: self.seed + 1000 * s as u64 + e as u64,
@@ -92,7 +92,7 @@ impl Sweep {
     }
 
     /// Shard `i` of `n` (0-based): every n-th task starting at i.
-    pub fn shard(&self, i: usize, n: usize) -> Vec<Task> {
+    pub fn shard(&self, i: usize, n: usize) -> Vec<Job> {
         self.tasks()
             .into_iter()
             .enumerate()
@@ -298,7 +298,7 @@ pub fn markdown(rows: &[Summary]) -> String {
 pub fn run_tasks(
     base: &Config,
     sweep: &Sweep,
-    tasks: &[Task],
+    tasks: &[Job],
     jobs: usize,
     sink: impl Fn(&EpisodeResult) + Send + Sync,
 ) -> anyhow::Result<Vec<EpisodeResult>> {

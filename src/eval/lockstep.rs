@@ -1,4 +1,4 @@
-//! The agent: plant + planner in the contract's timing modes. `measured` and `modeled`
+//! Lock-step episodes: plant + planner in the contract's timing modes. `measured` and `modeled`
 //! emulate asynchrony in lock-step: each replan starts from the plant's state at t, the
 //! plant then advances by the replan's compute time (measured, or modeled
 //! deterministically) on the previous plan, and only then switches to the new one.

@@ -83,6 +83,13 @@ pub struct PerfReport {
     pub horizon_steps: usize,
     /// Planner iterations per second at the configured N and horizon.
     pub replans_per_s: f64,
+    /// `timing.steps_per_s` that models this host: the pool's planning steps/s per worker
+    /// (`--set timing.steps_per_s=… --set timing.modeled_workers=…` to model it on purpose).
+    pub calibrated_steps_per_s: f64,
+    /// `timing.modeled_workers` that models this host (its rollout lanes).
+    pub calibrated_modeled_workers: usize,
+    /// Cores of this host.
+    pub host_cores: usize,
 }
 
 /// The task every figure is measured on: scenario 0 with its default goal.
@@ -529,9 +536,7 @@ fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfRep
     all.rate(slice, None);
     let mut same = SameStates::new(&plan_scene, cfg, &start, &all)?;
     let mut scratch = Data::new(&plan_scene.model)?;
-    let mut cols: [Vec<f64>; 9] = Default::default();
-    let mut same_cols: [Vec<f64>; 9] = Default::default();
-    let mut plan_cols: [Vec<f64>; 5] = Default::default();
+    let mut cols = Columns::default();
     let mut planning_load = StepLoad::default();
     for _ in 0..rounds.max(1) {
         let sb = same.rec.replay(&mut scratch, &start, slice);
@@ -553,45 +558,38 @@ fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfRep
         let pp = did.replay_parallel(&plan_scene, &start, workers, 0.0)?;
         planning_load = did.load;
         let w = workers as f64;
-        for (c, v) in plan_cols
-            .iter_mut()
-            .zip([pb, pp, wa / (pb * w), wa / pp, pp / (pb * w)])
-        {
-            c.push(v);
-        }
-        for (c, v) in cols.iter_mut().zip([
-            b,
-            bp,
-            par,
-            w1,
-            wa,
-            it,
-            wa / (b * w),
-            par / (b * w),
-            wa / par,
-        ]) {
-            c.push(v);
-        }
-        for (c, v) in same_cols.iter_mut().zip([
-            sb,
-            sr,
-            sp,
-            sr / sb,
-            sp / (sb * w),
-            sa,
-            sa / sp,
-            sa / (sb * w),
-            busy,
-        ]) {
-            c.push(v);
-        }
+        cols.push(
+            [
+                b,
+                bp,
+                par,
+                w1,
+                wa,
+                it,
+                wa / (b * w),
+                par / (b * w),
+                wa / par,
+            ],
+            [
+                sb,
+                sr,
+                sp,
+                sr / sb,
+                sp / (sb * w),
+                sa,
+                sa / sp,
+                sa / (sb * w),
+                busy,
+            ],
+            [pb, pp, wa / (pb * w), wa / pp, pp / (pb * w)],
+        );
     }
     let br = breakdown(&plan_scene, cfg, &start, slice)?;
-    let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.map(|mut c| median(&mut c));
+    let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.general.map(|mut c| median(&mut c));
     let [same_bare, same_roll, same_par, same_ratio, same_scal, same_pool, same_pool_par, same_pool_eff, busy] =
-        same_cols.map(|mut c| median(&mut c));
+        cols.same.map(|mut c| median(&mut c));
     let [plan_bare, plan_par, plan_eff, plan_vs_par, plan_scal] =
-        plan_cols.map(|mut c| median(&mut c));
+        cols.planning.map(|mut c| median(&mut c));
     Ok(PerfReport {
         bare_steps_per_s: b,
         bare_steps_per_s_plant_dt: bp,
@@ -622,7 +620,32 @@ fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfRep
         rollouts: cfg.planner.rollouts,
         horizon_steps: cfg.planner.horizon_steps(),
         replans_per_s: it,
+        calibrated_steps_per_s: wa / workers as f64,
+        calibrated_modeled_workers: workers,
+        host_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
     })
+}
+
+/// Every round's figures, for medians over the rounds.
+#[derive(Default)]
+struct Columns {
+    general: [Vec<f64>; 9],
+    same: [Vec<f64>; 9],
+    planning: [Vec<f64>; 5],
+}
+
+impl Columns {
+    fn push(&mut self, general: [f64; 9], same: [f64; 9], planning: [f64; 5]) {
+        for (c, v) in self.general.iter_mut().zip(general) {
+            c.push(v);
+        }
+        for (c, v) in self.same.iter_mut().zip(same) {
+            c.push(v);
+        }
+        for (c, v) in self.planning.iter_mut().zip(planning) {
+            c.push(v);
+        }
+    }
 }
 
 #[cfg(test)]

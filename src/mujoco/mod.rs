@@ -1,4 +1,5 @@
-//! Safe wrappers over Debian's MuJoCo 2.2.2 C library: the only module with `unsafe`.
+//! Safe wrappers over Debian's MuJoCo 2.2.2 C library: with `crate::os`, the only code with
+//! `unsafe`.
 //!
 //! * [`Model`] owns an `mjModel*`; it is immutable after load and shared read-only across
 //!   threads (`Send + Sync`), usually as `Arc<Model>`.

@@ -1,7 +1,7 @@
 //! Wire messages of `proto/singulate.proto` (package `singulate.v1`) as prost types with
 //! serde for the JSON encoding. Generated from the .proto by `scripts/gen-proto.py`
 //! (prost derive attributes, field for field); regenerate after editing the .proto:
-//! `python3 scripts/gen-proto.py > src/proto.rs && cargo fmt`.
+//! `python3 scripts/gen-proto.py > src/service/proto.rs && cargo fmt`.
 #![allow(missing_docs)]
 
 use serde::{Deserialize, Serialize};
