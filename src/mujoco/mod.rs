@@ -25,7 +25,7 @@ pub mod render;
 use std::cell::RefCell;
 use std::ffi::{CStr, CString};
 use std::os::raw::{c_char, c_int};
-use std::sync::{Arc, Mutex, Once};
+use std::sync::{Arc, Once};
 
 use bindings as ffi;
 
@@ -58,7 +58,6 @@ pub type MjResult<T> = Result<T, MjError>;
 thread_local! {
     static LAST_ERROR: RefCell<Option<String>> = const { RefCell::new(None) };
 }
-static LAST_WARNING: Mutex<Option<String>> = Mutex::new(None);
 static INIT: Once = Once::new();
 
 /// Copies a C message into an owned string (never panics: called from inside C).
@@ -82,10 +81,10 @@ unsafe extern "C" fn on_error(msg: *const c_char) {
 }
 
 unsafe extern "C" fn on_warning(msg: *const c_char) {
+    // Instead of MuJoCo's default (printing, and MUJOCO_LOG.TXT in the working directory):
+    // visible at -v. Per-step warnings of a rollout are also read from `d->warning`.
     let s = unsafe { c_message(msg) };
-    if let Ok(mut w) = LAST_WARNING.try_lock() {
-        *w = Some(s);
-    }
+    tracing::debug!("MuJoCo warning: {s}");
 }
 
 /// Installs the process-wide error and warning handlers (idempotent).
@@ -98,11 +97,6 @@ pub fn init() {
 
 fn take_error() -> Option<String> {
     LAST_ERROR.with(|e| e.borrow_mut().take())
-}
-
-/// The most recent MuJoCo warning text (process-wide), if any, cleared on read.
-pub fn take_warning_text() -> Option<String> {
-    LAST_WARNING.lock().ok().and_then(|mut w| w.take())
 }
 
 /// MuJoCo's version string, e.g. `"2.2.2"`.
@@ -322,11 +316,6 @@ impl Model {
     /// `m->nconmax` (contact buffer size).
     pub fn nconmax(&self) -> usize {
         unsafe { (*self.ptr).nconmax as usize }
-    }
-
-    #[allow(dead_code)]
-    pub(crate) fn raw(&self) -> *const ffi::mjModel {
-        self.ptr
     }
 }
 
