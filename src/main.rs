@@ -100,6 +100,10 @@ planning work in ~3 (step_load_planning_states). Run it on a quiet machine."
         /// Seconds per measurement.
         #[arg(long, default_value_t = 2.0)]
         seconds: f64,
+        /// Write one planning iteration's rollouts (scene.xml, rollouts.json) to DIR for
+        /// `python3 scripts/peer_rollout.py DIR`, which replays them with mujoco.rollout.
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
     },
     /// Writes the MJCF generated from [scene] (with --set overrides).
     Scene {
@@ -349,7 +353,18 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             episode(&cfg, scenario, t, render, trace).map_err(Failure::Runtime)
         }
         Cmd::Bench(b) => bench_cmd(&cfg, b, &cli.common.set, cli.common.seed),
-        Cmd::Perf { seconds } => {
+        Cmd::Perf {
+            seconds,
+            export: Some(dir),
+        } => {
+            let r = singulate::eval::perf::export(&cfg, seconds, &dir)?;
+            println!(
+                "{}",
+                serde_json::to_string(&r).map_err(|e| Failure::Runtime(e.into()))?
+            );
+            Ok(())
+        }
+        Cmd::Perf { seconds, .. } => {
             let r = singulate::eval::perf::measure(&cfg, seconds)
                 .map_err(|e| Failure::Runtime(anyhow!(e)))?;
             println!(

@@ -648,6 +648,63 @@ impl Columns {
     }
 }
 
+/// What `singulate perf --export DIR` wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExportReport {
+    /// Our replans per second at the configured N and horizon (the pool, every worker).
+    pub ours_replans_per_s: f64,
+    /// Rollouts in the exported iteration.
+    pub rollouts: usize,
+    /// Steps per rollout.
+    pub horizon_steps: usize,
+    /// Rollout lanes of our pool.
+    pub workers: usize,
+    /// The directory written.
+    pub dir: String,
+}
+
+/// Writes one planning iteration's rollouts for a peer to replay: `scene.xml` (the
+/// planning model) and `rollouts.json` (the start state and every rollout's per-step
+/// controls, which the controller computed, shape `[rollouts][steps][nu]`). Also measures
+/// our replan rate on the same start for about `seconds`.
+pub fn export(cfg: &Config, seconds: f64, dir: &std::path::Path) -> anyhow::Result<ExportReport> {
+    let core = PlantCore::new(cfg, 0)?;
+    let start = start_snapshot(&core);
+    let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
+    let workers = cfg.planner.effective_workers();
+    let mut all = PoolProbe::new(&plan_scene, cfg, &start, workers)?;
+    all.rate(seconds.min(1.0), None); // warm up: the work of a planner in its stride
+    let (_, ours) = all.rate(seconds, None);
+    let mut worked = Vec::new();
+    all.rate(0.0, Some(&mut worked));
+    let n = all.planner.rollouts();
+    let last = &worked[worked.len() - n..];
+    let rec = Recorded::from_plans(&plan_scene, cfg, &start, last)?;
+    std::fs::create_dir_all(dir)?;
+    let xml = crate::sim::scene::mjcf(&cfg.scene, cfg.planner.dt_s);
+    std::fs::write(dir.join("scene.xml"), xml)?;
+    let out = serde_json::json!({
+        "rollouts": n,
+        "steps": rec.steps,
+        "nu": rec.nu,
+        "time": start.time_s,
+        "qpos": start.qpos,
+        "qvel": start.qvel,
+        "act": start.act,
+        "ctrl": rec.ctrls,
+        "ours_replans_per_s": ours,
+        "workers": workers,
+    });
+    std::fs::write(dir.join("rollouts.json"), serde_json::to_vec(&out)?)?;
+    Ok(ExportReport {
+        ours_replans_per_s: ours,
+        rollouts: n,
+        horizon_steps: rec.steps,
+        workers,
+        dir: dir.display().to_string(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
