@@ -261,7 +261,9 @@ fn load_config(c: &Common) -> Result<Config, ConfigError> {
     Ok(cfg)
 }
 
-fn init_tracing(c: &Common) {
+/// Logs to stderr at the -v/-q level. Zenoh's own logs: warnings for the daemon; for the
+/// client nothing below errors unless -v, so that it prints only its answer.
+fn init_tracing(c: &Common, client: bool) {
     use tracing_subscriber::EnvFilter;
     let level = if c.quiet {
         "error"
@@ -272,8 +274,14 @@ fn init_tracing(c: &Common) {
             _ => "trace",
         }
     };
-    let filter = EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| EnvFilter::new(format!("{level},zenoh=warn")));
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        let zenoh = match (client, c.verbose) {
+            (true, 0) => "off",
+            (false, 0) => "warn",
+            _ => level,
+        };
+        EnvFilter::new(format!("{level},zenoh={zenoh}"))
+    });
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
@@ -293,7 +301,7 @@ impl From<anyhow::Error> for Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_tracing(&cli.common);
+    init_tracing(&cli.common, matches!(cli.cmd, Cmd::Client { .. }));
     let cfg = match load_config(&cli.common) {
         Ok(c) => c,
         Err(e) => {

@@ -29,6 +29,7 @@ impl Conn {
         }
     }
 
+    /// Runs `f`; a failure names the endpoint it tried, on one line.
     fn block<T>(
         &self,
         f: impl std::future::Future<Output = anyhow::Result<T>>,
@@ -38,6 +39,7 @@ impl Conn {
             .enable_all()
             .build()?
             .block_on(f)
+            .map_err(|e| anyhow!("{e} (endpoint {})", self.connect.join(", ")))
     }
 
     async fn open(&self) -> anyhow::Result<zenoh::Session> {
@@ -163,7 +165,7 @@ pub fn reset(c: &Conn, scenario: Option<u32>) -> anyhow::Result<()> {
     })
 }
 
-async fn query<T: prost::Message + Default + serde::de::DeserializeOwned>(
+async fn query<T: prost::Message + Default + serde::de::DeserializeOwned + proto::Fields>(
     s: &zenoh::Session,
     key: &str,
     payload: Option<Vec<u8>>,

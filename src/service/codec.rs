@@ -15,11 +15,12 @@ pub const MAX_TORQUE_NM: f64 = 100.0;
 /// Longest wrench (s).
 pub const MAX_WRENCH_S: f64 = 10.0;
 
-/// Decodes `bytes` as `T`, as JSON if `json`, else protobuf.
-pub fn decode<T: prost::Message + Default + serde::de::DeserializeOwned>(
-    bytes: &[u8],
-    json: bool,
-) -> Result<T, String> {
+/// Decodes `bytes` as `T`, as JSON if `json`, else protobuf. Strict both ways: a field the
+/// message does not have is refused, naming it and the fields the message has.
+pub fn decode<T>(bytes: &[u8], json: bool) -> Result<T, String>
+where
+    T: prost::Message + Default + serde::de::DeserializeOwned + proto::Fields,
+{
     if bytes.len() > MAX_PAYLOAD {
         return Err(format!(
             "payload of {} bytes exceeds the {MAX_PAYLOAD}-byte limit",
@@ -27,10 +28,58 @@ pub fn decode<T: prost::Message + Default + serde::de::DeserializeOwned>(
         ));
     }
     if json {
+        // serde names the unknown field and lists the expected ones.
         serde_json::from_slice(bytes).map_err(|e| format!("invalid JSON: {e}"))
     } else {
-        T::decode(bytes).map_err(|e| format!("invalid protobuf: {e}"))
+        let m = T::decode(bytes).map_err(|e| format!("invalid protobuf: {e}"))?;
+        match unknown_tags(bytes, T::FIELDS) {
+            Some(tag) => Err(format!(
+                "invalid protobuf: unknown field number {tag}; the message has {}",
+                field_list(T::FIELDS)
+            )),
+            None => Ok(m),
+        }
     }
+}
+
+fn field_list(fields: &[(u32, &str)]) -> String {
+    let v: Vec<String> = fields.iter().map(|(t, n)| format!("{n} = {t}")).collect();
+    v.join(", ")
+}
+
+/// The first top-level field number in the protobuf `bytes` that is not in `fields`
+/// (the payload already decoded, so its framing is valid).
+fn unknown_tags(bytes: &[u8], fields: &[(u32, &str)]) -> Option<u64> {
+    fn varint(b: &[u8], at: &mut usize) -> Option<u64> {
+        let mut v = 0u64;
+        for shift in (0..64).step_by(7) {
+            let byte = *b.get(*at)?;
+            *at += 1;
+            v |= ((byte & 0x7f) as u64) << shift;
+            if byte & 0x80 == 0 {
+                return Some(v);
+            }
+        }
+        None
+    }
+    let mut at = 0;
+    while at < bytes.len() {
+        let key = varint(bytes, &mut at)?;
+        let tag = key >> 3;
+        if !fields.iter().any(|(t, _)| *t as u64 == tag) {
+            return Some(tag);
+        }
+        match key & 7 {
+            0 => {
+                varint(bytes, &mut at)?;
+            }
+            1 => at += 8,
+            2 => at += varint(bytes, &mut at)? as usize,
+            5 => at += 4,
+            _ => return Some(tag),
+        }
+    }
+    None
 }
 
 /// Encodes `m` as JSON or protobuf.

@@ -363,26 +363,33 @@ impl Daemon {
         self.enqueue(&key, cmd).await;
     }
 
+    /// Replies are JSON when the query says so by its encoding; without one, as the daemon's
+    /// `zenoh.encoding` says (the same rule for every queryable).
+    fn reply_json(&self, q: &Query) -> bool {
+        match q.encoding() {
+            Some(e) if *e == Encoding::APPLICATION_JSON => true,
+            Some(e) if *e == Encoding::APPLICATION_PROTOBUF => false,
+            _ => self.out.json,
+        }
+    }
+
     async fn on_params(&mut self, q: &Query) {
-        let json = q
+        let json_in = q
             .encoding()
             .is_some_and(|e| *e == Encoding::APPLICATION_JSON);
         let req = match q.payload() {
-            Some(p) => codec::decode::<proto::ParamsRequest>(&p.to_bytes(), json),
+            Some(p) => codec::decode::<proto::ParamsRequest>(&p.to_bytes(), json_in),
             None => Ok(proto::ParamsRequest::default()),
         };
         let reply = self.params.answer(req, &self.queue);
         if !reply.ok {
             self.out.n_errors += 1;
         }
-        reply_to(q, &reply, json).await;
+        reply_to(q, &reply, self.reply_json(q)).await;
     }
 
     async fn on_status(&mut self, q: &Query) {
-        let json = q
-            .encoding()
-            .is_some_and(|e| *e == Encoding::APPLICATION_JSON)
-            || self.out.json;
+        let json = self.reply_json(q);
         let live = &self.params.live;
         let m = proto::Status {
             version: env!("CARGO_PKG_VERSION").into(),

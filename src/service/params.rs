@@ -51,6 +51,12 @@ impl Params {
     ) -> ParamsReply {
         match req {
             Err(e) => refuse(e),
+            Ok(req) if !req.key.is_empty() && !req.set.is_empty() => refuse(format!(
+                "a params request gets `key` or assigns `set`, not both (key `{}`, {} \
+                 assignments)",
+                req.key,
+                req.set.len()
+            )),
             Ok(req) if req.set.is_empty() => self.get(&req.key),
             Ok(req) => match self.validate(&req.set) {
                 Err(e) => refuse(e),
@@ -85,6 +91,11 @@ impl Params {
                 return Err(format!("`{a}`: expected KEY=VALUE"));
             };
             let k = k.trim();
+            if self.live.get(k).is_none() {
+                return Err(format!(
+                    "unknown key `{k}`: no such configuration key (config/default.toml lists them)"
+                ));
+            }
             codec::live_settable(k)?;
             next = next.with(k, parse_value(v)).map_err(|e| e.to_string())?;
         }

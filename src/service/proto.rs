@@ -9,8 +9,15 @@ use serde::{Deserialize, Serialize};
 /// Schema version carried in every header.
 pub const SCHEMA_VERSION: u32 = 1;
 
+/// The fields a message has (tag and name), for strict decoding: a payload with any
+/// other field is refused, naming it.
+pub trait Fields {
+    /// (tag, name) of every field.
+    const FIELDS: &'static [(u32, &'static str)];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Header {
     #[prost(uint32, tag = "1")]
     pub schema_version: u32,
@@ -22,8 +29,17 @@ pub struct Header {
     pub sim_time_s: f64,
 }
 
+impl Fields for Header {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "schema_version"),
+        (2, "seq"),
+        (3, "stamp_unix_ns"),
+        (4, "sim_time_s"),
+    ];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Pose {
     #[prost(double, repeated, tag = "1")]
     pub pos: Vec<f64>,
@@ -31,8 +47,12 @@ pub struct Pose {
     pub quat: Vec<f64>,
 }
 
+impl Fields for Pose {
+    const FIELDS: &'static [(u32, &'static str)] = &[(1, "pos"), (2, "quat")];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct State {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -68,8 +88,29 @@ pub struct State {
     pub wall_time_s: f64,
 }
 
+impl Fields for State {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "tick"),
+        (3, "q"),
+        (4, "qd"),
+        (5, "pads"),
+        (6, "boxes"),
+        (7, "pallet"),
+        (8, "scenario"),
+        (9, "episode_s"),
+        (10, "outcome"),
+        (11, "plan_seq"),
+        (12, "plan_age_s"),
+        (13, "last_cmd_id"),
+        (14, "last_cmd_applied_unix_ns"),
+        (15, "goal"),
+        (16, "wall_time_s"),
+    ];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Plan {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -91,8 +132,22 @@ pub struct Plan {
     pub rollouts: u32,
 }
 
+impl Fields for Plan {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "seq"),
+        (3, "start_time_s"),
+        (4, "knot_times"),
+        (5, "knot_values"),
+        (6, "interpolation"),
+        (7, "best_cost"),
+        (8, "compute_s"),
+        (9, "rollouts"),
+    ];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Metrics {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -116,8 +171,23 @@ pub struct Metrics {
     pub faults: u64,
 }
 
+impl Fields for Metrics {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "replan_hz"),
+        (3, "planner_latency_p50_s"),
+        (4, "planner_latency_p99_s"),
+        (5, "tick_lateness_p50_s"),
+        (6, "tick_lateness_p99_s"),
+        (7, "tick_lateness_max_s"),
+        (8, "missed_ticks"),
+        (9, "rollouts_per_s"),
+        (10, "faults"),
+    ];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Episode {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -131,8 +201,18 @@ pub struct Episode {
     pub scenario: u32,
 }
 
+impl Fields for Episode {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "json"),
+        (3, "success"),
+        (4, "outcome"),
+        (5, "scenario"),
+    ];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Goal {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -142,8 +222,12 @@ pub struct Goal {
     pub pos: Vec<f64>,
 }
 
+impl Fields for Goal {
+    const FIELDS: &'static [(u32, &'static str)] = &[(1, "header"), (2, "id"), (3, "pos")];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Perturb {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -167,8 +251,23 @@ pub struct Perturb {
     pub angvel: Vec<f64>,
 }
 
+impl Fields for Perturb {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "id"),
+        (3, "body"),
+        (4, "force"),
+        (5, "torque"),
+        (6, "duration_s"),
+        (7, "pos"),
+        (8, "quat"),
+        (9, "linvel"),
+        (10, "angvel"),
+    ];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Reset {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -180,8 +279,13 @@ pub struct Reset {
     pub seed: Option<u64>,
 }
 
+impl Fields for Reset {
+    const FIELDS: &'static [(u32, &'static str)] =
+        &[(1, "header"), (2, "id"), (3, "scenario"), (4, "seed")];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ParamsRequest {
     #[prost(string, tag = "1")]
     pub key: String,
@@ -189,8 +293,12 @@ pub struct ParamsRequest {
     pub set: Vec<String>,
 }
 
+impl Fields for ParamsRequest {
+    const FIELDS: &'static [(u32, &'static str)] = &[(1, "key"), (2, "set")];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ParamsReply {
     #[prost(bool, tag = "1")]
     pub ok: bool,
@@ -200,8 +308,12 @@ pub struct ParamsReply {
     pub values_toml: String,
 }
 
+impl Fields for ParamsReply {
+    const FIELDS: &'static [(u32, &'static str)] = &[(1, "ok"), (2, "reason"), (3, "values_toml")];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Status {
     #[prost(string, tag = "1")]
     pub version: String,
@@ -225,8 +337,23 @@ pub struct Status {
     pub rollouts: u32,
 }
 
+impl Fields for Status {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "version"),
+        (2, "uptime_s"),
+        (3, "timing"),
+        (4, "planner"),
+        (5, "scenario"),
+        (6, "episodes"),
+        (7, "replans"),
+        (8, "commands"),
+        (9, "errors"),
+        (10, "rollouts"),
+    ];
+}
+
 #[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Error {
     #[prost(message, optional, tag = "1")]
     pub header: Option<Header>,
@@ -236,4 +363,9 @@ pub struct Error {
     pub reason: String,
     #[prost(uint64, tag = "4")]
     pub cmd_id: u64,
+}
+
+impl Fields for Error {
+    const FIELDS: &'static [(u32, &'static str)] =
+        &[(1, "header"), (2, "key"), (3, "reason"), (4, "cmd_id")];
 }
