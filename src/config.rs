@@ -328,6 +328,7 @@ pub struct FaultConfig {
 #[allow(missing_docs)]
 pub struct ZenohConfig {
     pub config: String,
+    pub client_config: String,
     pub prefix: String,
     pub encoding: String,
     pub state_rate_hz: f64,

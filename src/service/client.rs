@@ -13,19 +13,23 @@ pub struct Conn {
     keys: Keys,
     connect: Vec<String>,
     listen: Vec<String>,
+    /// `zenoh.client_config`: a Zenoh config file to start from ("" = a loopback peer).
+    file: String,
 }
 
 impl Conn {
     /// From the config prefix and endpoints (default: connect to the loopback daemon).
     pub fn new(cfg: &Config, listen: &[String], connect: &[String]) -> Conn {
+        let file = cfg.zenoh.client_config.clone();
         Conn {
             keys: Keys::new(&cfg.zenoh.prefix),
-            connect: if connect.is_empty() {
+            connect: if connect.is_empty() && file.is_empty() {
                 vec!["tcp/127.0.0.1:7447".into()]
             } else {
                 connect.to_vec()
             },
             listen: listen.to_vec(),
+            file,
         }
     }
 
@@ -39,22 +43,39 @@ impl Conn {
             .enable_all()
             .build()?
             .block_on(f)
-            .map_err(|e| anyhow!("{e} (endpoint {})", self.connect.join(", ")))
+            .map_err(|e| anyhow!("{e} (endpoint {})", self.endpoints()))
+    }
+
+    /// The endpoints tried, for messages.
+    fn endpoints(&self) -> String {
+        if self.connect.is_empty() {
+            format!("from {}", self.file)
+        } else {
+            self.connect.join(", ")
+        }
     }
 
     async fn open(&self) -> anyhow::Result<zenoh::Session> {
-        let mut z = zenoh::Config::default();
         let e = |e: zenoh::Error| anyhow!("zenoh config: {e}");
-        z.insert_json5("mode", "\"peer\"").map_err(e)?;
-        z.insert_json5("scouting/multicast/enabled", "false")
-            .map_err(e)?;
-        z.insert_json5("connect/endpoints", &serde_json::to_string(&self.connect)?)
-            .map_err(e)?;
-        z.insert_json5("listen/endpoints", &serde_json::to_string(&self.listen)?)
-            .map_err(e)?;
+        let mut z = if self.file.is_empty() {
+            let mut z = zenoh::Config::default();
+            z.insert_json5("mode", "\"peer\"").map_err(e)?;
+            z.insert_json5("scouting/multicast/enabled", "false")
+                .map_err(e)?;
+            z.insert_json5("listen/endpoints", &serde_json::to_string(&self.listen)?)
+                .map_err(e)?;
+            z
+        } else {
+            zenoh::Config::from_file(&self.file)
+                .map_err(|e| anyhow!("zenoh.client_config {}: {e}", self.file))?
+        };
+        if !self.connect.is_empty() {
+            z.insert_json5("connect/endpoints", &serde_json::to_string(&self.connect)?)
+                .map_err(e)?;
+        }
         let s = zenoh::open(z)
             .await
-            .map_err(|e| anyhow!("cannot open a Zenoh session to {:?}: {e}", self.connect))?;
+            .map_err(|e| anyhow!("cannot open a Zenoh session: {e}"))?;
         Ok(s)
     }
 }

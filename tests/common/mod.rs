@@ -22,8 +22,13 @@ pub struct Daemon {
 
 impl Daemon {
     pub fn start(port: u16, extra: &[&str]) -> Daemon {
+        Daemon::start_on(port, &format!("tcp/127.0.0.1:{port}"), extra)
+    }
+
+    /// A daemon listening on `endpoint` (e.g. `tls/localhost:PORT`), prefix by `port`.
+    pub fn start_on(port: u16, endpoint: &str, extra: &[&str]) -> Daemon {
         let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let endpoint = endpoint.to_string();
         let prefix = format!("singulate/test{port}");
         let mut args = vec![
             "run".to_string(),

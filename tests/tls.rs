@@ -1,0 +1,142 @@
+//! Zenoh's TLS transport with mutual TLS on loopback, certificates made at test time by
+//! `scripts/make-test-ca.sh`: a client with a valid certificate works; one without a
+//! certificate, or with one from another CA, is refused; the ACL applies per certificate
+//! identity (a `viewer` cannot send commands, an `operator` can).
+
+mod common;
+
+use common::{rt, wait_state, Daemon};
+use prost::Message;
+use singulate::service::proto;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+fn certs() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("singulate-tls-{}", std::process::id()));
+    let out = std::process::Command::new("scripts/make-test-ca.sh")
+        .arg(&dir)
+        .output()
+        .expect("scripts/make-test-ca.sh (needs openssl)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir
+}
+
+/// The daemon's Zenoh config: TLS listener with mTLS, the viewer read-only.
+fn daemon_config(dir: &Path, port: u16) -> PathBuf {
+    let c = |f: &str| dir.join(f).display().to_string();
+    let text = std::fs::read_to_string("config/zenoh-tls.json5")
+        .unwrap()
+        .replace("certs/", &format!("{}/", dir.display()))
+        .replace("tls/localhost:7447", &format!("tls/localhost:{port}"));
+    assert!(text.contains(&c("ca.pem")));
+    let p = dir.join("daemon.json5");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A client-mode session over TLS trusting `ca`, presenting `who` (None: no certificate).
+async fn open(dir: &Path, port: u16, ca: &str, who: Option<&str>) -> zenoh::Result<zenoh::Session> {
+    let mut c = zenoh::Config::default();
+    let q = |p: PathBuf| format!("\"{}\"", p.display());
+    c.insert_json5("mode", "\"client\"").unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"tls/localhost:{port}\"]"))
+        .unwrap();
+    c.insert_json5("transport/link/tls/root_ca_certificate", &q(dir.join(ca)))
+        .unwrap();
+    if let Some(w) = who {
+        let key = q(dir.join(format!("{w}.key")));
+        let cert = q(dir.join(format!("{w}.pem")));
+        c.insert_json5("transport/link/tls/enable_mtls", "true")
+            .unwrap();
+        c.insert_json5("transport/link/tls/connect_private_key", &key)
+            .unwrap();
+        c.insert_json5("transport/link/tls/connect_certificate", &cert)
+            .unwrap();
+    }
+    zenoh::open(c).await
+}
+
+/// Whether `s` gets a `status` reply within 3 s.
+async fn answered(s: &zenoh::Session, d: &Daemon) -> bool {
+    let r = s
+        .get(d.key("status"))
+        .timeout(Duration::from_secs(3))
+        .await
+        .unwrap();
+    r.recv_async().await.is_ok_and(|r| r.result().is_ok())
+}
+
+#[test]
+fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
+    let dir = certs();
+    let port = 17491;
+    let cfg = daemon_config(&dir, port);
+    let endpoint = format!("tls/localhost:{port}");
+    let set = format!("zenoh.config=\"{}\"", cfg.display());
+    let d = Daemon::start_on(port, &endpoint, &["--set", &set]);
+    rt().block_on(async {
+        // The operator connects (retrying while the daemon starts) and is answered.
+        let t0 = Instant::now();
+        let operator = loop {
+            if let Ok(s) = open(&dir, port, "ca.pem", Some("operator")).await {
+                if answered(&s, &d).await {
+                    break s;
+                }
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "operator never answered"
+            );
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        };
+        // No client certificate, or a certificate from another CA: refused.
+        assert!(
+            open(&dir, port, "ca.pem", None).await.is_err(),
+            "no certificate accepted"
+        );
+        assert!(
+            open(&dir, port, "rogue-ca.pem", Some("rogue"))
+                .await
+                .is_err(),
+            "a client of another CA accepted"
+        );
+        // The ACL per identity: the viewer reads but cannot move the goal.
+        let viewer = open(&dir, port, "ca.pem", Some("viewer")).await.unwrap();
+        let vstates = viewer.declare_subscriber(d.key("state")).await.unwrap();
+        let ostates = operator.declare_subscriber(d.key("state")).await.unwrap();
+        wait_state(&vstates, Duration::from_secs(10), |_| true).await;
+        let goal = |id, pos: Vec<f64>| {
+            proto::Goal {
+                header: None,
+                id,
+                pos,
+            }
+            .encode_to_vec()
+        };
+        viewer
+            .put(d.key("cmd/goal"), goal(91, vec![0.0, 0.3, 1.0]))
+            .await
+            .unwrap();
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(1) {
+            let st = common::next_state(&vstates, Instant::now() + Duration::from_secs(2)).await;
+            assert_ne!(st.last_cmd_id, 91, "the viewer moved the goal");
+        }
+        operator
+            .put(d.key("cmd/goal"), goal(92, vec![0.0, 0.25, 0.95]))
+            .await
+            .unwrap();
+        let st = wait_state(&ostates, Duration::from_secs(5), |st| st.last_cmd_id == 92).await;
+        assert_eq!(st.goal, vec![0.0, 0.25, 0.95]);
+        viewer.close().await.unwrap();
+        operator.close().await.unwrap();
+    });
+    drop(d);
+    let _ = std::fs::remove_dir_all(&dir);
+}
