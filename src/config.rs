@@ -133,6 +133,7 @@ pub struct PlannerConfig {
     pub couple_carry: bool,
     pub hold_sigma_scale: f64,
     pub proposals: bool,
+    pub proposal_share: f64,
     pub eta_min: f64,
     pub eta_max: f64,
     pub lambda_init: f64,
@@ -644,6 +645,15 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
     range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
     range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
+    range("planner.proposal_share", p.proposal_share, 0.0, 1.0)?;
+    if p.proposal_share > 0.0 && p.alternate_arms {
+        return Err(bad(
+            "planner.proposal_share",
+            p.proposal_share,
+            "needs planner.alternate_arms = false (the importance weights need a \
+             full-support sampling density)",
+        ));
+    }
     range("planner.workers", p.workers as f64, 0.0, 256.0)?;
     range("planner.nice", p.nice as f64, 0.0, 19.0)?;
     Ok(())

@@ -509,3 +509,121 @@ fn diverged_rollouts_score_a_large_finite_cost() {
     assert_eq!(n, 4);
     assert!(costs.iter().all(|c| *c == singulate::mpc::DIVERGED_COST));
 }
+
+#[test]
+fn biased_mppi_weights_multiply_the_softmax_by_the_importance_ratios() {
+    use singulate::mpc::biased_mppi_weights;
+    let costs = [2.0, 1.0, 3.0];
+    let ratios = [1.0f64, 0.5, 2.0];
+    let log_r: Vec<f64> = ratios.iter().map(|r| r.ln()).collect();
+    let mut w = [0.0; 3];
+    let lambda = 0.7;
+    let eta = biased_mppi_weights(&costs, &log_r, lambda, &mut w);
+    let raw: Vec<f64> = costs.iter().map(|c| (-(c - 1.0) / lambda).exp()).collect();
+    let z: f64 = raw.iter().zip(&ratios).map(|(e, r)| e * r).sum();
+    for i in 0..3 {
+        assert!(
+            (w[i] - raw[i] * ratios[i] / z).abs() < 1e-12,
+            "w{i} {}",
+            w[i]
+        );
+    }
+    // η stays the temperature rule's measure: the cost terms alone.
+    assert!((eta - raw.iter().sum::<f64>()).abs() < 1e-12);
+    // Equal ratios change nothing.
+    let mut plain = [0.0; 3];
+    mppi_weights(&costs, lambda, &mut plain);
+    biased_mppi_weights(&costs, &[0.3; 3], lambda, &mut w);
+    for i in 0..3 {
+        assert!((w[i] - plain[i]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn the_noise_density_is_the_mixture_of_the_narrow_and_wide_gaussians() {
+    use singulate::mpc::noise::log_density;
+    let mut cfg = small_cfg(PlannerKind::Mppi);
+    cfg.planner.p_explore = 0.0;
+    cfg.planner.sigma_x_scale = 1.0;
+    let s1 = cfg.planner.sigma1;
+    let sigma1 = vec![s1; KNOT_DIM];
+    let shape = SamplingShape::default();
+    let mut d = vec![0.0; KNOT_DIM];
+    let l0 = log_density(&cfg.planner, &sigma1, shape, &d).unwrap();
+    d[1] = 2.0 * s1;
+    let l1 = log_density(&cfg.planner, &sigma1, shape, &d).unwrap();
+    assert!(
+        (l1 - l0 + 2.0).abs() < 1e-12,
+        "two narrow stds: -½·2² = -2, got {}",
+        l1 - l0
+    );
+    // Halving the scale of every std: the density at 0 rises by ln 2 per coordinate.
+    let half = SamplingShape {
+        sigma_scale: 0.5,
+        ..shape
+    };
+    d[1] = 0.0;
+    let lh = log_density(&cfg.planner, &sigma1, half, &d).unwrap();
+    assert!((lh - l0 - KNOT_DIM as f64 * 2f64.ln()).abs() < 1e-9);
+    // Coupled pads: a common move of both pads by c costs what a left draw of c costs.
+    let k = 0.35;
+    let coupled = SamplingShape {
+        coupled_pads: Some(k),
+        ..shape
+    };
+    let mut common = vec![0.0; KNOT_DIM];
+    common[2] = 0.01;
+    common[POSE_DIM + 2] = 0.01;
+    let mut left_only = vec![0.0; KNOT_DIM];
+    left_only[2] = 0.01;
+    let a = log_density(&cfg.planner, &sigma1, coupled, &common).unwrap();
+    let b = log_density(&cfg.planner, &sigma1, shape, &left_only).unwrap();
+    assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    // With the wide Gaussian in the mixture a far draw is far more likely than narrow alone.
+    cfg.planner.p_explore = 0.2;
+    d[0] = 10.0 * s1;
+    let mixed = log_density(&cfg.planner, &sigma1, shape, &d).unwrap();
+    cfg.planner.p_explore = 0.0;
+    let narrow = log_density(&cfg.planner, &sigma1, shape, &d).unwrap();
+    assert!(mixed > narrow + 10.0);
+}
+
+/// Sampled proposals: a proposal at the nominal changes nothing (ratio 1); a far one gives
+/// its samples ratios below 1 and the nominal's samples 1/(1 − s), s = m/(N − 1).
+#[test]
+fn sampled_proposals_carry_the_importance_ratio_of_the_mixture() {
+    let mut cfg = small_cfg(PlannerKind::Mppi);
+    cfg.planner.alternate_arms = false;
+    cfg.planner.proposal_share = 0.5;
+    let mut s = setup(&cfg, 1);
+    let at_nominal: [f64; KNOT_DIM] = s.planner.plan().knot(0).try_into().unwrap();
+    s.planner.set_proposals(&[at_nominal]);
+    s.planner.optimize();
+    let (r, m) = s.planner.log_ratios();
+    assert_eq!(
+        m,
+        ((cfg.planner.rollouts - 1) as f64 * 0.5).round() as usize
+    );
+    assert!(r.iter().all(|x| x.abs() < 1e-9), "{r:?}");
+    let mut far = at_nominal;
+    far[POSE_DIM + 2] -= 0.2; // the right pad 20 cm lower: 4σ2 away
+    let mut s = setup(&cfg, 1);
+    s.planner.set_proposals(&[far]);
+    s.planner.optimize();
+    let (r, m) = s.planner.log_ratios();
+    let share = m as f64 / (cfg.planner.rollouts - 1) as f64;
+    for (i, x) in r.iter().enumerate().skip(1) {
+        if i <= m {
+            assert!(*x < -1.0, "proposal sample {i}: log ratio {x}");
+        } else {
+            let expect = -(1.0 - share).ln();
+            // q ≥ (1 − s) p, so the ratio is at most 1/(1 − s); the far proposal adds
+            // almost nothing to q here.
+            let ok = *x <= expect + 1e-12 && *x > expect - 0.01;
+            assert!(ok, "nominal sample {i}: log ratio {x} vs {expect}");
+        }
+    }
+    // With alternate arms the density is degenerate: refused at load, naming the key.
+    let e = Config::load(None, &["planner.proposal_share=0.5".into()]).unwrap_err();
+    assert!(e.to_string().contains("planner.proposal_share"), "{e}");
+}

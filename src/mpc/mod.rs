@@ -9,8 +9,8 @@ pub mod pool;
 pub mod rng;
 
 pub use planner::{
-    adapt_temperature, mppi_weights, Bounds, IterationReport, Planner, SamplingPlanner,
-    MAX_PROPOSALS,
+    adapt_temperature, biased_mppi_weights, mppi_weights, Bounds, IterationReport, Planner,
+    SamplingPlanner, MAX_PROPOSALS,
 };
 pub use pool::{rollout, RolloutPool, DIVERGED_COST};
 

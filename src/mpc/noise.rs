@@ -73,3 +73,53 @@ fn couple(noise: &mut [f64], k: f64) {
         }
     }
 }
+
+/// Log-density (up to a constant shared by every candidate) of the noise that turns a
+/// centre into `u`, with `delta = u − centre` of shape `[knots * KNOT_DIM]`: the two-Gaussian
+/// mixture (narrow σ1 with probability 1 − p_explore, wide σ2), scaled and coupled as
+/// `shape` says. `None` when a std is zero (no density).
+pub fn log_density(
+    cfg: &PlannerConfig,
+    sigma1: &[f64],
+    shape: SamplingShape,
+    delta: &[f64],
+) -> Option<f64> {
+    let mut narrow = 0.0;
+    let mut wide = 0.0;
+    let k = shape.coupled_pads;
+    for (kn, d) in delta.chunks_exact(KNOT_DIM).enumerate() {
+        for j in 0..KNOT_DIM {
+            // Back to the independent draw: the coupling is linear (left = c + k d, right
+            // = c − k d); its Jacobian is the same for every centre and cancels in ratios.
+            let z = match (k, j % POSE_DIM < 3, j / POSE_DIM) {
+                (Some(_), true, 0) => 0.5 * (d[j] + d[j + POSE_DIM]),
+                (Some(k), true, _) => 0.5 * (d[j - POSE_DIM] - d[j]) / k,
+                _ => d[j],
+            };
+            let s1 = sigma1[kn * KNOT_DIM + j] * shape.sigma_scale;
+            let s2 = coord_sigma(cfg, j, true) * shape.sigma_scale;
+            if s1 <= 0.0 || s2 <= 0.0 {
+                return None;
+            }
+            narrow += -0.5 * (z / s1).powi(2) - s1.ln();
+            wide += -0.5 * (z / s2).powi(2) - s2.ln();
+        }
+    }
+    let (pn, pw) = (1.0 - cfg.p_explore, cfg.p_explore);
+    let terms = [(pn, narrow), (pw, wide)];
+    Some(log_sum_exp(
+        terms
+            .iter()
+            .filter(|(p, _)| *p > 0.0)
+            .map(|(p, l)| p.ln() + l),
+    ))
+}
+
+/// log Σ exp(xᵢ), stable.
+pub fn log_sum_exp(xs: impl Iterator<Item = f64> + Clone) -> f64 {
+    let m = xs.clone().fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return m;
+    }
+    m + xs.map(|x| (x - m).exp()).sum::<f64>().ln()
+}

@@ -98,6 +98,10 @@ pub struct SamplingPlanner {
     pub lambda: f64,
     iteration: u64,
     proposals: Vec<[f64; KNOT_DIM]>,
+    /// Candidates 1..=this were sampled around the proposals (0: none, or injected).
+    proposal_samples: usize,
+    log_ratio: Vec<f64>,
+    delta: Vec<f64>,
     shape: SamplingShape,
     cost: Option<Arc<dyn RolloutCost>>,
     controller: Option<ControllerConfig>,
@@ -129,6 +133,9 @@ impl SamplingPlanner {
             lambda: cfg.lambda_init,
             iteration: 0,
             proposals: Vec::with_capacity(MAX_PROPOSALS),
+            proposal_samples: 0,
+            log_ratio: vec![0.0; n],
+            delta: vec![0.0; dim],
             shape: SamplingShape::default(),
             cost: None,
             controller: None,
@@ -151,6 +158,7 @@ impl SamplingPlanner {
         self.wide.resize(n, false);
         self.costs.resize(n, 0.0);
         self.weights.resize(n, 0.0);
+        self.log_ratio.resize(n, 0.0);
         self.order = (0..n).collect();
         let kind_changed = cfg.kind != self.cfg.kind;
         self.cfg = cfg.clone();
@@ -208,16 +216,37 @@ impl SamplingPlanner {
         &self.sigma1
     }
 
+    /// Biased-MPPI's log importance ratios of the last iteration (0 without sampled
+    /// proposals), and how many candidates were drawn around proposals.
+    pub fn log_ratios(&self) -> (&[f64], usize) {
+        (&self.log_ratio, self.proposal_samples)
+    }
+
     /// Which candidates of the last iteration used the wide Gaussian.
     pub fn wide_mask(&self) -> &[bool] {
         &self.wide
     }
 
+    /// How many candidates are sampled around the proposals (`planner.proposal_share` of
+    /// the noisy ones; 0 when proposals are injected noise-free or there are none).
+    fn proposal_sample_count(&self) -> usize {
+        let n = self.costs.len();
+        if self.cfg.proposal_share <= 0.0 || self.proposals.is_empty() {
+            return 0;
+        }
+        let m = (self.cfg.proposal_share * (n - 1) as f64).round() as usize;
+        m.min(n - 1)
+    }
+
     /// Rolls out the nominal, the proposals and the noisy candidates from the state.
+    /// Injected proposals (share 0) are noise-free candidates 1..=k; sampled ones are
+    /// centres that candidates 1..=m add their noise to, in turn.
     fn evaluate_candidates(&mut self) -> usize {
         let n = self.costs.len();
         let knots = self.nominal.knots();
         let dim = knots * KNOT_DIM;
+        self.proposal_samples = self.proposal_sample_count();
+        let m = self.proposal_samples;
         let (noise, bounds, base, props) =
             (&self.noise, self.bounds, &self.shifted, &self.proposals);
         self.pool.evaluate(
@@ -226,7 +255,11 @@ impl SamplingPlanner {
             |cands| {
                 for (i, c) in cands.iter_mut().enumerate() {
                     c.assign(base);
-                    if i >= 1 && i <= props.len() {
+                    if m > 0 && i >= 1 && i <= m {
+                        for k in 1..knots {
+                            c.knot_mut(k).copy_from_slice(&props[(i - 1) % props.len()]);
+                        }
+                    } else if m == 0 && i >= 1 && i <= props.len() {
                         for k in 1..knots {
                             let kv = c.knot_mut(k);
                             kv.copy_from_slice(&props[i - 1]);
@@ -258,7 +291,16 @@ impl SamplingPlanner {
                 self.weights[best] = 1.0;
             }
             PlannerKind::Mppi | PlannerKind::MppiFixed => {
-                let eta = mppi_weights(&self.costs, self.lambda, &mut self.weights);
+                let eta = if self.proposal_samples > 0 && self.importance_ratios() {
+                    biased_mppi_weights(
+                        &self.costs,
+                        &self.log_ratio,
+                        self.lambda,
+                        &mut self.weights,
+                    )
+                } else {
+                    mppi_weights(&self.costs, self.lambda, &mut self.weights)
+                };
                 report.eta = eta;
                 if self.cfg.kind == PlannerKind::Mppi {
                     self.lambda = adapt_temperature(&self.cfg, self.lambda, eta);
@@ -274,6 +316,53 @@ impl SamplingPlanner {
                 }
             }
         }
+    }
+
+    /// Biased-MPPI's correction: log p(uᵢ) − log q(uᵢ) of every candidate, p the noise
+    /// around the nominal and q the sampler's mixture, (1 − s) p + s/k Σⱼ pⱼ around the
+    /// nominal and the k proposals (s = m/(N − 1)). False if a density is undefined.
+    fn importance_ratios(&mut self) -> bool {
+        let (n, m, k) = (
+            self.costs.len(),
+            self.proposal_samples,
+            self.proposals.len(),
+        );
+        let s = m as f64 / (n - 1) as f64;
+        let knots = self.shifted.knots();
+        self.log_ratio[0] = 0.0; // the nominal itself, drawn with certainty
+        for i in 1..n {
+            let centre = if i <= m { Some((i - 1) % k) } else { None };
+            let mut logs = [0.0; MAX_PROPOSALS + 1];
+            for (c, slot) in logs.iter_mut().enumerate().take(k + 1) {
+                // Candidate i's draw relative to centre c (0: the nominal, j + 1: proposal j).
+                for kn in 0..knots {
+                    for j in 0..KNOT_DIM {
+                        let at = kn * KNOT_DIM + j;
+                        let own = match centre {
+                            Some(p) if kn >= 1 => self.proposals[p][j],
+                            _ => self.shifted.values[at],
+                        };
+                        let other = if c == 0 || kn == 0 {
+                            self.shifted.values[at]
+                        } else {
+                            self.proposals[c - 1][j]
+                        };
+                        let dim = knots * KNOT_DIM;
+                        self.delta[at] = own + self.noise[i * dim + at] - other;
+                    }
+                }
+                match super::noise::log_density(&self.cfg, &self.sigma1, self.shape, &self.delta) {
+                    Some(l) => *slot = l,
+                    None => return false,
+                }
+            }
+            let log_p = logs[0];
+            let mix = std::iter::once((1.0 - s).ln() + log_p)
+                .chain((1..=k).map(|c| (s / k as f64).ln() + logs[c]));
+            let log_q = super::noise::log_sum_exp(mix.filter(|x| !x.is_nan()));
+            self.log_ratio[i] = log_p - log_q;
+        }
+        true
     }
 
     /// New nominal = Σ wᵢ Uᵢ over the candidates (base + noise, clamped).
@@ -323,6 +412,34 @@ pub fn mppi_weights(costs: &[f64], lambda: f64, weights: &mut [f64]) -> f64 {
     }
     for w in weights.iter_mut() {
         *w /= eta;
+    }
+    eta
+}
+
+/// Biased-MPPI weights `wᵢ ∝ exp(−(Sᵢ − S_min)/λ + log rᵢ)` with the importance ratios
+/// `rᵢ = p(uᵢ)/q(uᵢ)` of samples drawn from a mixture q instead of the nominal's p;
+/// normalized. Returns η of the cost terms alone (the temperature rule's measure).
+pub fn biased_mppi_weights(
+    costs: &[f64],
+    log_ratio: &[f64],
+    lambda: f64,
+    weights: &mut [f64],
+) -> f64 {
+    let smin = costs.iter().cloned().fold(f64::INFINITY, f64::min);
+    let mut eta = 0.0;
+    let top = costs
+        .iter()
+        .zip(log_ratio)
+        .map(|(c, r)| -(c - smin) / lambda + r)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut sum = 0.0;
+    for ((w, c), r) in weights.iter_mut().zip(costs).zip(log_ratio) {
+        eta += (-(c - smin) / lambda).exp();
+        *w = (-(c - smin) / lambda + r - top).exp();
+        sum += *w;
+    }
+    for w in weights.iter_mut() {
+        *w /= sum;
     }
     eta
 }
@@ -378,6 +495,7 @@ impl Planner for SamplingPlanner {
             diverged,
             steps: (n * self.pool.horizon_steps) as u64,
         };
+        self.log_ratio.fill(0.0);
         self.weigh(best, &mut report);
         self.average_into_nominal();
         if self.cfg.kind == PlannerKind::Cem {
