@@ -4,7 +4,7 @@
 //! Usage: cargo run --release --example ik_search -- X Y Z Q1..Q7 [NZ]   (NZ = 1 up, -1 down)
 #![allow(clippy::needless_range_loop)]
 use nalgebra::Vector3;
-use singulate::mpc::rng;
+use singulate::rng;
 use singulate::sim::{self, scene};
 use singulate::{config, mujoco};
 fn main() {

@@ -251,6 +251,45 @@ pub struct PlantConfig {
     pub max_plan_age_s: f64,
     /// SCHED_FIFO priority (1–99) of the realtime plant thread; 0 = the normal scheduler.
     pub rt_priority: i32,
+    /// The plant's model where it differs from the planner's.
+    pub model: PlantModelConfig,
+}
+
+/// `[plant.model]`: overrides of the plant's model only (0 = as `[scene]`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PlantModelConfig {
+    pub box_mass_kg: f64,
+    pub box_friction: f64,
+    pub box_size_m: f64,
+    pub pad_friction: f64,
+}
+
+/// `[mismatch]`: per-episode scales of the plant's model, `[lo, hi]` each.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct MismatchConfig {
+    pub mass_scale: [f64; 2],
+    pub friction_scale: [f64; 2],
+}
+
+/// `[estimate]`: the planner's view of the plant state.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct EstimateConfig {
+    pub pose_noise_m: f64,
+    pub pose_noise_rad: f64,
+    pub delay_s: f64,
+}
+
+impl EstimateConfig {
+    /// Whether the planner sees the exact state.
+    pub fn exact(&self) -> bool {
+        self.pose_noise_m == 0.0 && self.pose_noise_rad == 0.0 && self.delay_s == 0.0
+    }
 }
 
 /// Timing modes of the agent.
@@ -349,6 +388,8 @@ pub struct Config {
     pub episode: EpisodeConfig,
     pub zenoh: ZenohConfig,
     pub fault: FaultConfig,
+    pub mismatch: MismatchConfig,
+    pub estimate: EstimateConfig,
 }
 
 impl Default for Config {
@@ -737,12 +778,47 @@ fn validate_controller(k: &ControllerConfig) -> ConfigResult<()> {
     Ok(())
 }
 
+/// `[plant.model]`, `[mismatch]` and `[estimate]`.
+fn validate_plant_model(c: &Config) -> ConfigResult<()> {
+    let m = &c.plant.model;
+    for (k, v, lo, hi) in [
+        ("box_mass_kg", m.box_mass_kg, 0.01, 20.0),
+        ("box_friction", m.box_friction, 0.01, 3.0),
+        ("box_size_m", m.box_size_m, 0.02, 0.5),
+        ("pad_friction", m.pad_friction, 0.01, 3.0),
+    ] {
+        if v != 0.0 {
+            let key = format!("plant.model.{k}");
+            range(&key, v, lo, hi).map_err(|_| {
+                bad(
+                    &key,
+                    v,
+                    &format!("must be 0 (as [scene]) or in [{lo}, {hi}]"),
+                )
+            })?;
+        }
+    }
+    for (k, [lo, hi]) in [
+        ("mass_scale", c.mismatch.mass_scale),
+        ("friction_scale", c.mismatch.friction_scale),
+    ] {
+        let key = format!("mismatch.{k}");
+        range(&key, lo, 0.1, 10.0)?;
+        range(&key, hi, lo, 10.0)?;
+    }
+    let e = &c.estimate;
+    range("estimate.pose_noise_m", e.pose_noise_m, 0.0, 0.1)?;
+    range("estimate.pose_noise_rad", e.pose_noise_rad, 0.0, 1.0)?;
+    range("estimate.delay_s", e.delay_s, 0.0, 1.0)
+}
+
 /// `[plant]`, `[timing]`, `[episode]`, `[zenoh]` and `[fault]`.
 fn validate_runtime(c: &Config) -> ConfigResult<()> {
     range("plant.rate_hz", c.plant.rate_hz, 1.0, 5000.0)?;
     range("plant.spin_s", c.plant.spin_s, 0.0, 0.01)?;
     range("plant.rt_priority", c.plant.rt_priority as f64, 0.0, 99.0)?;
     range("plant.max_plan_age_s", c.plant.max_plan_age_s, 0.001, 1e6)?;
+    validate_plant_model(c)?;
     range("timing.steps_per_s", c.timing.steps_per_s, 1.0, 1e9)?;
     range("timing.overhead_s", c.timing.overhead_s, 0.0, 10.0)?;
     range(

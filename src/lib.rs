@@ -4,7 +4,7 @@
 //! One folder per layer, each using only the layers listed before it:
 //! - [`mujoco`] (the FFI and its safe wrappers) and [`os`] (thread scheduling): the only
 //!   `unsafe` code;
-//! - [`plan`]: pad poses and spline plans; [`config`]: the TOML configuration;
+//! - [`plan`]: pad poses and spline plans; [`rng`]: the seeded generator; [`config`]: the TOML configuration;
 //! - [`sim`]: the scene, the filter and impedance controller, the episode's referee, the
 //!   500 Hz plant;
 //! - [`task`]: the task trait and the singulation task (cost terms, phases, proposals);
@@ -25,6 +25,7 @@ pub mod mpc;
 pub mod mujoco;
 pub mod os;
 pub mod plan;
+pub mod rng;
 pub mod service;
 pub mod sim;
 pub mod task;

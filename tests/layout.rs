@@ -10,6 +10,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("mujoco", 0),
     ("os", 0),
     ("plan", 0),
+    ("rng", 0),
     ("config", 1),
     ("sim", 2),
     ("task", 3),

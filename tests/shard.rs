@@ -77,6 +77,9 @@ fn summary_percentages_add_up() {
         steps_per_s: 9000.0,
         modeled_workers: 2,
         host_cores: 2,
+        mismatch: [1.0, 1.0],
+        plant_model: [0.0; 4],
+        estimate: [0.0; 3],
         config_hash: String::new(),
         wall_s: 0.0,
     };

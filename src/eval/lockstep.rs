@@ -12,6 +12,7 @@ use crate::mujoco::{Data, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::current_targets;
 use crate::sim::episode::EpisodeResult;
+use crate::sim::estimate::Estimator;
 use crate::sim::scene::Scene;
 use crate::sim::{PlantCore, Snapshot};
 use crate::task::singulation::SingulationTask;
@@ -59,6 +60,10 @@ pub struct Agent {
     pub driver: TaskDriver<SingulationTask>,
     /// Replans in this episode.
     pub replans: u64,
+    /// The planner's view of the plant (`[estimate]`); `None`: the exact state.
+    estimator: Option<Estimator>,
+    /// The estimated state with its kinematics, for the task's transition.
+    scratch: Data,
 }
 
 impl Agent {
@@ -82,7 +87,11 @@ impl Agent {
         let planner = SamplingPlanner::new(&cfg.planner, pool, bounds, &start);
         let mut snap = Snapshot::default();
         snap.fill(&core, 0);
+        let estimator = Estimator::new(cfg, &plan_scene.index);
+        let scratch = Data::new(&plan_scene.model)?;
         Ok(Agent {
+            estimator,
+            scratch,
             core,
             planner,
             plan_scene,
@@ -112,15 +121,27 @@ impl Agent {
         self.active = hold_plan(&self.core.cfg, &self.core);
         self.planner.reset(&self.active);
         self.replans = 0;
+        self.estimator = Estimator::new(&self.core.cfg, &self.plan_scene.index);
         Ok(())
     }
 
     /// One replan from the plant's state; the plant then runs the replan's compute time on
     /// the previous plan and switches to the new one. True when the episode ended.
     fn replan(&mut self, mode: TimingMode) -> (IterationReport, bool) {
-        self.driver.prepare(&mut self.planner, &self.core.data);
         self.snap.fill(&self.core, 0);
-        self.planner.set_state(&self.snap);
+        match &mut self.estimator {
+            None => {
+                self.driver.prepare(&mut self.planner, &self.core.data);
+                self.planner.set_state(&self.snap);
+            }
+            Some(e) => {
+                let seen = e.observe(&self.snap);
+                seen.write_to(&mut self.scratch);
+                self.scratch.kinematics();
+                self.driver.prepare(&mut self.planner, &self.scratch);
+                self.planner.set_state(seen);
+            }
+        }
         let t0 = Instant::now();
         let report = self.planner.optimize();
         let compute_s = match mode {

@@ -6,7 +6,6 @@
 pub mod noise;
 pub mod planner;
 pub mod pool;
-pub mod rng;
 
 pub use planner::{
     adapt_temperature, biased_mppi_weights, mppi_weights, Bounds, IterationReport, Planner,

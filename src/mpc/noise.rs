@@ -2,9 +2,9 @@
 //! probability `p_explore`, wide σ2) per knot coordinate, shaped by what the task asks for
 //! (a scale, or the two pads' positions drawn as a common and a differential move).
 
-use super::rng::Rng;
 use crate::config::PlannerConfig;
 use crate::plan::{KNOT_DIM, POSE_DIM};
+use crate::rng::Rng;
 use crate::task::SamplingShape;
 
 /// The configured std of knot coordinate `j` (0..12): position or rotation, narrow or wide.

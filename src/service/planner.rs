@@ -96,12 +96,17 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
         cur: cfg,
         links,
     };
+    // The planner's view of the plant (`[estimate]`), fixed at start.
+    let mut estimator = crate::sim::estimate::Estimator::new(&lp.cur, &scene.index);
     while !lp.links.stop.load(Ordering::Relaxed) {
         let changed = lp.take_params();
         let Some(snap) = lp.links.link.latest(Duration::from_millis(100)) else {
             continue;
         };
-        let go_on = lp.iterate(&snap, changed);
+        let go_on = match &mut estimator {
+            None => lp.iterate(&snap, changed),
+            Some(e) => lp.iterate(e.observe(&snap), changed),
+        };
         lp.links.link.recycle(snap);
         if !go_on {
             break;

@@ -150,6 +150,10 @@ impl EpisodeTracker {
     }
 }
 
+fn unit_scales() -> [f64; 2] {
+    [1.0, 1.0]
+}
+
 /// One episode's result, as written to JSON lines and published on `<prefix>/episode`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct EpisodeResult {
@@ -199,6 +203,15 @@ pub struct EpisodeResult {
     /// `modeled` timing).
     #[serde(default)]
     pub host_cores: usize,
+    /// The plant's `[mismatch]` draw: (mass scale, friction scale).
+    #[serde(default = "unit_scales")]
+    pub mismatch: [f64; 2],
+    /// `[plant.model]`: box mass, box friction, box size, pad friction (0 = as `[scene]`).
+    #[serde(default)]
+    pub plant_model: [f64; 4],
+    /// `[estimate]`: pose noise (m, rad) and delay (s) of the planner's view.
+    #[serde(default)]
+    pub estimate: [f64; 3],
     /// Hash of the full configuration.
     pub config_hash: String,
     /// Wall-clock seconds the episode took to compute.

@@ -5,6 +5,7 @@
 
 pub mod controller;
 pub mod episode;
+pub mod estimate;
 pub mod plant;
 pub mod realtime;
 pub mod scene;

@@ -8,7 +8,7 @@ use super::controller::{current_targets, Pipeline, TrackingError};
 use super::episode::{EpisodeTracker, Outcome};
 use super::scene::{self, Scene};
 use super::state;
-use crate::config::{Config, ControllerConfig};
+use crate::config::{Config, ControllerConfig, SceneConfig};
 use crate::mujoco::{Data, MjError, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
 use std::time::Instant;
@@ -79,7 +79,7 @@ pub enum PlantEvent {
         latency_s: f64,
     },
     /// An episode ended.
-    EpisodeEnd(super::episode::EpisodeResult),
+    EpisodeEnd(Box<super::episode::EpisodeResult>),
 }
 
 /// The plant's state for one scenario: physics data, controller pipeline, episode.
@@ -104,12 +104,48 @@ pub struct PlantCore {
     pub faults: u64,
     /// Last tracking errors.
     pub tracking: [TrackingError; 2],
+    /// This plant's `[mismatch]` draw: (mass scale, friction scale).
+    pub mismatch: [f64; 2],
+}
+
+/// The plant's model: `[scene]` with the `[plant.model]` overrides and the `[mismatch]`
+/// scales drawn from `planner.seed` (the episode's seed). The rollouts keep `[scene]`.
+/// Returns the scene config and the drawn (mass, friction) scales.
+pub fn plant_scene(cfg: &Config) -> (SceneConfig, [f64; 2]) {
+    let mut s = cfg.scene.clone();
+    let m = &cfg.plant.model;
+    for (over, slot) in [
+        (m.box_mass_kg, &mut s.box_mass_kg),
+        (m.box_friction, &mut s.box_friction),
+        (m.box_size_m, &mut s.box_size_m),
+        (m.pad_friction, &mut s.pad_friction),
+    ] {
+        if over > 0.0 {
+            *slot = over;
+        }
+    }
+    let mut rng = crate::rng::Rng::new(cfg.planner.seed ^ 0x6d69_736d_6174_6368, 0);
+    let mut draw = |[lo, hi]: [f64; 2]| {
+        if lo == hi {
+            lo
+        } else {
+            lo + (hi - lo) * rng.uniform()
+        }
+    };
+    let scales = [
+        draw(cfg.mismatch.mass_scale),
+        draw(cfg.mismatch.friction_scale),
+    ];
+    s.box_mass_kg *= scales[0];
+    s.box_friction *= scales[1];
+    (s, scales)
 }
 
 impl PlantCore {
     /// Builds the plant for `scenario`.
     pub fn new(cfg: &Config, scenario: usize) -> MjResult<PlantCore> {
-        let scene = Scene::build(&cfg.scene, cfg.scene.timestep_s)?;
+        let (model_cfg, mismatch) = plant_scene(cfg);
+        let scene = Scene::build(&model_cfg, cfg.scene.timestep_s)?;
         let data = Data::new(&scene.model)?;
         let pipe = Pipeline::new(
             &cfg.controller,
@@ -131,6 +167,7 @@ impl PlantCore {
             last_cmd_applied_unix_ns: 0,
             faults: 0,
             tracking: Default::default(),
+            mismatch,
         };
         p.reset(scenario)?;
         Ok(p)
@@ -183,6 +220,15 @@ impl PlantCore {
             steps_per_s: self.cfg.timing.steps_per_s,
             modeled_workers: self.cfg.timing.modeled_workers,
             host_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            mismatch: self.mismatch,
+            plant_model: {
+                let m = &self.cfg.plant.model;
+                [m.box_mass_kg, m.box_friction, m.box_size_m, m.pad_friction]
+            },
+            estimate: {
+                let e = &self.cfg.estimate;
+                [e.pose_noise_m, e.pose_noise_rad, e.delay_s]
+            },
             config_hash: self.cfg.hash_hex(),
             wall_s,
         }

@@ -340,7 +340,7 @@ impl PlantLoop {
         let replans = seq.saturating_sub(self.seq0);
         let wall_s = self.start.elapsed().as_secs_f64();
         let r = self.core.result(replans, self.opts.timing, wall_s);
-        let _ = self.events.try_send(PlantEvent::EpisodeEnd(r));
+        let _ = self.events.try_send(PlantEvent::EpisodeEnd(Box::new(r)));
         let next = if advance {
             (self.core.tracker.scenario + 1) % self.core.scene.index.nbox()
         } else {
