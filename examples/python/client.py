@@ -39,10 +39,9 @@ def main() -> int:
             print("no state received: is `singulate run` up?", file=sys.stderr)
             return 1
         goal_id, perturb_id = 1001, 1002
+        # One command at a time: the daemon reads its command topics concurrently, so two
+        # commands sent at once may be applied in either order; state echoes the last one.
         session.put(f"{a.prefix}/cmd/goal", json.dumps({"id": goal_id, "pos": a.goal}),
-                    encoding=zenoh.Encoding.APPLICATION_JSON)
-        session.put(f"{a.prefix}/cmd/perturb",
-                    json.dumps({"id": perturb_id, "body": "box0", "force": [0.0, 0.0, 2.0], "duration_s": 0.05}),
                     encoding=zenoh.Encoding.APPLICATION_JSON)
         printed, seen_goal, seen_perturb = 0, False, False
         start = len(states)
@@ -58,7 +57,12 @@ def main() -> int:
                 print(f"state #{printed}: {len(s.payload.to_bytes())} bytes (protobuf; run the daemon with zenoh.encoding=json to decode here)")
                 continue
             cmd = m.get("last_cmd_id", 0)
-            seen_goal |= cmd >= goal_id
+            if cmd >= goal_id and not seen_goal:
+                seen_goal = True
+                session.put(f"{a.prefix}/cmd/perturb",
+                            json.dumps({"id": perturb_id, "body": "box0", "force": [0.0, 0.0, 2.0],
+                                        "duration_s": 0.05}),
+                            encoding=zenoh.Encoding.APPLICATION_JSON)
             seen_perturb |= cmd >= perturb_id
             print(json.dumps({"tick": m.get("tick"), "episode_s": round(m.get("episode_s", 0.0), 3),
                               "goal": m.get("goal"), "last_cmd_id": cmd, "plan_age_s": m.get("plan_age_s")}))

@@ -157,9 +157,9 @@ type Queryable = zenoh::query::Queryable<FifoChannelHandler<Query>>;
 
 /// The Zenoh subscribers and queryables the loop waits on.
 struct Inbox {
-    goal: Sub,
-    perturb: Sub,
-    reset: Sub,
+    /// Every `cmd/*` key on one subscriber, so that commands are handled in the order they
+    /// arrive whatever their key.
+    commands: Sub,
     params: Queryable,
     status: Queryable,
     alive: zenoh::liveliness::LivelinessToken,
@@ -167,12 +167,12 @@ struct Inbox {
 
 impl Inbox {
     async fn declare(session: &zenoh::Session, keys: &Keys) -> anyhow::Result<Inbox> {
-        let sub = |k: &String| session.declare_subscriber(k.clone());
         let qbl = |k: &String| session.declare_queryable(k.clone());
         Ok(Inbox {
-            goal: sub(&keys.goal).await.map_err(zerr)?,
-            perturb: sub(&keys.perturb).await.map_err(zerr)?,
-            reset: sub(&keys.reset).await.map_err(zerr)?,
+            commands: session
+                .declare_subscriber(keys.commands.clone())
+                .await
+                .map_err(zerr)?,
             params: qbl(&keys.params).await.map_err(zerr)?,
             status: qbl(&keys.status).await.map_err(zerr)?,
             alive: session
@@ -294,9 +294,7 @@ impl Daemon {
                     let t = &self.threads;
                     self.out.metrics(&t.planner_stats, &t.plant.stats).await;
                 }
-                r = self.inbox.goal.recv_async() => if let Ok(s) = r { self.on_goal(&s).await },
-                r = self.inbox.perturb.recv_async() => if let Ok(s) = r { self.on_perturb(&s).await },
-                r = self.inbox.reset.recv_async() => if let Ok(s) = r { self.on_reset(&s).await },
+                r = self.inbox.commands.recv_async() => if let Ok(s) = r { self.on_command(&s).await },
                 r = self.inbox.params.recv_async() => if let Ok(q) = r { self.on_params(&q).await },
                 r = self.inbox.status.recv_async() => if let Ok(q) = r { self.on_status(&q).await },
             }
@@ -336,6 +334,24 @@ impl Daemon {
         };
         if let Err((why, id)) = r {
             self.out.error(key, why, id).await;
+        }
+    }
+
+    /// One command sample, dispatched by its key.
+    async fn on_command(&mut self, s: &Sample) {
+        let key = s.key_expr().as_str();
+        if key == self.keys.goal {
+            self.on_goal(s).await;
+        } else if key == self.keys.perturb {
+            self.on_perturb(s).await;
+        } else if key == self.keys.reset {
+            self.on_reset(s).await;
+        } else {
+            let why = format!(
+                "unknown command key `{key}` (commands: {}, {}, {})",
+                self.keys.goal, self.keys.perturb, self.keys.reset
+            );
+            self.out.error(key, why, 0).await;
         }
     }
 

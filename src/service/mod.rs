@@ -25,6 +25,8 @@ pub struct Keys {
     pub goal: String,
     pub perturb: String,
     pub reset: String,
+    /// `<prefix>/cmd/**`: every command key.
+    pub commands: String,
     pub params: String,
     pub status: String,
     pub alive: String,
@@ -43,6 +45,7 @@ impl Keys {
             goal: k("cmd/goal"),
             perturb: k("cmd/perturb"),
             reset: k("cmd/reset"),
+            commands: k("cmd/**"),
             params: k("params"),
             status: k("status"),
             alive: k("alive"),
