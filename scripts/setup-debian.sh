@@ -5,7 +5,7 @@ set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 export DEBIAN_FRONTEND=noninteractive
-PKGS=(libmujoco-dev libosmesa6-dev pkg-config python3 python3-pip)
+PKGS=(libmujoco-dev libosmesa6-dev pkg-config python3 python3-pip openssl)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
