@@ -3,8 +3,9 @@
 //!
 //! One folder per layer, each using only the layers listed before it:
 //! - [`mujoco`] (the FFI and its safe wrappers) and [`os`] (thread scheduling): the only
-//!   `unsafe` code;
-//! - [`plan`]: pad poses and spline plans; [`rng`]: the seeded generator; [`config`]: the TOML configuration;
+//!   code that calls C or the kernel directly;
+//! - [`plan`]: pad poses and spline plans; [`rng`]: the seeded generator; [`config`]: the
+//!   TOML configuration;
 //! - [`sim`]: the scene, the filter and impedance controller, the episode's referee, the
 //!   500 Hz plant;
 //! - [`task`]: the task trait and the singulation task (cost terms, phases, proposals);

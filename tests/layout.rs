@@ -120,7 +120,8 @@ fn unsafe_code_lives_only_in_the_ffi_and_os_modules() {
         if top == "mujoco" || top == "os" {
             continue;
         }
-        for (n, line) in code_lines(&text).iter().enumerate() {
+        // Comments too: outside those modules the word has no business at all.
+        for (n, line) in text.lines().enumerate() {
             if line
                 .split(|c: char| !c.is_alphanumeric() && c != '_')
                 .any(|w| w == "unsafe")
