@@ -46,29 +46,48 @@ pub fn facing(
     let n = r * Vector3::z();
     let turn = Rotation3::rotation_between(&n, &normal)
         .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-    let ax = UnitQuaternion::from_rotation_matrix(&turn).scaled_axis();
-    let ax = if ax.norm() > MAX_TURN_RAD {
-        ax * (MAX_TURN_RAD / ax.norm())
-    } else {
-        ax
-    };
-    let d = pos - p;
-    let d = if d.norm() > MAX_STEP_M {
-        d * (MAX_STEP_M / d.norm())
-    } else {
-        d
-    };
+    let ax = clip(
+        UnitQuaternion::from_rotation_matrix(&turn).scaled_axis(),
+        MAX_TURN_RAD,
+    );
+    let d = clip(pos - p, MAX_STEP_M);
     PadTarget::from_pose(arm, p + d, &(Rotation3::new(ax) * r))
+}
+
+/// `v` shortened to length `max` if it is longer.
+fn clip(v: Vector3<f64>, max: f64) -> Vector3<f64> {
+    if v.norm() > max {
+        v * (max / v.norm())
+    } else {
+        v
+    }
+}
+
+/// What both phases' proposals start from: the far arm, the focus box's centre and half
+/// edge, and both pads' current targets.
+struct Start {
+    far: usize,
+    b: Vector3<f64>,
+    h: f64,
+    current: [f64; KNOT_DIM],
+}
+
+impl Start {
+    fn of(cost: &Cost, data: &Data) -> Start {
+        let idx = cost.index();
+        Start {
+            far: 1 - cost.near,
+            b: sim::box_pos(data, idx, cost.focus),
+            h: idx.box_size_m / 2.0,
+            current: crate::sim::controller::current_targets(data, idx),
+        }
+    }
 }
 
 /// Phase 1: over the top (far pad 2 cm above the box, near pad at the support point), and
 /// press and drag (far pad `press_m` into the top, `drag_m` outward).
 fn drag(cost: &Cost, data: &Data, out: &mut Vec<[f64; KNOT_DIM]>) {
-    let idx = cost.index();
-    let far = 1 - cost.near;
-    let b = sim::box_pos(data, idx, cost.focus);
-    let h = idx.box_size_m / 2.0;
-    let current = crate::sim::controller::current_targets(data, idx);
+    let Start { far, b, h, current } = Start::of(cost, data);
     let support = cost.support_point(data);
     let near_t = facing(cost, data, cost.near, support, Vector3::z());
     let s = cost.shaping();
@@ -84,13 +103,9 @@ fn drag(cost: &Cost, data: &Data, out: &mut Vec<[f64; KNOT_DIM]>) {
 /// Phase 2: the clamp held and moved 5 cm towards the goal, and both pads carried 10 cm
 /// towards the goal as they are.
 fn carry(cost: &Cost, data: &Data, out: &mut Vec<[f64; KNOT_DIM]>) {
+    let Start { far, b, h, current } = Start::of(cost, data);
     let idx = cost.index();
-    let far = 1 - cost.near;
-    let b = sim::box_pos(data, idx, cost.focus);
-    let h = idx.box_size_m / 2.0;
-    let current = crate::sim::controller::current_targets(data, idx);
     let d = cost.goal - b;
-    let clip = |v: Vector3<f64>, m: f64| if v.norm() > m { v * (m / v.norm()) } else { v };
     let press = cost.shaping().press_m;
     let top = Vector3::new(b.x, b.y, b.z + h - press);
     let support =
