@@ -328,28 +328,24 @@ impl SamplingPlanner {
             self.proposals.len(),
         );
         let s = m as f64 / (n - 1) as f64;
-        let knots = self.shifted.knots();
+        let dim = self.shifted.knots() * KNOT_DIM;
+        // Coordinate `at` of the centre that candidates of proposal `p` (None: the nominal)
+        // are drawn around; knot 0 is the nominal's for every centre.
+        let (base, props) = (&self.shifted.values, &self.proposals);
+        let centre = |p: Option<usize>, at: usize| match p {
+            Some(p) if at >= KNOT_DIM => props[p][at % KNOT_DIM],
+            _ => base[at],
+        };
         self.log_ratio[0] = 0.0; // the nominal itself, drawn with certainty
         for i in 1..n {
-            let centre = if i <= m { Some((i - 1) % k) } else { None };
+            let own = (i <= m).then(|| (i - 1) % k);
             let mut logs = [0.0; MAX_PROPOSALS + 1];
             for (c, slot) in logs.iter_mut().enumerate().take(k + 1) {
                 // Candidate i's draw relative to centre c (0: the nominal, j + 1: proposal j).
-                for kn in 0..knots {
-                    for j in 0..KNOT_DIM {
-                        let at = kn * KNOT_DIM + j;
-                        let own = match centre {
-                            Some(p) if kn >= 1 => self.proposals[p][j],
-                            _ => self.shifted.values[at],
-                        };
-                        let other = if c == 0 || kn == 0 {
-                            self.shifted.values[at]
-                        } else {
-                            self.proposals[c - 1][j]
-                        };
-                        let dim = knots * KNOT_DIM;
-                        self.delta[at] = own + self.noise[i * dim + at] - other;
-                    }
+                let other = c.checked_sub(1);
+                for at in 0..dim {
+                    let u = centre(own, at) + self.noise[i * dim + at];
+                    self.delta[at] = u - centre(other, at);
                 }
                 match super::noise::log_density(&self.cfg, &self.sigma1, self.shape, &self.delta) {
                     Some(l) => *slot = l,
