@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{next_state, rt, session, wait_state, Daemon, Sub};
+use common::{next_state, rt, session, wait_error, wait_state, Daemon, Sub};
 use prost::Message;
 use singulate::service::proto;
 use std::time::{Duration, Instant};
@@ -16,22 +16,6 @@ async fn set(s: &zenoh::Session, d: &Daemon, kv: &str) {
     let rep: proto::ParamsReply =
         common::query(s, &d.key("params"), Some(req.encode_to_vec())).await;
     assert!(rep.ok, "{kv}: {}", rep.reason);
-}
-
-async fn wait_error(errors: &Sub, within: Duration, needle: &str) -> String {
-    let deadline = Instant::now() + within;
-    loop {
-        let left = deadline.saturating_duration_since(Instant::now());
-        let e = tokio::time::timeout(left, errors.recv_async())
-            .await
-            .unwrap_or_else(|_| panic!("no error containing `{needle}`"))
-            .unwrap();
-        let m = proto::Error::decode(&*e.payload().to_bytes()).unwrap();
-        eprintln!("errors: {}: {}", m.key, m.reason);
-        if m.reason.contains(needle) {
-            return m.reason;
-        }
-    }
 }
 
 async fn still_publishing(states: &Sub) {

@@ -4,11 +4,11 @@
 
 mod common;
 
-use common::{rt, session, wait_state, Daemon};
+use common::{rt, session, wait_error, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use zenoh::bytes::Encoding;
 
 /// One query; the reply's encoding and payload.
@@ -31,19 +31,6 @@ async fn ask(
 
 fn json(payload: &[u8]) -> serde_json::Value {
     serde_json::from_slice(payload).expect("a JSON reply")
-}
-
-/// The next error on `errors` that mentions `needle`, within 5 s.
-async fn error_naming(errors: &common::Sub, needle: &str) -> String {
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while let Ok(Ok(s)) = tokio::time::timeout_at(deadline.into(), errors.recv_async()).await {
-        let v = json(&s.payload().to_bytes());
-        let reason = v["reason"].as_str().unwrap_or_default().to_string();
-        if reason.contains(needle) {
-            return reason;
-        }
-    }
-    panic!("no error naming `{needle}`");
 }
 
 #[test]
@@ -134,7 +121,7 @@ fn unknown_fields_keys_and_encodings_under_json() {
         .encoding(Encoding::APPLICATION_JSON)
         .await
         .unwrap();
-        let why = error_naming(&errors, "speed").await;
+        let why = wait_error(&errors, Duration::from_secs(5), "speed").await;
         assert!(why.contains("`pos`"), "lists the fields: {why}");
         let mut extra = proto::Goal {
             header: None,
@@ -147,7 +134,7 @@ fn unknown_fields_keys_and_encodings_under_json() {
             .encoding(Encoding::APPLICATION_PROTOBUF)
             .await
             .unwrap();
-        let why = error_naming(&errors, "unknown field number 9").await;
+        let why = wait_error(&errors, Duration::from_secs(5), "unknown field number 9").await;
         assert!(why.contains("pos = 3"), "{why}");
         s.close().await.unwrap();
     });
