@@ -372,6 +372,10 @@ pub struct ZenohConfig {
     pub prefix: String,
     pub encoding: String,
     pub state_rate_hz: f64,
+    /// SCHED_FIFO priority (1–98, below plant.rt_priority) of the threads on the command
+    /// path: the daemon's Zenoh I/O and command loop, and `singulate client`'s; 0 = the
+    /// normal scheduler.
+    pub rt_priority: i32,
 }
 
 /// The whole configuration.
@@ -856,6 +860,18 @@ fn validate_runtime(c: &Config) -> ConfigResult<()> {
         ));
     }
     range("zenoh.state_rate_hz", z.state_rate_hz, 0.1, 1000.0)?;
+    range("zenoh.rt_priority", z.rt_priority as f64, 0.0, 98.0)?;
+    if z.rt_priority > 0 && z.rt_priority >= c.plant.rt_priority {
+        return Err(bad(
+            "zenoh.rt_priority",
+            z.rt_priority.to_string(),
+            &format!(
+                "must be below plant.rt_priority ({}): the plant's ticks come before the \
+                 command path (set both, or zenoh.rt_priority = 0)",
+                c.plant.rt_priority
+            ),
+        ));
+    }
     range("fault.stall_s", c.fault.stall_s, 0.0, 60.0)?;
     Ok(())
 }
@@ -894,6 +910,11 @@ mod tests {
         assert!(e.to_string().contains("scene.box_size_m"), "{e}");
         let e = Config::load(None, &["planner.nice=-5".into()]).unwrap_err();
         assert!(e.to_string().contains("planner.nice"), "{e}");
+        let e = Config::load(None, &["zenoh.rt_priority=40".into()]).unwrap_err();
+        assert!(
+            e.to_string().contains("below plant.rt_priority (40)"),
+            "{e}"
+        );
         let e = Config::load(None, &["plant.rt_priority=100".into()]).unwrap_err();
         assert!(e.to_string().contains("plant.rt_priority"), "{e}");
         let e = Config::load(None, &["planner.kind=\"fast\"".into()]).unwrap_err();

@@ -635,6 +635,11 @@ fn bench_cmd(
 
 fn client(cfg: Config, common: &Common, cmd: ClientCmd) -> Result<(), Failure> {
     use singulate::service::client as c;
+    // Its Zenoh threads inherit this, so that a command leaves at once on a busy host; a
+    // refusal (no privilege) is not worth a line on a CLI that prints only its answer.
+    if let Err(e) = singulate::os::try_realtime_priority(cfg.zenoh.rt_priority) {
+        tracing::debug!("zenoh.rt_priority: SCHED_FIFO refused ({e})");
+    }
     let conn = c::Conn::new(&cfg, &common.listen, &common.connect);
     let r = match cmd {
         ClientCmd::Goal { x, y, z } => c::goal(&conn, [x, y, z]),

@@ -16,14 +16,37 @@ pub fn thread_nice() -> i32 {
     unsafe { libc::getpriority(libc::PRIO_PROCESS, current_tid()) }
 }
 
-/// Lowers the calling thread's priority to niceness `nice` (Linux: per thread). Raising
-/// niceness needs no privileges; a failure is logged, never fatal.
+/// The calling thread's scheduling policy (`libc::SCHED_OTHER`, `SCHED_FIFO`, ...).
+#[cfg(target_os = "linux")]
+pub fn thread_policy() -> i32 {
+    // SAFETY: sched_getscheduler takes a thread id and touches no memory of ours.
+    unsafe { libc::sched_getscheduler(current_tid() as libc::pid_t) }
+}
+
+/// Puts the calling thread on the normal scheduler at niceness `nice`: it leaves SCHED_FIFO
+/// if it inherited it (threads inherit their creator's policy, and the daemon's service
+/// threads run on SCHED_FIFO, see [`set_realtime_priority`]). Raising niceness needs no
+/// privileges; a failure is logged, never fatal.
 pub fn set_thread_nice(nice: i32) {
-    if nice == 0 {
-        return;
-    }
     #[cfg(target_os = "linux")]
     {
+        if thread_policy() != libc::SCHED_OTHER {
+            let param = libc::sched_param { sched_priority: 0 };
+            // SAFETY: `param` is a valid sched_param that outlives the call; pthread_self
+            // is the calling thread.
+            let r = unsafe {
+                libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_OTHER, &param)
+            };
+            if r != 0 {
+                tracing::warn!(
+                    "leaving SCHED_FIFO failed ({})",
+                    std::io::Error::from_raw_os_error(r)
+                );
+            }
+        }
+        if nice == 0 || thread_nice() == nice {
+            return;
+        }
         // SAFETY: setpriority takes plain integers and touches no memory of ours.
         let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, current_tid(), nice) };
         if r != 0 {
@@ -35,11 +58,26 @@ pub fn set_thread_nice(nice: i32) {
     }
 }
 
-/// Puts the calling thread on SCHED_FIFO at `priority` (Linux); a refusal (no privilege) is
-/// logged and the thread stays on the normal scheduler.
-pub fn set_realtime_priority(priority: i32) {
+/// Puts the calling thread on SCHED_FIFO at `priority` (Linux), or on the normal scheduler
+/// when `priority` is 0. `key` is the configuration key that asked for it, for the log. A
+/// refusal (no privilege) is logged and the thread stays on the normal scheduler.
+pub fn set_realtime_priority(priority: i32, key: &str) {
+    match try_realtime_priority(priority) {
+        Ok(()) if priority > 0 => tracing::info!("{key} = {priority}: thread on SCHED_FIFO"),
+        Ok(()) => {}
+        Err(e) => tracing::warn!(
+            "{key} = {priority}: SCHED_FIFO refused ({e}); the thread runs on the normal \
+             scheduler (grant CAP_SYS_NICE or an rtprio limit, or set planner.nice = 10 so \
+             the rollouts yield to it)"
+        ),
+    }
+}
+
+/// [`set_realtime_priority`] without the log: the refusal, if any.
+pub fn try_realtime_priority(priority: i32) -> std::io::Result<()> {
     if priority <= 0 {
-        return;
+        set_thread_nice(0);
+        return Ok(());
     }
     #[cfg(target_os = "linux")]
     {
@@ -50,17 +88,11 @@ pub fn set_realtime_priority(priority: i32) {
         // the calling thread.
         let r =
             unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-        if r == 0 {
-            tracing::info!("plant thread on SCHED_FIFO priority {priority}");
-        } else {
-            tracing::warn!(
-                "plant.rt_priority = {priority}: SCHED_FIFO refused ({}); the plant thread \
-                 runs on the normal scheduler (grant CAP_SYS_NICE or an rtprio limit, or set \
-                 planner.nice = 10 so the rollouts yield to it)",
-                std::io::Error::from_raw_os_error(r)
-            );
+        if r != 0 {
+            return Err(std::io::Error::from_raw_os_error(r));
         }
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -78,5 +110,30 @@ mod tests {
         .unwrap();
         assert_eq!(inside, before + 7);
         assert_eq!(super::thread_nice(), before);
+    }
+
+    /// A thread that inherits SCHED_FIFO from its creator leaves it when it asks for the
+    /// normal scheduler, as the planner and rollout threads do under the daemon's service
+    /// threads. Where SCHED_FIFO is refused (no privilege) the creator stays normal and the
+    /// child must too.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_thread_created_under_fifo_returns_to_the_normal_scheduler() {
+        let (parent, child, after) = std::thread::spawn(|| {
+            super::set_realtime_priority(5, "test");
+            let parent = super::thread_policy();
+            let (child, after) = std::thread::spawn(|| {
+                let inherited = super::thread_policy();
+                super::set_thread_nice(0);
+                (inherited, super::thread_policy())
+            })
+            .join()
+            .unwrap();
+            (parent, child, after)
+        })
+        .join()
+        .unwrap();
+        assert_eq!(child, parent, "a new thread inherits its creator's policy");
+        assert_eq!(after, libc::SCHED_OTHER);
     }
 }

@@ -178,3 +178,27 @@ fn the_client_prints_only_its_answer_and_one_line_when_it_fails() {
         "names the endpoint: {err}"
     );
 }
+
+/// The same checks with the eclipse-zenoh Python client, as a new user would try them:
+/// JSON replies from every queryable, the unknown field named, unknown key apart from
+/// not-live key, a refused command's error naming its field, and the daemon still applying
+/// the next valid command.
+#[test]
+fn the_python_client_gets_the_same_strict_answers() {
+    let d = Daemon::start(17468, &["--set", "zenoh.encoding=\"json\""]);
+    rt().block_on(async {
+        session(&d).await.close().await.unwrap(); // waits until alive
+    });
+    let v = common::python_probe(&["strict", "--connect", &d.endpoint, "--prefix", &d.prefix]);
+    assert_eq!(v["status"], "json");
+    assert_eq!(v["params"], "json");
+    let named = |k: &str, what: &str| {
+        let why = v[k].as_str().unwrap_or_default();
+        assert!(why.contains(what), "{k}: {why}");
+    };
+    named("unknown_field", "unknown field `planner.rollouts`");
+    named("unknown_key", "unknown key `no.such.key`");
+    named("not_live", "cannot be changed live");
+    named("unknown_command_field", "unknown field `speed`");
+    assert_eq!(v["valid_after"], true);
+}

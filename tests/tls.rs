@@ -11,8 +11,10 @@ use singulate::service::proto;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-fn certs() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("singulate-tls-{}", std::process::id()));
+/// A fresh CA and certificates in a directory of this process and `test` (the tests of this
+/// file run in parallel and each removes its own).
+fn certs(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("singulate-tls-{}-{test}", std::process::id()));
     let out = std::process::Command::new("scripts/make-test-ca.sh")
         .arg(&dir)
         .output()
@@ -74,7 +76,7 @@ async fn answered(s: &zenoh::Session, d: &Daemon) -> bool {
 
 #[test]
 fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
-    let dir = certs();
+    let dir = certs("rust");
     let port = 17491;
     let cfg = daemon_config(&dir, port);
     let endpoint = format!("tls/localhost:{port}");
@@ -137,6 +139,66 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
         viewer.close().await.unwrap();
         operator.close().await.unwrap();
     });
+    drop(d);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The same with the eclipse-zenoh Python client against a JSON daemon: a certified client
+/// is answered and its goal applied; no certificate, or one of another CA, is refused at the
+/// handshake; the viewer's certificate reads but its goal is dropped by the ACL.
+#[test]
+fn the_python_client_over_mutual_tls() {
+    let dir = certs("python");
+    let port = 17492;
+    let cfg = daemon_config(&dir, port);
+    let endpoint = format!("tls/localhost:{port}");
+    let set = format!("zenoh.config=\"{}\"", cfg.display());
+    let d = Daemon::start_on(
+        port,
+        &endpoint,
+        &["--set", &set, "--set", "zenoh.encoding=\"json\""],
+    );
+    let f = |n: &str| dir.join(n).display().to_string();
+    let (ca, rogue_ca) = (f("ca.pem"), f("rogue-ca.pem"));
+    let probe = |ca: &str, who: Option<&str>, goal: u64| {
+        let mut a = vec![
+            "tls".to_string(),
+            "--connect".into(),
+            endpoint.clone(),
+            "--prefix".into(),
+            d.prefix.clone(),
+            "--ca".into(),
+            ca.to_string(),
+            "--goal-id".into(),
+            goal.to_string(),
+        ];
+        if let Some(w) = who {
+            a.extend(["--cert".into(), f(&format!("{w}.pem"))]);
+            a.extend(["--key".into(), f(&format!("{w}.key"))]);
+        }
+        common::python_probe(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    // The operator, retried while the daemon starts.
+    let t0 = Instant::now();
+    let op = loop {
+        let v = probe(&ca, Some("operator"), 93);
+        if v["answered"] == true || t0.elapsed() > Duration::from_secs(30) {
+            break v;
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    };
+    assert_eq!(op["answered"], true, "{op}");
+    assert_eq!(op["goal_applied"], true, "{op}");
+    let none = probe(&ca, None, 0);
+    assert_eq!(none["connected"], false, "no certificate accepted: {none}");
+    let rogue = probe(&rogue_ca, Some("rogue"), 0);
+    assert_eq!(rogue["connected"], false, "another CA accepted: {rogue}");
+    let viewer = probe(&ca, Some("viewer"), 94);
+    assert_eq!(viewer["answered"], true, "{viewer}");
+    assert_eq!(
+        viewer["goal_applied"], false,
+        "the viewer moved the goal: {viewer}"
+    );
     drop(d);
     let _ = std::fs::remove_dir_all(&dir);
 }

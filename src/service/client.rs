@@ -15,6 +15,8 @@ pub struct Conn {
     listen: Vec<String>,
     /// `zenoh.client_config`: a Zenoh config file to start from ("" = a loopback peer).
     file: String,
+    /// The plant's tick period (`plant.rate_hz`), for `latency`'s send phases.
+    tick: Duration,
 }
 
 impl Conn {
@@ -30,6 +32,7 @@ impl Conn {
             },
             listen: listen.to_vec(),
             file,
+            tick: Duration::from_secs_f64(1.0 / cfg.plant.rate_hz),
         }
     }
 
@@ -278,9 +281,17 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
             .map_err(|e| anyhow!("{e}"))?;
         let goal = decode_state(&first)?.goal;
         let (mut applied, mut echo, mut ages) = (Vec::new(), Vec::new(), Vec::new());
+        // The two parts of command → applied: to the daemon's handler (transport and the
+        // daemon's receive path), then to the plant (queue and the wait for the next tick).
+        let (mut to_daemon, mut to_plant) = (Vec::new(), Vec::new());
         let mut lost = 0usize;
         let base = crate::sim::unix_ns();
+        // Each command waits a random part of a plant tick before it leaves: sent right
+        // after a state arrives, commands would all meet the plant at the same phase of its
+        // tick, and the wait for the tick would be one value rather than its distribution.
+        let mut phase = crate::rng::Rng::new(0x1a7e, 0);
         for i in 0..count {
+            tokio::time::sleep(c.tick.mul_f64(phase.uniform())).await;
             let id = base + i as u64 + 1;
             let sent = crate::sim::unix_ns();
             let t0 = Instant::now();
@@ -298,9 +309,11 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
                         let st = decode_state(&smp)?;
                         ages.push(st.plan_age_s);
                         if st.last_cmd_id >= id {
-                            applied.push(
-                                (st.last_cmd_applied_unix_ns.saturating_sub(sent)) as f64 * 1e-9,
-                            );
+                            let (rx, done) =
+                                (st.last_cmd_received_unix_ns, st.last_cmd_applied_unix_ns);
+                            applied.push(done.saturating_sub(sent) as f64 * 1e-9);
+                            to_daemon.push(rx.saturating_sub(sent) as f64 * 1e-9);
+                            to_plant.push(done.saturating_sub(rx) as f64 * 1e-9);
                             echo.push(t0.elapsed().as_secs_f64());
                             break;
                         }
@@ -323,6 +336,8 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
             "count": count,
             "lost": lost,
             "command_to_applied_s": pct(&mut applied),
+            "command_to_daemon_s": pct(&mut to_daemon),
+            "daemon_to_applied_s": pct(&mut to_plant),
             "command_to_state_echo_s": pct(&mut echo),
             "plan_age_at_use_s": pct(&mut ages),
             "metrics": last_metrics,

@@ -44,6 +44,7 @@ impl CommandQueue {
             id,
             cmd,
             received: Instant::now(),
+            received_unix_ns: crate::sim::unix_ns(),
         };
         self.tx.try_send(stamped).map_err(|_| {
             let why = "command queue full (the plant is behind): command dropped";
@@ -57,6 +58,7 @@ impl CommandQueue {
             id: 0,
             cmd,
             received: Instant::now(),
+            received_unix_ns: crate::sim::unix_ns(),
         });
     }
 }

@@ -37,6 +37,12 @@ pub fn run_daemon(
     connect: &[String],
     duration_s: Option<f64>,
 ) -> anyhow::Result<()> {
+    // The command path (this thread's loop, the tokio worker and Zenoh's I/O threads, which
+    // all inherit this thread's policy) preempts the rollouts; the planner and rollout
+    // threads return to the normal scheduler and the plant takes its own priority.
+    if timing == TimingMode::Realtime {
+        crate::os::set_realtime_priority(cfg.zenoh.rt_priority, "zenoh.rt_priority");
+    }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()

@@ -86,6 +86,8 @@ pub struct State {
     pub goal: Vec<f64>,
     #[prost(double, tag = "16")]
     pub wall_time_s: f64,
+    #[prost(uint64, tag = "17")]
+    pub last_cmd_received_unix_ns: u64,
 }
 
 impl Fields for State {
@@ -106,6 +108,7 @@ impl Fields for State {
         (14, "last_cmd_applied_unix_ns"),
         (15, "goal"),
         (16, "wall_time_s"),
+        (17, "last_cmd_received_unix_ns"),
     ];
 }
 

@@ -206,6 +206,7 @@ pub fn state_msg(
         plan_age_s: s.plan_age_s,
         last_cmd_id: s.last_cmd_id,
         last_cmd_applied_unix_ns: s.last_cmd_applied_unix_ns,
+        last_cmd_received_unix_ns: s.last_cmd_received_unix_ns,
         goal: s.goal.to_vec(),
         wall_time_s: uptime,
     }

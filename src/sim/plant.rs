@@ -62,6 +62,9 @@ pub struct Stamped {
     pub cmd: Command,
     /// When it was received (for latency).
     pub received: Instant,
+    /// The same instant on the wall clock (Unix ns), echoed in the state so that a client
+    /// on the same host can split its latency into transport and plant parts.
+    pub received_unix_ns: u64,
 }
 
 const MAX_WRENCHES: usize = 8;
@@ -100,6 +103,8 @@ pub struct PlantCore {
     pub last_cmd_id: u64,
     /// Wall clock (Unix ns) when it was applied.
     pub last_cmd_applied_unix_ns: u64,
+    /// When the daemon received that command (wall clock, Unix ns).
+    pub last_cmd_received_unix_ns: u64,
     /// Count of faults.
     pub faults: u64,
     /// Last tracking errors.
@@ -165,6 +170,7 @@ impl PlantCore {
             nwrench: 0,
             last_cmd_id: 0,
             last_cmd_applied_unix_ns: 0,
+            last_cmd_received_unix_ns: 0,
             faults: 0,
             tracking: Default::default(),
             mismatch,

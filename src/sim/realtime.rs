@@ -161,9 +161,11 @@ pub fn spawn_realtime(
     let handle = std::thread::Builder::new()
         .name("plant".into())
         .spawn(move || {
-            if lp.opts.lockstep.is_none() {
-                crate::os::set_realtime_priority(lp.opts.rt_priority);
-            }
+            let rt = match lp.opts.lockstep {
+                None => lp.opts.rt_priority,
+                Some(_) => 0,
+            };
+            crate::os::set_realtime_priority(rt, "plant.rt_priority");
             lp.run();
             (lp.core, lp.hist)
         })?;
@@ -268,6 +270,7 @@ impl PlantLoop {
                 Ok(()) => {
                     self.core.last_cmd_id = s.id;
                     self.core.last_cmd_applied_unix_ns = unix_ns();
+                    self.core.last_cmd_received_unix_ns = s.received_unix_ns;
                     let _ = self.events.try_send(PlantEvent::Applied {
                         id: s.id,
                         latency_s: s.received.elapsed().as_secs_f64(),

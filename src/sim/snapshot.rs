@@ -40,6 +40,8 @@ pub struct Snapshot {
     pub last_cmd_id: u64,
     /// When it was applied (Unix ns).
     pub last_cmd_applied_unix_ns: u64,
+    /// When the daemon received that command (wall clock, Unix ns).
+    pub last_cmd_received_unix_ns: u64,
     /// Episode time (s).
     pub episode_s: f64,
     /// Episode outcome if over.
@@ -61,6 +63,7 @@ impl Snapshot {
         self.goal = core.tracker.goal;
         self.last_cmd_id = core.last_cmd_id;
         self.last_cmd_applied_unix_ns = core.last_cmd_applied_unix_ns;
+        self.last_cmd_received_unix_ns = core.last_cmd_received_unix_ns;
         self.episode_s = core.tracker.elapsed(d.time());
         self.outcome = core.tracker.outcome;
     }
@@ -80,6 +83,7 @@ impl Snapshot {
         self.plan_age_s = src.plan_age_s;
         self.last_cmd_id = src.last_cmd_id;
         self.last_cmd_applied_unix_ns = src.last_cmd_applied_unix_ns;
+        self.last_cmd_received_unix_ns = src.last_cmd_received_unix_ns;
         self.episode_s = src.episode_s;
         self.outcome = src.outcome;
     }

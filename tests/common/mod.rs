@@ -178,3 +178,21 @@ pub async fn wait_error(errors: &Sub, within: Duration, needle: &str) -> String 
         }
     }
 }
+
+/// Runs `tests/python/probe.py` with the eclipse-zenoh Python client: its JSON answer, or a
+/// panic with its stderr (python3 with eclipse-zenoh is required, as `scripts/setup-debian.sh`
+/// installs it).
+pub fn python_probe(args: &[&str]) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg("tests/python/probe.py")
+        .args(args)
+        .output()
+        .expect("python3 (scripts/setup-debian.sh installs it with eclipse-zenoh)");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "probe.py {args:?} failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("probe.py output {stdout}: {e}"))
+}
