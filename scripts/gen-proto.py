@@ -3,6 +3,7 @@
 
 No protoc needed. Supports the subset the .proto uses: scalar, repeated, optional and
 message fields. Usage: python3 scripts/gen-proto.py > src/service/proto.rs && cargo fmt
+       python3 scripts/gen-proto.py --fdset proto/singulate.fdset   (the FileDescriptorSet)
 """
 import re, sys, pathlib
 src = (pathlib.Path(__file__).parent.parent / "proto" / "singulate.proto").read_text()
@@ -46,4 +47,64 @@ for name, body in msgs:
     out += ['}', '', f'impl Fields for {name} {{',
             '    const FIELDS: &\'static [(u32, &\'static str)] = &[' +
             ', '.join(f'({t}, "{f}")' for t, f in fields) + '];', '}', '']
-sys.stdout.write('\n'.join(out))
+if len(sys.argv) == 1:
+    sys.stdout.write('\n'.join(out))
+
+
+# --- The FileDescriptorSet of the .proto (for MCAP recordings: any MCAP tool decodes their
+# channels with it). `python3 scripts/gen-proto.py --fdset proto/singulate.fdset` writes it;
+# hand-encoded from descriptor.proto's field numbers, so no protoc is needed.
+def _varint(n):
+    b = bytearray()
+    while True:
+        x = n & 0x7F
+        n >>= 7
+        b.append(x | (0x80 if n else 0))
+        if not n:
+            return bytes(b)
+
+
+def _field(tag, wt, payload):
+    key = _varint((tag << 3) | wt)
+    if wt == 0:
+        return key + _varint(payload)
+    return key + _varint(len(payload)) + payload
+
+
+def _str(tag, s):
+    return _field(tag, 2, s.encode())
+
+
+def fdset():
+    types = {'double': 1, 'uint64': 4, 'uint32': 13, 'bool': 8, 'string': 9}
+    pkg = re.search(r'package ([\w.]+);', src).group(1)
+    file = _str(1, 'singulate.proto') + _str(2, pkg)
+    for name, body in msgs:
+        m = _str(1, name)
+        oneofs = []
+        for line in body.strip().split('\n'):
+            line = line.split('//')[0].strip()
+            if not line:
+                continue
+            lab, ty, fname, tag = re.match(r'(repeated |optional )?(\w+) (\w+) = (\d+);', line).groups()
+            lab = (lab or '').strip()
+            f = _str(1, fname) + _field(3, 0, int(tag))
+            f += _field(4, 0, 3 if lab == 'repeated' else 1)
+            if ty in types:
+                f += _field(5, 0, types[ty])
+            else:
+                f += _field(5, 0, 11) + _str(6, f'.{pkg}.{ty}')
+            f += _str(10, re.sub(r'_(\w)', lambda g: g.group(1).upper(), fname))
+            if lab == 'optional':
+                f += _field(9, 0, len(oneofs)) + _field(17, 0, 1)
+                oneofs.append('_' + fname)
+            m += _field(2, 2, f)
+        for o in oneofs:
+            m += _field(8, 2, _str(1, o))
+        file += _field(4, 2, m)
+    file += _str(12, 'proto3')
+    return _field(1, 2, file)
+
+
+if len(sys.argv) == 3 and sys.argv[1] == '--fdset':
+    pathlib.Path(sys.argv[2]).write_bytes(fdset())

@@ -62,6 +62,11 @@ enum Cmd {
         /// modeled (each replan takes its modeled compute time, reproducible) or measured.
         #[arg(long, default_value = "realtime")]
         timing: String,
+        /// Record the run to this MCAP file: plant state at every tick, every planner
+        /// iteration with its input and seed, commands as received and applied, params,
+        /// metrics, episodes, errors. `singulate replay FILE` re-simulates it.
+        #[arg(long, value_name = "FILE.mcap")]
+        record: Option<std::path::PathBuf>,
     },
     /// One episode; a progress line on stderr, the metrics as one JSON object on stdout.
     #[command(after_help = "Example: singulate episode --scenario 2 --timing modeled --seed 3")]
@@ -117,6 +122,20 @@ planning work in ~3 (step_load_planning_states). Run it on a quiet machine."
         /// Seconds to run.
         #[arg(long, default_value_t = 4.0)]
         duration_s: f64,
+    },
+    /// Re-simulates a recording (`run --record`): the plant from its recorded plans and
+    /// commands at their ticks, compared with the recorded states bit for bit; prints a JSON
+    /// report and exits 1 at the first difference.
+    #[command(
+        after_help = "Examples:\n  singulate run --record run.mcap   (then Ctrl-C)\n  singulate replay run.mcap\n  singulate replay run.mcap --replan 12.5"
+    )]
+    Replay {
+        /// The recording.
+        file: std::path::PathBuf,
+        /// Instead: re-run the planner on the recorded inputs up to the iteration nearest T
+        /// seconds into the recording and compare its plan with the recorded one.
+        #[arg(long, value_name = "T")]
+        replan: Option<f64>,
     },
     /// Zenoh client for humans and scripts.
     Client {
@@ -328,7 +347,11 @@ fn timing_of(s: &str) -> Result<TimingMode, Failure> {
 
 fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
     match cli.cmd {
-        Cmd::Run { duration_s, timing } => {
+        Cmd::Run {
+            duration_s,
+            timing,
+            record,
+        } => {
             let t = timing_of(&timing)?;
             singulate::service::run_daemon(
                 cfg,
@@ -336,6 +359,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
                 &cli.common.listen,
                 &cli.common.connect,
                 duration_s,
+                record.as_deref(),
             )
             .map_err(Failure::Runtime)
         }
@@ -392,6 +416,54 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             singulate::eval::demo::run(&cfg, duration_s).map_err(Failure::Runtime)
         }
         Cmd::Client { cmd } => client(cfg, &cli.common, cmd),
+        Cmd::Replay { file, replan } => replay(&file, replan),
+    }
+}
+
+fn replay(file: &std::path::Path, replan: Option<f64>) -> Result<(), Failure> {
+    use singulate::service::replay as r;
+    let rec = r::Recording::read(file)?;
+    eprintln!(
+        "{}: {} state batches, {} iterations, {} applied commands{}",
+        file.display(),
+        rec.states.len(),
+        rec.iterations.len(),
+        rec.applied.len(),
+        match &rec.last {
+            Some(l) if l.dropped_ticks + l.dropped_records > 0 => format!(
+                "; the recording lost {} ticks and {} records",
+                l.dropped_ticks, l.dropped_records
+            ),
+            Some(_) => String::new(),
+            None => "; no closing record (the daemon did not shut down cleanly)".into(),
+        }
+    );
+    let differs = match replan {
+        Some(t) => {
+            let rep = r::replay_planner(&rec, t)?;
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&rep).map_err(anyhow::Error::from)?
+            );
+            (!rep.identical).then(|| format!("plan {} differs from the recorded one", rep.seq))
+        }
+        None => {
+            let rep = r::replay_plant(&rec)?;
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&rep).map_err(anyhow::Error::from)?
+            );
+            rep.divergence.as_ref().map(|d| {
+                format!(
+                    "the plant diverges from the recording at tick {} ({}[{}])",
+                    d.tick, d.field, d.index
+                )
+            })
+        }
+    };
+    match differs {
+        Some(why) => Err(Failure::Runtime(anyhow::anyhow!(why))),
+        None => Ok(()),
     }
 }
 

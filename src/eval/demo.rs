@@ -84,6 +84,7 @@ pub fn run(cfg: &Config, duration_s: f64) -> anyhow::Result<()> {
             lockstep: None,
             timing: "realtime",
             rt_priority: cfg.plant.rt_priority,
+            record: None,
         },
     )?;
     eprintln!(

@@ -196,6 +196,11 @@ impl SamplingPlanner {
         self.controller = Some(c.clone());
     }
 
+    /// The iteration counter: the noise stream the next iteration draws from.
+    pub fn iteration(&self) -> u64 {
+        self.iteration
+    }
+
     /// Number of rollouts per iteration.
     pub fn rollouts(&self) -> usize {
         self.costs.len()

@@ -68,6 +68,35 @@ pub fn is_json(s: &Sample) -> bool {
     *s.encoding() == Encoding::APPLICATION_JSON
 }
 
+/// A command sample as recorded on receipt: its id (0 if it names none or cannot be read)
+/// and the message as JSON (a JSON payload as it came; a protobuf one decoded by its key).
+pub fn as_received(s: &Sample, keys: &super::Keys) -> (u64, String) {
+    let bytes = s.payload().to_bytes();
+    let key = s.key_expr().as_str();
+    let json = is_json(s);
+    fn read<
+        T: prost::Message + Default + serde::Serialize + serde::de::DeserializeOwned + proto::Fields,
+    >(
+        b: &[u8],
+        json: bool,
+        id: fn(&T) -> u64,
+    ) -> (u64, String) {
+        match codec::decode::<T>(b, json) {
+            Ok(m) => (id(&m), serde_json::to_string(&m).unwrap_or_default()),
+            Err(e) => (0, serde_json::json!({ "undecodable": e }).to_string()),
+        }
+    }
+    if key == keys.goal {
+        read::<proto::Goal>(&bytes, json, |m| m.id)
+    } else if key == keys.perturb {
+        read::<proto::Perturb>(&bytes, json, |m| m.id)
+    } else if key == keys.reset {
+        read::<proto::Reset>(&bytes, json, |m| m.id)
+    } else {
+        (0, serde_json::json!({ "unknown_key": key }).to_string())
+    }
+}
+
 /// A `cmd/goal` sample as (id, command).
 pub fn goal(s: &Sample) -> Result<(u64, Command), String> {
     let m: proto::Goal = codec::decode(&s.payload().to_bytes(), is_json(s))?;

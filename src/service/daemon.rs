@@ -7,10 +7,12 @@ use super::commands::{self, CommandQueue};
 use super::params::Params;
 use super::planner::{self as planner_thread, PlanInfo, PlannerLinks, PlannerStats};
 use super::publish::Outbox;
+use super::record::{Record, Recorder};
 use super::{codec, proto, zenoh_config, Keys};
 use crate::config::{Config, TimingMode};
 use crate::eval::lockstep::hold_plan;
 use crate::mujoco::{Data, Model};
+use crate::sim::record::{plant_recorder, Dropped};
 use crate::sim::scene::SceneIndex;
 use crate::sim::{
     spawn_realtime, PlanSlot, PlantCore, PlantEvent, RealtimeOptions, RealtimePlant, Snapshot,
@@ -36,6 +38,7 @@ pub fn run_daemon(
     listen: &[String],
     connect: &[String],
     duration_s: Option<f64>,
+    record: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
     // The command path (this thread's loop, the tokio worker and Zenoh's I/O threads, which
     // all inherit this thread's policy) preempts the rollouts; the planner and rollout
@@ -53,7 +56,7 @@ pub fn run_daemon(
         let session = zenoh::open(zcfg)
             .await
             .map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
-        let mut d = Daemon::start(cfg, timing, &session).await?;
+        let mut d = Daemon::start(cfg, timing, &session, record).await?;
         tracing::info!(listen = ?listen, "singulate daemon up");
         let r = d.serve(duration_s).await;
         d.shutdown().await;
@@ -78,6 +81,7 @@ struct Threads {
     events: Receiver<PlantEvent>,
     model: Arc<Model>,
     index: Arc<SceneIndex>,
+    recorder: Option<Recorder>,
 }
 
 /// Starts the plant thread (realtime or lock-step) and the planner thread.
@@ -86,9 +90,22 @@ fn start_threads(
     timing: TimingMode,
     cmd_rx: Receiver<Stamped>,
     param_rx: Receiver<Config>,
+    record: Option<&std::path::Path>,
 ) -> anyhow::Result<Threads> {
     let core = PlantCore::new(cfg, cfg.episode.scenario)?;
     let model = core.scene.model.clone();
+    let (plant_rec, recorder) = match record {
+        None => (None, None),
+        Some(path) => {
+            let dropped = Arc::new(Dropped::default());
+            let (nq, nv) = (model.nq(), model.nv());
+            let (tx, rx) = plant_recorder(nq, nv, dropped.clone());
+            let r = Recorder::start(path, cfg, timing.as_str(), rx, dropped, (nq, nv))?;
+            tracing::info!("recording to {}", path.display());
+            (Some(tx), Some(r))
+        }
+    };
+    let record_tx = recorder.as_ref().map(Recorder::sender);
     let index = core.scene.index.clone();
     let slot = Arc::new(PlanSlot::new(hold_plan(cfg, &core)));
     let (ev_tx, ev_rx) = crossbeam_channel::bounded::<PlantEvent>(4096);
@@ -113,6 +130,7 @@ fn start_threads(
         lockstep: lock_rx,
         timing: timing.as_str(),
         rt_priority: cfg.plant.rt_priority,
+        record: plant_rec,
     };
     let plant = spawn_realtime(
         core,
@@ -134,6 +152,7 @@ fn start_threads(
         stats: Arc::new(PlannerStats::default()),
         faults: fault_tx,
         lockstep: lock_tx,
+        record: record_tx,
     };
     let (planner_stop, planner_stats) = (links.stop.clone(), links.stats.clone());
     let pcfg = cfg.clone();
@@ -155,6 +174,7 @@ fn start_threads(
         events: ev_rx,
         model,
         index,
+        recorder,
     })
 }
 
@@ -236,12 +256,14 @@ impl Daemon {
         cfg: Config,
         timing: TimingMode,
         session: &zenoh::Session,
+        record: Option<&std::path::Path>,
     ) -> anyhow::Result<Daemon> {
         let keys = Keys::new(&cfg.zenoh.prefix);
         let (cmd_tx, cmd_rx) = crossbeam_channel::bounded::<Stamped>(1024);
         let (param_tx, param_rx) = crossbeam_channel::unbounded::<Config>();
-        let threads = start_threads(&cfg, timing, cmd_rx, param_rx)?;
-        let out = declare_outbox(session, &keys, cfg.zenoh.encoding == "json").await?;
+        let threads = start_threads(&cfg, timing, cmd_rx, param_rx, record)?;
+        let mut out = declare_outbox(session, &keys, cfg.zenoh.encoding == "json").await?;
+        out.record = threads.recorder.as_ref().map(Recorder::sender);
         let inbox = Inbox::declare(session, &keys).await?;
         tracing::info!(
             prefix = %cfg.zenoh.prefix,
@@ -346,6 +368,14 @@ impl Daemon {
     /// One command sample, dispatched by its key.
     async fn on_command(&mut self, s: &Sample) {
         let key = s.key_expr().as_str();
+        if let Some(r) = &self.out.record {
+            let (id, json) = commands::as_received(s, &self.keys);
+            r.send(Record::Received {
+                key: key.to_string(),
+                id,
+                json,
+            });
+        }
         if key == self.keys.goal {
             self.on_goal(s).await;
         } else if key == self.keys.perturb {
@@ -403,7 +433,16 @@ impl Daemon {
             Some(p) => codec::decode::<proto::ParamsRequest>(&p.to_bytes(), json_in),
             None => Ok(proto::ParamsRequest::default()),
         };
+        let set = req.as_ref().map(|r| r.set.clone()).unwrap_or_default();
         let reply = self.params.answer(req, &self.queue);
+        if let (Some(r), false) = (&self.out.record, set.is_empty()) {
+            r.send(Record::Param(proto::ParamChange {
+                header: None,
+                set,
+                ok: reply.ok,
+                reason: reply.reason.clone(),
+            }));
+        }
         if !reply.ok {
             self.out.n_errors += 1;
         }
@@ -428,13 +467,28 @@ impl Daemon {
         reply_to(q, &m, json).await;
     }
 
-    /// Stops and joins the threads, then drops the liveliness token.
-    async fn shutdown(self) {
+    /// Stops and joins the threads, closes the recording, then drops the liveliness token.
+    async fn shutdown(mut self) {
         let t = self.threads;
         t.planner_stop.store(true, Ordering::Relaxed);
         t.plant.stop.store(true, Ordering::Relaxed);
         let _ = t.planner.join();
         let _ = t.plant.handle.join();
+        self.out.record = None;
+        if let Some(r) = t.recorder {
+            match r.finish() {
+                Ok(s) => tracing::info!(
+                    "recorded {}: {} ticks, {} messages, {:.1} MB; dropped {} ticks, {} records",
+                    s.path.display(),
+                    s.ticks,
+                    s.messages.values().sum::<u64>(),
+                    s.bytes as f64 / 1e6,
+                    s.dropped_ticks,
+                    s.dropped_records
+                ),
+                Err(e) => tracing::error!("recording: {e:#}"),
+            }
+        }
         let _ = self.inbox.alive.undeclare().await;
         tracing::info!(
             "daemon stopped after {:.1} s",

@@ -10,6 +10,8 @@ mod params;
 pub mod planner;
 pub mod proto;
 mod publish;
+pub mod record;
+pub mod replay;
 
 pub use daemon::run_daemon;
 

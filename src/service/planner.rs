@@ -3,6 +3,7 @@
 //! answers with the replan's compute time). It drives the task through the same
 //! [`TaskDriver`] as the lock-step episodes.
 
+use super::record::{IterationRecord, Record};
 use crate::agent::TaskDriver;
 use crate::config::{Config, TimingMode};
 use crate::mpc::{hold_plan, Bounds, Planner, RolloutPool, SamplingPlanner};
@@ -66,38 +67,19 @@ pub struct PlannerLinks {
     pub faults: Sender<String>,
     /// Lock-step timing: where to send each replan's compute time.
     pub lockstep: Option<Sender<f64>>,
+    /// Recording: every iteration with its input, seed and plan.
+    pub record: Option<super::record::RecordTx>,
 }
 
 /// Runs the planner until `links.stop` is set.
 pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Result<()> {
-    let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     // planner.workers = 0: every core, in realtime too. The 500 Hz plant thread needs ~3 %
     // of a core and preempts the rollout threads from SCHED_FIFO (plant.rt_priority); the
     // rollouts (this thread included) run at `planner.nice`.
     crate::os::set_thread_nice(cfg.planner.nice);
-    let scenario = cfg.episode.scenario;
-    let task = SingulationTask::new(
-        &cfg,
-        scene.index.clone(),
-        scenario,
-        goal_for(&cfg.scene, scenario),
-    );
-    let workers = cfg.planner.effective_workers();
-    let pool = RolloutPool::new(&scene, &cfg, workers, POOL_CAPACITY, task.cost())?;
-    let mut lp = PlannerLoop {
-        scratch: Data::new(&scene.model)?,
-        driver: TaskDriver::new(task),
-        pool: Some(pool),
-        planner: None,
-        last: (f64::INFINITY, usize::MAX, [f64::NAN; 3]),
-        seq: 0,
-        last_panics: 0,
-        timing,
-        cur: cfg,
-        links,
-    };
+    let mut lp = PlannerLoop::new(cfg, timing, links)?;
     // The planner's view of the plant (`[estimate]`), fixed at start.
-    let mut estimator = crate::sim::estimate::Estimator::new(&lp.cur, &scene.index);
+    let mut estimator = crate::sim::estimate::Estimator::new(&lp.cur, &lp.index);
     while !lp.links.stop.load(Ordering::Relaxed) {
         let changed = lp.take_params();
         let Some(snap) = lp.links.link.latest(Duration::from_millis(100)) else {
@@ -115,8 +97,59 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
     Ok(())
 }
 
+/// The planner thread's loop without the thread: `singulate replay --replan` feeds it the
+/// inputs a recording holds, one iteration after another, as the thread did.
+pub struct OfflinePlanner {
+    lp: PlannerLoop,
+}
+
+impl OfflinePlanner {
+    /// A planner on `cfg` (fault injection off), its links going nowhere.
+    pub fn new(mut cfg: Config) -> anyhow::Result<OfflinePlanner> {
+        cfg.fault.stall_s = 0.0;
+        cfg.fault.panic_worker = false;
+        let tmpl = Snapshot::default();
+        let (params_tx, params) = crossbeam_channel::bounded(1);
+        drop(params_tx);
+        let links = PlannerLinks {
+            slot: Arc::new(PlanSlot::new(Plan::constant(
+                0.0,
+                1.0,
+                2,
+                cfg.planner.interpolation,
+                &[0.0; crate::plan::KNOT_DIM],
+            ))),
+            link: SnapshotLink::new(1, &tmpl),
+            params,
+            out: crossbeam_channel::bounded(1).0,
+            stop: Arc::new(AtomicBool::new(false)),
+            stats: Arc::new(PlannerStats::default()),
+            faults: crossbeam_channel::bounded(1).0,
+            lockstep: None,
+            record: None,
+        };
+        Ok(OfflinePlanner {
+            lp: PlannerLoop::new(cfg, TimingMode::Modeled, links)?,
+        })
+    }
+
+    /// One iteration from `snap`, with the configuration `cfg` if it changed before it;
+    /// the plan it stores.
+    pub fn iterate(&mut self, snap: &Snapshot, cfg: Option<Config>) -> Plan {
+        let changed = cfg.is_some();
+        if let Some(mut c) = cfg {
+            c.fault.stall_s = 0.0;
+            c.fault.panic_worker = false;
+            self.lp.cur = c;
+        }
+        self.lp.iterate(snap, changed);
+        self.lp.links.slot.current.load().2.clone()
+    }
+}
+
 struct PlannerLoop {
     cur: Config,
+    index: Arc<crate::sim::scene::SceneIndex>,
     links: PlannerLinks,
     timing: TimingMode,
     scratch: Data,
@@ -131,6 +164,32 @@ struct PlannerLoop {
 }
 
 impl PlannerLoop {
+    fn new(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Result<PlannerLoop> {
+        let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
+        let scenario = cfg.episode.scenario;
+        let task = SingulationTask::new(
+            &cfg,
+            scene.index.clone(),
+            scenario,
+            goal_for(&cfg.scene, scenario),
+        );
+        let workers = cfg.planner.effective_workers();
+        let pool = RolloutPool::new(&scene, &cfg, workers, POOL_CAPACITY, task.cost())?;
+        Ok(PlannerLoop {
+            scratch: Data::new(&scene.model)?,
+            index: scene.index.clone(),
+            driver: TaskDriver::new(task),
+            pool: Some(pool),
+            planner: None,
+            last: (f64::INFINITY, usize::MAX, [f64::NAN; 3]),
+            seq: 0,
+            last_panics: 0,
+            timing,
+            cur: cfg,
+            links,
+        })
+    }
+
     /// Takes the newest configuration from `params`; true if there was one.
     fn take_params(&mut self) -> bool {
         let mut changed = false;
@@ -146,6 +205,7 @@ impl PlannerLoop {
         self.prepare(snap, changed);
         let p = self.planner.as_mut().expect("built in prepare");
         p.set_state(snap);
+        let iteration = p.iteration();
         let t0 = Instant::now();
         let rep = p.optimize();
         self.inject_and_report_faults(rep.diverged);
@@ -172,6 +232,20 @@ impl PlannerLoop {
         st.steps.fetch_add(rep.steps, Ordering::Relaxed);
         if let Ok(mut l) = st.latency.lock() {
             l.push(compute_s);
+        }
+        if let Some(r) = &self.links.record {
+            let config_toml = changed.then(|| toml::to_string(&self.cur).unwrap_or_default());
+            r.send(Record::Iteration(Box::new(IterationRecord {
+                seq: self.seq,
+                input: snap.clone(),
+                plan: p.plan().clone(),
+                best_cost: rep.best_cost,
+                compute_s,
+                rollouts: p.rollouts(),
+                seed: self.cur.planner.seed,
+                iteration,
+                config_toml,
+            })));
         }
         let _ = self.links.out.try_send(PlanInfo {
             seq: self.seq,

@@ -372,3 +372,212 @@ impl Fields for Error {
     const FIELDS: &'static [(u32, &'static str)] =
         &[(1, "header"), (2, "key"), (3, "reason"), (4, "cmd_id")];
 }
+
+#[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecordingInfo {
+    #[prost(message, optional, tag = "1")]
+    pub header: Option<Header>,
+    #[prost(string, tag = "2")]
+    pub config_toml: String,
+    #[prost(string, tag = "3")]
+    pub timing: String,
+    #[prost(string, tag = "4")]
+    pub version: String,
+    #[prost(uint32, tag = "5")]
+    pub nq: u32,
+    #[prost(uint32, tag = "6")]
+    pub nv: u32,
+    #[prost(uint32, tag = "7")]
+    pub scenario: u32,
+    #[prost(uint64, tag = "8")]
+    pub dropped_ticks: u64,
+    #[prost(uint64, tag = "9")]
+    pub dropped_records: u64,
+    #[prost(bool, tag = "10")]
+    pub last: bool,
+}
+
+impl Fields for RecordingInfo {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "config_toml"),
+        (3, "timing"),
+        (4, "version"),
+        (5, "nq"),
+        (6, "nv"),
+        (7, "scenario"),
+        (8, "dropped_ticks"),
+        (9, "dropped_records"),
+        (10, "last"),
+    ];
+}
+
+#[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StateBatch {
+    #[prost(message, optional, tag = "1")]
+    pub header: Option<Header>,
+    #[prost(uint64, tag = "2")]
+    pub first_tick: u64,
+    #[prost(uint32, tag = "3")]
+    pub nq: u32,
+    #[prost(uint32, tag = "4")]
+    pub nv: u32,
+    #[prost(uint64, repeated, tag = "5")]
+    pub plan_seq: Vec<u64>,
+    #[prost(double, repeated, tag = "6")]
+    pub time_s: Vec<f64>,
+    #[prost(double, repeated, tag = "7")]
+    pub qpos: Vec<f64>,
+    #[prost(double, repeated, tag = "8")]
+    pub qvel: Vec<f64>,
+    #[prost(uint64, tag = "9")]
+    pub dropped_before: u64,
+}
+
+impl Fields for StateBatch {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "first_tick"),
+        (3, "nq"),
+        (4, "nv"),
+        (5, "plan_seq"),
+        (6, "time_s"),
+        (7, "qpos"),
+        (8, "qvel"),
+        (9, "dropped_before"),
+    ];
+}
+
+#[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CommandRecord {
+    #[prost(message, optional, tag = "1")]
+    pub header: Option<Header>,
+    #[prost(uint64, tag = "2")]
+    pub id: u64,
+    #[prost(string, tag = "3")]
+    pub key: String,
+    #[prost(uint64, tag = "4")]
+    pub tick: u64,
+    #[prost(string, tag = "5")]
+    pub command_json: String,
+    #[prost(bool, tag = "6")]
+    pub applied: bool,
+    #[prost(string, tag = "7")]
+    pub error: String,
+    #[prost(uint64, tag = "8")]
+    pub unix_ns: u64,
+}
+
+impl Fields for CommandRecord {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "id"),
+        (3, "key"),
+        (4, "tick"),
+        (5, "command_json"),
+        (6, "applied"),
+        (7, "error"),
+        (8, "unix_ns"),
+    ];
+}
+
+#[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerInput {
+    #[prost(uint64, tag = "1")]
+    pub tick: u64,
+    #[prost(double, tag = "2")]
+    pub time_s: f64,
+    #[prost(double, repeated, tag = "3")]
+    pub qpos: Vec<f64>,
+    #[prost(double, repeated, tag = "4")]
+    pub qvel: Vec<f64>,
+    #[prost(double, repeated, tag = "5")]
+    pub act: Vec<f64>,
+    #[prost(double, repeated, tag = "6")]
+    pub qacc_warmstart: Vec<f64>,
+    #[prost(double, repeated, tag = "7")]
+    pub filter: Vec<f64>,
+    #[prost(uint32, tag = "8")]
+    pub scenario: u32,
+    #[prost(double, repeated, tag = "9")]
+    pub goal: Vec<f64>,
+    #[prost(uint64, tag = "10")]
+    pub plan_seq: u64,
+    #[prost(double, tag = "11")]
+    pub plan_age_s: f64,
+    #[prost(double, tag = "12")]
+    pub episode_s: f64,
+    #[prost(string, tag = "13")]
+    pub outcome: String,
+}
+
+impl Fields for PlannerInput {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "tick"),
+        (2, "time_s"),
+        (3, "qpos"),
+        (4, "qvel"),
+        (5, "act"),
+        (6, "qacc_warmstart"),
+        (7, "filter"),
+        (8, "scenario"),
+        (9, "goal"),
+        (10, "plan_seq"),
+        (11, "plan_age_s"),
+        (12, "episode_s"),
+        (13, "outcome"),
+    ];
+}
+
+#[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Iteration {
+    #[prost(message, optional, tag = "1")]
+    pub header: Option<Header>,
+    #[prost(uint64, tag = "2")]
+    pub seq: u64,
+    #[prost(message, optional, tag = "3")]
+    pub input: Option<PlannerInput>,
+    #[prost(message, optional, tag = "4")]
+    pub plan: Option<Plan>,
+    #[prost(uint64, tag = "5")]
+    pub seed: u64,
+    #[prost(uint64, tag = "6")]
+    pub iteration: u64,
+    #[prost(string, tag = "7")]
+    pub config_toml: String,
+}
+
+impl Fields for Iteration {
+    const FIELDS: &'static [(u32, &'static str)] = &[
+        (1, "header"),
+        (2, "seq"),
+        (3, "input"),
+        (4, "plan"),
+        (5, "seed"),
+        (6, "iteration"),
+        (7, "config_toml"),
+    ];
+}
+
+#[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ParamChange {
+    #[prost(message, optional, tag = "1")]
+    pub header: Option<Header>,
+    #[prost(string, repeated, tag = "2")]
+    pub set: Vec<String>,
+    #[prost(bool, tag = "3")]
+    pub ok: bool,
+    #[prost(string, tag = "4")]
+    pub reason: String,
+}
+
+impl Fields for ParamChange {
+    const FIELDS: &'static [(u32, &'static str)] =
+        &[(1, "header"), (2, "set"), (3, "ok"), (4, "reason")];
+}

@@ -43,6 +43,8 @@ pub struct Outbox {
     pub n_errors: u64,
     /// Episodes ended.
     pub n_episodes: u64,
+    /// Recording: metrics, episodes and errors also go there.
+    pub record: Option<super::record::RecordTx>,
     last_replans: (Instant, u64, u64),
 }
 
@@ -62,6 +64,7 @@ impl Outbox {
             seq_misc: 0,
             n_errors: 0,
             n_episodes: 0,
+            record: None,
             last_replans: (Instant::now(), 0, 0),
         }
     }
@@ -78,6 +81,9 @@ impl Outbox {
             cmd_id,
         };
         let _ = self.errors.put(codec::encode(&m, self.json)).await;
+        if let Some(r) = &self.record {
+            r.send(super::record::Record::Error(m));
+        }
     }
 
     /// Publishes a plant snapshot; `scratch` computes the pad poses.
@@ -91,15 +97,10 @@ impl Outbox {
     /// Publishes a plan.
     pub async fn plan(&mut self, p: &PlanInfo) {
         let m = proto::Plan {
-            header: header(p.seq, p.start_s),
-            seq: p.seq,
-            start_time_s: p.start_s,
-            knot_times: p.plan.times.clone(),
-            knot_values: p.plan.values.clone(),
-            interpolation: format!("{:?}", p.plan.interp).to_lowercase(),
             best_cost: p.best_cost,
             compute_s: p.compute_s,
             rollouts: p.rollouts as u32,
+            ..super::record::plan_message(p.seq, p.start_s, &p.plan)
         };
         let _ = self.plan.put(codec::encode(&m, self.json)).await;
     }
@@ -123,6 +124,9 @@ impl Outbox {
             scenario: r.scenario as u32,
         };
         let _ = self.episode.put(codec::encode(&m, self.json)).await;
+        if let Some(r) = &self.record {
+            r.send(super::record::Record::Episode(m));
+        }
     }
 
     /// Publishes the metrics of the window since the last call.
@@ -152,6 +156,9 @@ impl Outbox {
         };
         self.last_replans = (now, replans, steps);
         let _ = self.metrics.put(codec::encode(&m, self.json)).await;
+        if let Some(r) = &self.record {
+            r.send(super::record::Record::Metrics(m));
+        }
     }
 }
 

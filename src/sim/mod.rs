@@ -1,13 +1,14 @@
 //! The simulated cell: the scene generated from `[scene]` ([`scene`]), state accessors
 //! ([`state`]), the low-pass filter and Cartesian impedance controller ([`controller`]), the
 //! episode's referee ([`episode`]), and the 500 Hz plant ([`plant`], [`snapshot`],
-//! [`realtime`]).
+//! [`realtime`]) with its side of a recording ([`record`]).
 
 pub mod controller;
 pub mod episode;
 pub mod estimate;
 pub mod plant;
 pub mod realtime;
+pub mod record;
 pub mod scene;
 pub mod snapshot;
 pub mod state;

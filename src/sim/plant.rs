@@ -13,8 +13,9 @@ use crate::mujoco::{Data, MjError, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
 use std::time::Instant;
 
-/// A command from outside, applied by the plant between physics steps.
-#[derive(Debug, Clone, PartialEq)]
+/// A command from outside, applied by the plant between physics steps. Serialized (JSON,
+/// exact floats) in recordings, so that replay applies the very same command.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Command {
     /// New goal position of the focus box.
     Goal([f64; 3]),

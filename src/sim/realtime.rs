@@ -4,6 +4,7 @@
 //! without allocating.
 
 use super::plant::{PlantCore, PlantEvent, Stamped};
+use super::record::{Applied, PlantRecorder};
 use super::snapshot::{unix_ns, PlanSlot, SnapshotLink};
 use crate::plan::Plan;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
@@ -99,7 +100,6 @@ pub struct RealtimePlant {
 }
 
 /// Options of the realtime loop.
-#[derive(Clone)]
 pub struct RealtimeOptions {
     /// Tick period.
     pub period: Duration,
@@ -123,6 +123,8 @@ pub struct RealtimeOptions {
     pub timing: &'static str,
     /// SCHED_FIFO priority of the plant thread in realtime (0 = the normal scheduler).
     pub rt_priority: i32,
+    /// Recording: every tick's state and every applied command, to a writer thread.
+    pub record: Option<PlantRecorder>,
 }
 
 /// Runs `core` on a dedicated OS thread at the configured rate against the wall clock, or
@@ -176,6 +178,23 @@ pub fn spawn_realtime(
     })
 }
 
+/// Whether the plant follows a plan `raw_age` s old (simulation time since it was
+/// computed): not once it is older than `max_age_s`, nor when it predates an episode reset
+/// (it then lies in the future of the new episode's clock; the pads hold still until a plan
+/// for the new episode arrives). Replay applies the same rule.
+pub fn follows(raw_age: f64, max_age_s: f64) -> bool {
+    raw_age >= -1e-9 && raw_age.max(0.0) <= max_age_s
+}
+
+/// The scenario an episode that just ended restarts on: the next one if `advance`.
+pub fn next_scenario(core: &PlantCore, advance: bool) -> usize {
+    if advance {
+        (core.tracker.scenario + 1) % core.scene.index.nbox()
+    } else {
+        core.tracker.scenario
+    }
+}
+
 /// The plant thread's state between ticks.
 struct PlantLoop {
     core: PlantCore,
@@ -215,6 +234,9 @@ impl PlantLoop {
             self.apply_commands();
             let (seq, age) = self.step_once();
             self.tick += 1;
+            if let Some(r) = &mut self.opts.record {
+                r.tick(self.tick, seq, &self.core.data);
+            }
             self.stats.ticks.store(self.tick, Ordering::Relaxed);
             if self.opts.lockstep.is_none() {
                 self.planner_link.publish(&self.core, self.tick, seq, age);
@@ -227,6 +249,9 @@ impl PlantLoop {
             if self.opts.lockstep.is_none() {
                 deadline = self.wait_for_deadline(deadline);
             }
+        }
+        if let Some(r) = &mut self.opts.record {
+            r.flush();
         }
     }
 
@@ -266,20 +291,31 @@ impl PlantLoop {
     /// Commands: applied between physics steps, never written from other threads.
     fn apply_commands(&mut self) {
         while let Ok(s) = self.commands.try_recv() {
-            match self.core.apply(&s.cmd) {
+            let now = unix_ns();
+            let error = match self.core.apply(&s.cmd) {
                 Ok(()) => {
                     self.core.last_cmd_id = s.id;
-                    self.core.last_cmd_applied_unix_ns = unix_ns();
+                    self.core.last_cmd_applied_unix_ns = now;
                     self.core.last_cmd_received_unix_ns = s.received_unix_ns;
                     let _ = self.events.try_send(PlantEvent::Applied {
                         id: s.id,
                         latency_s: s.received.elapsed().as_secs_f64(),
                     });
+                    None
                 }
                 Err(e) => {
                     let msg = format!("command {}: {e}", s.id);
                     let _ = self.events.try_send(PlantEvent::Fault(msg));
+                    Some(e.to_string())
                 }
+            };
+            if let Some(r) = &mut self.opts.record {
+                r.applied(Applied {
+                    tick: self.tick,
+                    cmd: s,
+                    error,
+                    unix_ns: now,
+                });
             }
         }
     }
@@ -301,10 +337,7 @@ impl PlantLoop {
         self.stats
             .plan_age_ns
             .store((age * 1e9) as u64, Ordering::Relaxed);
-        // A plan from before an episode reset lies in the future of the new episode's
-        // clock: it is not followed either (the pads hold still until a plan for the new
-        // episode arrives).
-        let use_plan = raw_age >= -1e-9 && age <= self.opts.max_plan_age_s;
+        let use_plan = follows(raw_age, self.opts.max_plan_age_s);
         if use_plan == self.holding {
             self.holding = !use_plan;
             self.report_staleness(seq, age, raw_age);
@@ -344,12 +377,7 @@ impl PlantLoop {
         let wall_s = self.start.elapsed().as_secs_f64();
         let r = self.core.result(replans, self.opts.timing, wall_s);
         let _ = self.events.try_send(PlantEvent::EpisodeEnd(Box::new(r)));
-        let next = if advance {
-            (self.core.tracker.scenario + 1) % self.core.scene.index.nbox()
-        } else {
-            self.core.tracker.scenario
-        };
-        if let Err(e) = self.core.reset(next) {
+        if let Err(e) = self.core.reset(next_scenario(&self.core, advance)) {
             let _ = self.events.try_send(PlantEvent::Fault(e.to_string()));
         }
     }

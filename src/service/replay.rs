@@ -1,0 +1,330 @@
+//! `singulate replay FILE.mcap`: re-simulates the plant of a recording from its plans and
+//! commands at their recorded ticks and compares every state with the recorded one, bit for
+//! bit; `--replan T` re-runs the planner on the recorded inputs up to the iteration nearest
+//! T and compares its plan with the recorded one. A realtime run thus becomes reproducible
+//! offline, and "was it the planner or the cost?" can be asked after the fact.
+
+use super::proto;
+use super::record::{plan_of, snapshot_of};
+use crate::config::Config;
+use crate::plan::Plan;
+use crate::sim::realtime::{follows, next_scenario};
+use crate::sim::{Command, PlantCore};
+use anyhow::{anyhow, bail, Context};
+use prost::Message;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// A recording, read whole.
+pub struct Recording {
+    /// The first `/recording` message.
+    pub info: proto::RecordingInfo,
+    /// The final one, if the recording was closed.
+    pub last: Option<proto::RecordingInfo>,
+    /// The configuration in force at start.
+    pub cfg: Config,
+    /// `/plant/states`, in order.
+    pub states: Vec<proto::StateBatch>,
+    /// `/commands/applied`, in order.
+    pub applied: Vec<proto::CommandRecord>,
+    /// `/planner/iterations`, in order.
+    pub iterations: Vec<proto::Iteration>,
+    /// Messages per topic.
+    pub counts: HashMap<String, u64>,
+}
+
+fn decode<T: Message + Default>(topic: &str, data: &[u8]) -> anyhow::Result<T> {
+    T::decode(data).map_err(|e| anyhow!("{topic}: undecodable message ({e})"))
+}
+
+impl Recording {
+    /// Reads `path`: a clear error for a missing file, a file that is not MCAP, a truncated
+    /// one, or an MCAP file that is not a singulate recording.
+    pub fn read(path: &Path) -> anyhow::Result<Recording> {
+        let bytes = std::fs::read(path).with_context(|| format!("{}", path.display()))?;
+        let name = path.display();
+        if bytes.len() < 8 || &bytes[..8] != b"\x89MCAP0\r\n" {
+            bail!("{name}: not an MCAP file (no MCAP magic at the start)");
+        }
+        let stream = mcap::MessageStream::new(&bytes).map_err(|e| anyhow!("{name}: {e}"))?;
+        let (mut info, mut last) = (None, None);
+        let (mut states, mut applied, mut iterations) = (Vec::new(), Vec::new(), Vec::new());
+        let mut counts = HashMap::new();
+        for (n, m) in stream.enumerate() {
+            let m = m.map_err(|e| {
+                anyhow!(
+                    "{name}: truncated or damaged MCAP after {n} messages ({e}); a recording \
+                     is complete only once the daemon has shut down"
+                )
+            })?;
+            let topic = m.channel.topic.as_str();
+            *counts.entry(topic.to_string()).or_insert(0u64) += 1;
+            match topic {
+                "/recording" => {
+                    let r: proto::RecordingInfo = decode(topic, &m.data)?;
+                    if r.last {
+                        last = Some(r);
+                    } else {
+                        info.get_or_insert(r);
+                    }
+                }
+                "/plant/states" => states.push(decode(topic, &m.data)?),
+                "/commands/applied" => applied.push(decode(topic, &m.data)?),
+                "/planner/iterations" => iterations.push(decode(topic, &m.data)?),
+                _ => {}
+            }
+        }
+        let info = info.ok_or_else(|| {
+            anyhow!("{name}: an MCAP file, but not a singulate recording (no /recording channel)")
+        })?;
+        let cfg = Config::from_toml_str(&info.config_toml)
+            .map_err(|e| anyhow!("{name}: the recorded configuration: {e}"))?;
+        Ok(Recording {
+            info,
+            last,
+            cfg,
+            states,
+            applied,
+            iterations,
+            counts,
+        })
+    }
+}
+
+/// Where replay first differs from the recording.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Divergence {
+    /// Tick (after that many steps).
+    pub tick: u64,
+    /// `time`, `qpos` or `qvel`.
+    pub field: &'static str,
+    /// Index in the field.
+    pub index: usize,
+    /// Recorded value.
+    pub recorded: f64,
+    /// Replayed value.
+    pub replayed: f64,
+}
+
+/// The outcome of a plant replay.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PlantReplay {
+    /// Ticks re-simulated and compared.
+    pub ticks: u64,
+    /// Commands applied.
+    pub commands: usize,
+    /// Distinct plans followed.
+    pub plans: usize,
+    /// The first difference (None: bit for bit).
+    pub divergence: Option<Divergence>,
+    /// Why replay stopped before the end, if it did (a gap of dropped ticks).
+    pub stopped: Option<String>,
+}
+
+fn same(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits()
+}
+
+/// Compares the core's state after `tick` with the recorded `i`-th state of `b`.
+fn compare(core: &PlantCore, b: &proto::StateBatch, i: usize, tick: u64) -> Option<Divergence> {
+    let d = &core.data;
+    let (nq, nv) = (b.nq as usize, b.nv as usize);
+    let div = |field, index, recorded, replayed| Divergence {
+        tick,
+        field,
+        index,
+        recorded,
+        replayed,
+    };
+    if !same(b.time_s[i], d.time()) {
+        return Some(div("time", 0, b.time_s[i], d.time()));
+    }
+    let fields = [
+        ("qpos", &b.qpos[i * nq..(i + 1) * nq], d.qpos()),
+        ("qvel", &b.qvel[i * nv..(i + 1) * nv], d.qvel()),
+    ];
+    for (field, rec, now) in fields {
+        if let Some(j) = (0..rec.len()).find(|&j| !same(rec[j], now[j])) {
+            return Some(div(field, j, rec[j], now[j]));
+        }
+    }
+    None
+}
+
+/// Re-simulates the plant: the recorded commands at their ticks, the recorded plan at each
+/// step, the same stale-plan and episode rules as the plant thread.
+pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
+    let cfg = &rec.cfg;
+    let mut core = PlantCore::new(cfg, rec.info.scenario as usize)?;
+    let mut plans: HashMap<u64, (f64, Plan)> = HashMap::new();
+    plans.insert(0, (0.0, crate::eval::lockstep::hold_plan(cfg, &core)));
+    for it in &rec.iterations {
+        let p = it
+            .plan
+            .as_ref()
+            .ok_or_else(|| anyhow!("iteration {}: no plan", it.seq))?;
+        plans.insert(it.seq, (p.start_time_s, plan_of(p)?));
+    }
+    let mut cmds = rec.applied.iter().peekable();
+    let (mut ticks, mut commands, mut used) = (0u64, 0usize, std::collections::HashSet::new());
+    let mut expect = 1u64;
+    for b in &rec.states {
+        if b.first_tick != expect || b.dropped_before > 0 {
+            let why = format!(
+                "ticks {expect}..{} were not recorded (the writer fell behind): compared up to {}",
+                b.first_tick.saturating_sub(1),
+                expect - 1
+            );
+            return Ok(PlantReplay {
+                ticks,
+                commands,
+                plans: used.len(),
+                divergence: None,
+                stopped: Some(why),
+            });
+        }
+        anyhow::ensure!(
+            b.nq as usize == core.data.qpos().len() && b.nv as usize == core.data.qvel().len(),
+            "the recorded state sizes (nq {}, nv {}) are not this model's",
+            b.nq,
+            b.nv
+        );
+        for i in 0..b.time_s.len() {
+            let tick = b.first_tick + i as u64;
+            while let Some(c) = cmds.next_if(|c| c.tick + 1 == tick) {
+                let cmd: Command = serde_json::from_str(&c.command_json)
+                    .with_context(|| format!("applied command {} at tick {}", c.id, c.tick))?;
+                let _ = core.apply(&cmd);
+                commands += 1;
+            }
+            let seq = b.plan_seq[i];
+            let (t_plan, plan) = plans
+                .get(&seq)
+                .ok_or_else(|| anyhow!("tick {tick}: plan {seq} is not in the recording"))?;
+            used.insert(seq);
+            let use_plan = follows(core.data.time() - t_plan, cfg.plant.max_plan_age_s);
+            match core.step(use_plan.then_some(plan)) {
+                Ok(Some(_)) => core.reset(next_scenario(&core, cfg.episode.auto_reset))?,
+                Ok(None) => {}
+                Err(_) => core.reset(core.tracker.scenario)?,
+            }
+            ticks += 1;
+            if let Some(d) = compare(&core, b, i, tick) {
+                return Ok(PlantReplay {
+                    ticks,
+                    commands,
+                    plans: used.len(),
+                    divergence: Some(d),
+                    stopped: None,
+                });
+            }
+        }
+        expect = b.first_tick + b.time_s.len() as u64;
+    }
+    Ok(PlantReplay {
+        ticks,
+        commands,
+        plans: used.len(),
+        divergence: None,
+        stopped: None,
+    })
+}
+
+/// The outcome of a planner replay.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PlannerReplay {
+    /// The iteration replayed (its plan's sequence number).
+    pub seq: u64,
+    /// Its input's tick and simulation time.
+    pub tick: u64,
+    /// Simulation time of its input (s).
+    pub time_s: f64,
+    /// Iterations re-run to reach it (the planner warm-starts from the previous one).
+    pub iterations_run: usize,
+    /// Whether the plan equals the recorded one, bit for bit.
+    pub identical: bool,
+    /// Largest |difference| of a knot value (0 when identical).
+    pub max_abs_diff: f64,
+    /// The first earlier iteration whose plan already differed, if any.
+    pub first_different: Option<u64>,
+}
+
+/// Re-runs the planner on the recorded inputs, in order, up to the iteration whose input
+/// is nearest `t_s` seconds into the recording, and compares its plan with the recorded one.
+pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay> {
+    let rate = rec.cfg.plant.rate_hz;
+    let target = rec
+        .iterations
+        .iter()
+        .enumerate()
+        .min_by(|(_, a), (_, b)| {
+            let d = |it: &proto::Iteration| {
+                (it.input.as_ref().map_or(0, |i| i.tick) as f64 / rate - t_s).abs()
+            };
+            d(a).total_cmp(&d(b))
+        })
+        .map(|(k, _)| k)
+        .ok_or_else(|| anyhow!("the recording holds no planner iteration"))?;
+    anyhow::ensure!(
+        rec.iterations[0].seq == 1,
+        "the recording's first iteration is {} (not 1): earlier ones were dropped, so the \
+         planner's warm start cannot be rebuilt",
+        rec.iterations[0].seq
+    );
+    let mut planner = super::planner::OfflinePlanner::new(rec.cfg.clone())?;
+    let mut first_different = None;
+    let mut last = (true, 0.0);
+    for (k, it) in rec.iterations[..=target].iter().enumerate() {
+        anyhow::ensure!(
+            it.seq == k as u64 + 1,
+            "iteration {} is missing (dropped)",
+            k + 1
+        );
+        let input = it
+            .input
+            .as_ref()
+            .ok_or_else(|| anyhow!("iteration {}: no input", it.seq))?;
+        let cfg = match it.config_toml.as_str() {
+            "" => None,
+            t => Some(Config::from_toml_str(t).map_err(|e| anyhow!("iteration {}: {e}", it.seq))?),
+        };
+        let got = planner.iterate(&snapshot_of(input)?, cfg);
+        let want = plan_of(
+            it.plan
+                .as_ref()
+                .ok_or_else(|| anyhow!("iteration {}: no plan", it.seq))?,
+        )?;
+        let identical = got.times.len() == want.times.len()
+            && got.values.len() == want.values.len()
+            && got.times.iter().zip(&want.times).all(|(a, b)| same(*a, *b))
+            && got
+                .values
+                .iter()
+                .zip(&want.values)
+                .all(|(a, b)| same(*a, *b));
+        let max_abs_diff = if got.values.len() == want.values.len() {
+            got.values
+                .iter()
+                .zip(&want.values)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        } else {
+            f64::INFINITY
+        };
+        if !identical && first_different.is_none() && k < target {
+            first_different = Some(it.seq);
+        }
+        last = (identical, max_abs_diff);
+    }
+    let it = &rec.iterations[target];
+    let input = it.input.as_ref().expect("checked above");
+    Ok(PlannerReplay {
+        seq: it.seq,
+        tick: input.tick,
+        time_s: input.time_s,
+        iterations_run: target + 1,
+        identical: last.0,
+        max_abs_diff: last.1,
+        first_different,
+    })
+}
