@@ -19,3 +19,9 @@ if ! python3 -c 'import zenoh' >/dev/null 2>&1; then
   python3 -m pip install --quiet --break-system-packages eclipse-zenoh==1.10.2 2>/dev/null \
     || python3 -m pip install --quiet eclipse-zenoh==1.10.2
 fi
+# The test suite reads recordings with the reference MCAP reader and talks to the live
+# viewer with a plain WebSocket client (tests/python/).
+if ! python3 -c 'import mcap_protobuf, google.protobuf, websockets' >/dev/null 2>&1; then
+  python3 -m pip install --quiet --break-system-packages mcap==1.6.0 mcap-protobuf-support==0.6.0 protobuf websockets 2>/dev/null \
+    || python3 -m pip install --quiet mcap==1.6.0 mcap-protobuf-support==0.6.0 protobuf websockets
+fi

@@ -62,6 +62,26 @@ impl Daemon {
     }
 }
 
+impl Daemon {
+    /// Stops the daemon as Ctrl-C does (SIGINT: threads joined, recording closed) and
+    /// waits for it; its exit status.
+    pub fn interrupt(mut self) -> std::process::ExitStatus {
+        let pid = self.child.id().to_string();
+        Command::new("kill").args(["-INT", &pid]).status().unwrap();
+        let t0 = Instant::now();
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(20),
+                "daemon did not stop on SIGINT"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
 impl Drop for Daemon {
     fn drop(&mut self) {
         let _ = self.child.kill();
@@ -183,16 +203,21 @@ pub async fn wait_error(errors: &Sub, within: Duration, needle: &str) -> String 
 /// panic with its stderr (python3 with eclipse-zenoh is required, as `scripts/setup-debian.sh`
 /// installs it).
 pub fn python_probe(args: &[&str]) -> serde_json::Value {
+    python_json("tests/python/probe.py", args)
+}
+
+/// Runs a script of `tests/python/` and parses the one JSON object it prints.
+pub fn python_json(script: &str, args: &[&str]) -> serde_json::Value {
     let out = Command::new("python3")
-        .arg("tests/python/probe.py")
+        .arg(script)
         .args(args)
         .output()
         .expect("python3 (scripts/setup-debian.sh installs it with eclipse-zenoh)");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
-        "probe.py {args:?} failed:\n{stdout}\n{}",
+        "{script} {args:?} failed:\n{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("probe.py output {stdout}: {e}"))
+    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{script} output {stdout}: {e}"))
 }

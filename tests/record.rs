@@ -1,0 +1,203 @@
+//! Recording and replay: a realtime daemon recorded to MCAP (`run --record`) is read by the
+//! reference Python MCAP reader with only the schemas embedded in the file; `singulate
+//! replay` re-simulates its plant bit for bit and re-runs its planner to the recorded plan;
+//! replay notices a recording that was tampered with; bad files get clear errors.
+
+mod common;
+
+use common::{rt, session, wait_state, Daemon};
+use prost::Message;
+use singulate::service::proto;
+use singulate::service::replay::{replay_plant, Recording};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("singulate-rec-{}-{name}", std::process::id()))
+}
+
+fn replay(args: &[&str]) -> (bool, serde_json::Value, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_singulate"))
+        .arg("replay")
+        .args(args)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let v = serde_json::from_str(&stdout).unwrap_or(serde_json::Value::Null);
+    (
+        out.status.success(),
+        v,
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+/// A realtime daemon, recorded while it takes a goal, a wrench on a box and a live
+/// parameter change, then stopped with SIGINT.
+fn record_a_run(path: &Path) {
+    let file = path.display().to_string();
+    let d = Daemon::start(17481, &["--record", &file]);
+    rt().block_on(async {
+        let s = session(&d).await;
+        let states = s.declare_subscriber(d.key("state")).await.unwrap();
+        wait_state(&states, Duration::from_secs(10), |st| st.tick > 250).await;
+        let goal = proto::Goal {
+            id: 71,
+            pos: vec![0.02, 0.3, 0.95],
+            ..Default::default()
+        };
+        s.put(d.key("cmd/goal"), goal.encode_to_vec())
+            .await
+            .unwrap();
+        wait_state(&states, Duration::from_secs(3), |st| st.last_cmd_id == 71).await;
+        let push = proto::Perturb {
+            id: 72,
+            body: "box0".into(),
+            force: vec![3.0, 0.0, 0.0],
+            duration_s: 0.2,
+            ..Default::default()
+        };
+        s.put(d.key("cmd/perturb"), push.encode_to_vec())
+            .await
+            .unwrap();
+        wait_state(&states, Duration::from_secs(3), |st| st.last_cmd_id == 72).await;
+        let set = proto::ParamsRequest {
+            key: String::new(),
+            set: vec!["controller.filter_cutoff_hz=4.0".into()],
+        };
+        let r = s
+            .get(d.key("params"))
+            .payload(set.encode_to_vec())
+            .encoding(zenoh::bytes::Encoding::APPLICATION_PROTOBUF)
+            .timeout(Duration::from_secs(5))
+            .await
+            .unwrap();
+        let reply = r.recv_async().await.unwrap();
+        let reply = proto::ParamsReply::decode(&*reply.result().unwrap().payload().to_bytes());
+        assert!(reply.unwrap().ok, "the live set was refused");
+        let now = wait_state(&states, Duration::from_secs(3), |_| true)
+            .await
+            .tick;
+        wait_state(&states, Duration::from_secs(10), |st| st.tick > now + 1000).await;
+        s.close().await.unwrap();
+    });
+    assert!(d.interrupt().success());
+}
+
+#[test]
+fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
+    let path = tmp("run.mcap");
+    record_a_run(&path);
+    let file = path.display().to_string();
+
+    // The reference reader decodes every channel from the embedded schemas.
+    let v = common::python_json("tests/python/read_mcap.py", &[&file]);
+    for topic in [
+        "/recording",
+        "/plant/states",
+        "/planner/iterations",
+        "/commands/received",
+        "/commands/applied",
+        "/params",
+        "/metrics",
+    ] {
+        assert!(v["counts"][topic].as_u64().unwrap_or(0) > 0, "{topic}: {v}");
+    }
+    assert_eq!(v["first_tick"], 1, "{v}");
+    assert_eq!(v["dropped"], serde_json::json!([0, 0]), "{v}");
+    assert!(v["iterations_with_input"].as_u64().unwrap() > 5, "{v}");
+    // The goal, the wrench and the controller change, as the plant applied them.
+    let applied = v["applied"].to_string();
+    for what in ["Goal", "Wrench", "Controller"] {
+        assert!(applied.contains(what), "{what} not applied: {applied}");
+    }
+
+    // The plant, re-simulated from the recorded plans and commands: every state identical.
+    let (ok, rep, err) = replay(&[&file]);
+    assert!(ok, "{rep} {err}");
+    assert!(rep["divergence"].is_null(), "{rep}");
+    assert!(rep["stopped"].is_null(), "{rep}");
+    assert!(rep["ticks"].as_u64().unwrap() > 1200, "{rep}");
+    assert!(rep["commands"].as_u64().unwrap() >= 3, "{rep}");
+    assert!(rep["plans"].as_u64().unwrap() > 5, "{rep}");
+
+    // The planner re-run to the iteration nearest 2.5 s: the recorded plan exactly.
+    let (ok, rep, err) = replay(&[&file, "--replan", "2.5"]);
+    assert!(ok, "{rep} {err}");
+    assert_eq!(rep["identical"], true, "{rep}");
+    assert!(rep["first_different"].is_null(), "{rep}");
+    assert!((rep["time_s"].as_f64().unwrap() - 2.5).abs() < 0.5, "{rep}");
+
+    // The comparison has teeth: without the wrench, the replayed boxes part from the
+    // recorded ones.
+    let mut rec = Recording::read(&path).unwrap();
+    rec.applied.retain(|c| !c.command_json.contains("Wrench"));
+    let rep = replay_plant(&rec).unwrap();
+    let d = rep
+        .divergence
+        .expect("a replay without the wrench diverges");
+    assert!(d.field == "qpos" || d.field == "qvel", "{d:?}");
+    let _ = std::fs::remove_file(&path);
+}
+
+#[test]
+fn bad_recordings_and_paths_get_clear_errors() {
+    // Not MCAP at all.
+    let (ok, _, err) = replay(&["Cargo.toml"]);
+    assert!(!ok && err.contains("not an MCAP file"), "{err}");
+    // Missing.
+    let (ok, _, err) = replay(&["/nonexistent/run.mcap"]);
+    assert!(!ok && err.contains("/nonexistent/run.mcap"), "{err}");
+    // A valid MCAP file from elsewhere.
+    let foreign = tmp("foreign.mcap");
+    {
+        let f = std::io::BufWriter::new(std::fs::File::create(&foreign).unwrap());
+        let mut w = mcap::Writer::new(f).unwrap();
+        let ch = w
+            .add_channel(0, "/chatter", "json", &Default::default())
+            .unwrap();
+        let h = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 1,
+            log_time: 1,
+            publish_time: 1,
+        };
+        w.write_to_known_channel(&h, b"{}").unwrap();
+        w.finish().unwrap();
+    }
+    let (ok, _, err) = replay(&[&foreign.display().to_string()]);
+    assert!(!ok && err.contains("not a singulate recording"), "{err}");
+    // A recording cut short, as by a crash: named as truncated.
+    let short = tmp("short.mcap");
+    let full = tmp("full.mcap");
+    let d = Daemon::start(17482, &["--record", &full.display().to_string()]);
+    rt().block_on(async {
+        let s = session(&d).await;
+        let states = s.declare_subscriber(d.key("state")).await.unwrap();
+        wait_state(&states, Duration::from_secs(10), |st| st.tick > 500).await;
+        s.close().await.unwrap();
+    });
+    assert!(d.interrupt().success());
+    let bytes = std::fs::read(&full).unwrap();
+    std::fs::write(&short, &bytes[..bytes.len() / 2]).unwrap();
+    let (ok, _, err) = replay(&[&short.display().to_string()]);
+    assert!(!ok && err.contains("truncated"), "{err}");
+    // A recording the daemon cannot create: it says so and does not start.
+    let out = Command::new(env!("CARGO_BIN_EXE_singulate"))
+        .args([
+            "run",
+            "--duration-s",
+            "5",
+            "--record",
+            "/nonexistent/dir/run.mcap",
+        ])
+        .args(["--listen", "tcp/127.0.0.1:17483"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("/nonexistent/dir/run.mcap"), "{err}");
+    for p in [foreign, short, full] {
+        let _ = std::fs::remove_file(p);
+    }
+}
