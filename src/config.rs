@@ -353,6 +353,17 @@ pub struct EpisodeConfig {
 }
 
 /// `[fault]`: fault injection for tests and drills (all off by default).
+/// `[viewer]`: the live Foxglove view of `singulate run`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ViewerConfig {
+    /// Serve the live view (also `--viewer`).
+    pub enabled: bool,
+    /// `HOST:PORT` of its WebSocket server.
+    pub addr: String,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]
@@ -392,6 +403,7 @@ pub struct Config {
     pub episode: EpisodeConfig,
     pub zenoh: ZenohConfig,
     pub fault: FaultConfig,
+    pub viewer: ViewerConfig,
     pub mismatch: MismatchConfig,
     pub estimate: EstimateConfig,
 }
@@ -873,6 +885,19 @@ fn validate_runtime(c: &Config) -> ConfigResult<()> {
         ));
     }
     range("fault.stall_s", c.fault.stall_s, 0.0, 60.0)?;
+    let a = &c.viewer.addr;
+    let port_ok = a
+        .rsplit_once(':')
+        .map_or(a.as_str(), |(_, p)| p)
+        .parse::<u16>()
+        .is_ok();
+    if !port_ok {
+        return Err(bad(
+            "viewer.addr",
+            a,
+            "must be HOST:PORT or PORT, e.g. 127.0.0.1:8765",
+        ));
+    }
     Ok(())
 }
 

@@ -67,6 +67,10 @@ enum Cmd {
         /// metrics, episodes, errors. `singulate replay FILE` re-simulates it.
         #[arg(long, value_name = "FILE.mcap")]
         record: Option<std::path::PathBuf>,
+        /// Serve the live view for Foxglove or Lichtblick on ADDR (HOST:PORT; default
+        /// viewer.addr, 127.0.0.1:8765). Also on with viewer.enabled = true.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+        viewer: Option<String>,
     },
     /// One episode; a progress line on stderr, the metrics as one JSON object on stdout.
     #[command(after_help = "Example: singulate episode --scenario 2 --timing modeled --seed 3")]
@@ -351,8 +355,14 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             duration_s,
             timing,
             record,
+            viewer,
         } => {
             let t = timing_of(&timing)?;
+            let viewer = match viewer {
+                Some(a) if !a.is_empty() => Some(a),
+                Some(_) => Some(cfg.viewer.addr.clone()),
+                None => cfg.viewer.enabled.then(|| cfg.viewer.addr.clone()),
+            };
             singulate::service::run_daemon(
                 cfg,
                 t,
@@ -360,6 +370,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
                 &cli.common.connect,
                 duration_s,
                 record.as_deref(),
+                viewer.as_deref(),
             )
             .map_err(Failure::Runtime)
         }

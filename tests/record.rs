@@ -100,10 +100,17 @@ fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
         "/commands/applied",
         "/params",
         "/metrics",
+        "/scene",
+        "/plots/planner",
     ] {
         assert!(v["counts"][topic].as_u64().unwrap_or(0) > 0, "{topic}: {v}");
     }
     assert_eq!(v["first_tick"], 1, "{v}");
+    assert_eq!(
+        v["scene_entities"],
+        serde_json::json!(["cell", "goal", "plan"]),
+        "{v}"
+    );
     assert_eq!(v["dropped"], serde_json::json!([0, 0]), "{v}");
     assert!(v["iterations_with_input"].as_u64().unwrap() > 5, "{v}");
     // The goal, the wrench and the controller change, as the plant applied them.

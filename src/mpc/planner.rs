@@ -196,6 +196,16 @@ impl SamplingPlanner {
         self.controller = Some(c.clone());
     }
 
+    /// The `k` lowest-cost candidates of the last iteration, best first.
+    pub fn best_candidates(&self, k: usize) -> Vec<Plan> {
+        let mut idx: Vec<usize> = (0..self.costs.len()).collect();
+        idx.sort_by(|&a, &b| self.costs[a].total_cmp(&self.costs[b]));
+        idx.into_iter()
+            .take(k)
+            .map(|i| self.pool.with_candidate(i, |c| c.clone()))
+            .collect()
+    }
+
     /// The iteration counter: the noise stream the next iteration draws from.
     pub fn iteration(&self) -> u64 {
         self.iteration

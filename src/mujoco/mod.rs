@@ -287,6 +287,28 @@ impl Model {
     pub fn geom_bodyid(&self, g: usize) -> usize {
         unsafe { *(*self.ptr).geom_bodyid.add(g) as usize }
     }
+    /// `m->geom_type[g]` (mjtGeom: 2 sphere, 3 capsule, 4 ellipsoid, 5 cylinder, 6 box, ...).
+    pub fn geom_type(&self, g: usize) -> i32 {
+        unsafe { *(*self.ptr).geom_type.add(g) }
+    }
+    /// `m->geom_size[3g..3g+3]`.
+    pub fn geom_size(&self, g: usize) -> [f64; 3] {
+        unsafe {
+            let p = (*self.ptr).geom_size.add(3 * g);
+            [*p, *p.add(1), *p.add(2)]
+        }
+    }
+    /// `m->geom_rgba[4g..4g+4]`.
+    pub fn geom_rgba(&self, g: usize) -> [f32; 4] {
+        unsafe {
+            let p = (*self.ptr).geom_rgba.add(4 * g);
+            [*p, *p.add(1), *p.add(2), *p.add(3)]
+        }
+    }
+    /// `m->geom_group[g]` (visualization group).
+    pub fn geom_group(&self, g: usize) -> i32 {
+        unsafe { *(*self.ptr).geom_group.add(g) }
+    }
     /// `m->body_rootid[b]`.
     pub fn body_rootid(&self, b: usize) -> usize {
         unsafe { *(*self.ptr).body_rootid.add(b) as usize }

@@ -8,6 +8,7 @@ use super::params::Params;
 use super::planner::{self as planner_thread, PlanInfo, PlannerLinks, PlannerStats};
 use super::publish::Outbox;
 use super::record::{Record, Recorder};
+use super::viewer::{ParamOp, Viewer, Watch};
 use super::{codec, proto, zenoh_config, Keys};
 use crate::config::{Config, TimingMode};
 use crate::eval::lockstep::hold_plan;
@@ -39,6 +40,7 @@ pub fn run_daemon(
     connect: &[String],
     duration_s: Option<f64>,
     record: Option<&std::path::Path>,
+    viewer: Option<&str>,
 ) -> anyhow::Result<()> {
     // The command path (this thread's loop, the tokio worker and Zenoh's I/O threads, which
     // all inherit this thread's policy) preempts the rollouts; the planner and rollout
@@ -56,7 +58,7 @@ pub fn run_daemon(
         let session = zenoh::open(zcfg)
             .await
             .map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
-        let mut d = Daemon::start(cfg, timing, &session, record).await?;
+        let mut d = Daemon::start(cfg, timing, &session, record, viewer).await?;
         tracing::info!(listen = ?listen, "singulate daemon up");
         let r = d.serve(duration_s).await;
         d.shutdown().await;
@@ -91,6 +93,7 @@ fn start_threads(
     cmd_rx: Receiver<Stamped>,
     param_rx: Receiver<Config>,
     record: Option<&std::path::Path>,
+    watched: bool,
 ) -> anyhow::Result<Threads> {
     let core = PlantCore::new(cfg, cfg.episode.scenario)?;
     let model = core.scene.model.clone();
@@ -153,6 +156,7 @@ fn start_threads(
         faults: fault_tx,
         lockstep: lock_tx,
         record: record_tx,
+        viewer: watched,
     };
     let (planner_stop, planner_stats) = (links.stop.clone(), links.stats.clone());
     let pcfg = cfg.clone();
@@ -249,6 +253,8 @@ struct Daemon {
     scratch: Data,
     /// The scenario of the newest state (for resets without one).
     scenario: usize,
+    /// The live view and the recorded scene.
+    watch: Watch,
 }
 
 impl Daemon {
@@ -257,13 +263,20 @@ impl Daemon {
         timing: TimingMode,
         session: &zenoh::Session,
         record: Option<&std::path::Path>,
+        viewer: Option<&str>,
     ) -> anyhow::Result<Daemon> {
         let keys = Keys::new(&cfg.zenoh.prefix);
         let (cmd_tx, cmd_rx) = crossbeam_channel::bounded::<Stamped>(1024);
         let (param_tx, param_rx) = crossbeam_channel::unbounded::<Config>();
-        let threads = start_threads(&cfg, timing, cmd_rx, param_rx, record)?;
+        let watched = record.is_some() || viewer.is_some();
+        let threads = start_threads(&cfg, timing, cmd_rx, param_rx, record, watched)?;
         let mut out = declare_outbox(session, &keys, cfg.zenoh.encoding == "json").await?;
         out.record = threads.recorder.as_ref().map(Recorder::sender);
+        let (watch, view_err) = Watch::start(&threads.model, viewer, out.record.clone()).await;
+        out.view = watch.viewer.as_ref().map(Viewer::channels);
+        if let Some(e) = view_err {
+            out.error("viewer", e, 0).await;
+        }
         let inbox = Inbox::declare(session, &keys).await?;
         tracing::info!(
             prefix = %cfg.zenoh.prefix,
@@ -284,6 +297,7 @@ impl Daemon {
             threads,
             inbox,
             out,
+            watch,
         })
     }
 
@@ -325,6 +339,7 @@ impl Daemon {
                 r = self.inbox.commands.recv_async() => if let Ok(s) = r { self.on_command(&s).await },
                 r = self.inbox.params.recv_async() => if let Ok(q) = r { self.on_params(&q).await },
                 r = self.inbox.status.recv_async() => if let Ok(q) = r { self.on_status(&q).await },
+                op = self.watch.param_op() => if let Some(op) = op { self.on_viewer_params(op).await },
             }
         }
         Ok(())
@@ -337,10 +352,12 @@ impl Daemon {
             self.scenario = s.scenario;
             let up_s = self.started.elapsed().as_secs_f64();
             self.out.state(&s, &t.index, &mut self.scratch, up_s).await;
+            self.watch.state(&self.scratch, s.goal);
             t.state_link.recycle(s);
         }
         while let Ok(p) = t.plans.try_recv() {
             self.out.plan(&p).await;
+            self.watch.plan(&p);
         }
         while let Ok(f) = t.faults.try_recv() {
             self.out.error("planner", f, 0).await;
@@ -449,6 +466,53 @@ impl Daemon {
         reply_to(q, &reply, self.reply_json(q)).await;
     }
 
+    /// A Foxglove client's parameter request: the same validation as `params` (all or
+    /// nothing); a refusal reaches the client as an error status with its reason, and the
+    /// panel gets the unchanged values back.
+    async fn on_viewer_params(&mut self, op: ParamOp) {
+        use super::viewer::{assignment, parameters};
+        match op {
+            ParamOp::Get(names, r) => r.respond(parameters(&self.params.live, &names)),
+            ParamOp::Set(ps, client, r) => {
+                let names: Vec<String> = ps.iter().map(|p| p.name.clone()).collect();
+                let set: Result<Vec<String>, String> = ps.iter().map(assignment).collect();
+                let reply = match set {
+                    Ok(set) => {
+                        let req = proto::ParamsRequest {
+                            key: String::new(),
+                            set: set.clone(),
+                        };
+                        let reply = self.params.answer(Ok(req), &self.queue);
+                        if let Some(rec) = &self.out.record {
+                            rec.send(Record::Param(proto::ParamChange {
+                                header: None,
+                                set,
+                                ok: reply.ok,
+                                reason: reply.reason.clone(),
+                            }));
+                        }
+                        reply
+                    }
+                    Err(why) => proto::ParamsReply {
+                        ok: false,
+                        reason: why,
+                        ..Default::default()
+                    },
+                };
+                let now = parameters(&self.params.live, &names);
+                if reply.ok {
+                    if let Some(v) = &self.watch.viewer {
+                        v.publish_parameters(now.clone());
+                    }
+                } else {
+                    self.out.n_errors += 1;
+                    client.send_error(format!("parameters refused: {}", reply.reason));
+                }
+                r.respond(now);
+            }
+        }
+    }
+
     async fn on_status(&mut self, q: &Query) {
         let json = self.reply_json(q);
         let live = &self.params.live;
@@ -475,6 +539,8 @@ impl Daemon {
         let _ = t.planner.join();
         let _ = t.plant.handle.join();
         self.out.record = None;
+        self.out.view = None;
+        self.watch.stop();
         if let Some(r) = t.recorder {
             match r.finish() {
                 Ok(s) => tracing::info!(

@@ -12,6 +12,7 @@ pub mod proto;
 mod publish;
 pub mod record;
 pub mod replay;
+pub mod viewer;
 
 pub use daemon::run_daemon;
 

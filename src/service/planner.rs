@@ -11,7 +11,7 @@ use crate::mujoco::Data;
 use crate::plan::Plan;
 use crate::sim::scene::{goal_for, Scene};
 use crate::sim::{PlanSlot, Snapshot, SnapshotLink};
-use crate::task::singulation::SingulationTask;
+use crate::task::singulation::{SingulationTask, TERM_NAMES};
 use crate::task::Task;
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -36,6 +36,16 @@ pub struct PlanInfo {
     pub compute_s: f64,
     /// Rollouts of the iteration.
     pub rollouts: usize,
+    /// MPPI: η of the iteration and the temperature λ after it (0 for PS and CEM).
+    pub eta: f64,
+    /// See `eta`.
+    pub lambda: f64,
+    /// The task's stage (phase) at the planner's state.
+    pub stage: u8,
+    /// Every cost term at the planner's state, by name.
+    pub terms: Vec<(&'static str, f64)>,
+    /// The best few candidates of the iteration (only for the live view).
+    pub candidates: Vec<Plan>,
 }
 
 /// Counters the planner thread shares with the I/O loop.
@@ -69,6 +79,8 @@ pub struct PlannerLinks {
     pub lockstep: Option<Sender<f64>>,
     /// Recording: every iteration with its input, seed and plan.
     pub record: Option<super::record::RecordTx>,
+    /// A live view is on: send the best candidates with each plan.
+    pub viewer: bool,
 }
 
 /// Runs the planner until `links.stop` is set.
@@ -127,6 +139,7 @@ impl OfflinePlanner {
             faults: crossbeam_channel::bounded(1).0,
             lockstep: None,
             record: None,
+            viewer: false,
         };
         Ok(OfflinePlanner {
             lp: PlannerLoop::new(cfg, TimingMode::Modeled, links)?,
@@ -153,6 +166,7 @@ struct PlannerLoop {
     links: PlannerLinks,
     timing: TimingMode,
     scratch: Data,
+    probe: Data,
     driver: TaskDriver<SingulationTask>,
     /// The pool until the planner is built from the first snapshot.
     pool: Option<RolloutPool>,
@@ -177,6 +191,7 @@ impl PlannerLoop {
         let pool = RolloutPool::new(&scene, &cfg, workers, POOL_CAPACITY, task.cost())?;
         Ok(PlannerLoop {
             scratch: Data::new(&scene.model)?,
+            probe: Data::new(&scene.model)?,
             index: scene.index.clone(),
             driver: TaskDriver::new(task),
             pool: Some(pool),
@@ -247,6 +262,20 @@ impl PlannerLoop {
                 config_toml,
             })));
         }
+        // The cost terms at the planner's state (contacts included) for the plots, on a
+        // Data of their own (the planner's scratch holds kinematics only, as it must).
+        snap.write_to(&mut self.probe);
+        let terms = match self.probe.forward() {
+            Ok(()) => {
+                let t = self.driver.task.cost.terms(&self.probe);
+                TERM_NAMES.iter().copied().zip(t.values).collect()
+            }
+            Err(_) => Vec::new(),
+        };
+        let candidates = match self.links.viewer {
+            true => p.best_candidates(crate::service::viewer::CANDIDATES),
+            false => Vec::new(),
+        };
         let _ = self.links.out.try_send(PlanInfo {
             seq: self.seq,
             start_s: snap.time_s,
@@ -254,6 +283,11 @@ impl PlannerLoop {
             best_cost: rep.best_cost,
             compute_s,
             rollouts: p.rollouts(),
+            eta: rep.eta,
+            lambda: rep.lambda,
+            stage: self.driver.task.stage(),
+            terms,
+            candidates,
         });
         true
     }

@@ -45,6 +45,8 @@ pub struct Outbox {
     pub n_episodes: u64,
     /// Recording: metrics, episodes and errors also go there.
     pub record: Option<super::record::RecordTx>,
+    /// The live view's `/events` and `/plots/plant` channels, when it is on.
+    pub view: Option<[std::sync::Arc<foxglove::RawChannel>; 2]>,
     last_replans: (Instant, u64, u64),
 }
 
@@ -65,6 +67,7 @@ impl Outbox {
             n_errors: 0,
             n_episodes: 0,
             record: None,
+            view: None,
             last_replans: (Instant::now(), 0, 0),
         }
     }
@@ -81,6 +84,10 @@ impl Outbox {
             cmd_id,
         };
         let _ = self.errors.put(codec::encode(&m, self.json)).await;
+        if let Some([events, _]) = &self.view {
+            let v = serde_json::json!({"kind": "error", "key": m.key, "text": m.reason});
+            events.log(v.to_string().as_bytes());
+        }
         if let Some(r) = &self.record {
             r.send(super::record::Record::Error(m));
         }
@@ -124,6 +131,10 @@ impl Outbox {
             scenario: r.scenario as u32,
         };
         let _ = self.episode.put(codec::encode(&m, self.json)).await;
+        if let Some([events, _]) = &self.view {
+            let v = serde_json::json!({"kind": "episode", "outcome": outcome, "text": m.json});
+            events.log(v.to_string().as_bytes());
+        }
         if let Some(r) = &self.record {
             r.send(super::record::Record::Episode(m));
         }
@@ -156,6 +167,11 @@ impl Outbox {
         };
         self.last_replans = (now, replans, steps);
         let _ = self.metrics.put(codec::encode(&m, self.json)).await;
+        if let Some([_, plots]) = &self.view {
+            let mut v = serde_json::to_value(&m).unwrap_or_default();
+            v["plan_age_s"] = serde_json::json!(s(&plant.plan_age_ns));
+            plots.log(v.to_string().as_bytes());
+        }
         if let Some(r) = &self.record {
             r.send(super::record::Record::Metrics(m));
         }

@@ -88,6 +88,14 @@ pub enum Record {
     Episode(proto::Episode),
     /// An error answered on `errors`.
     Error(proto::Error),
+    /// A message of the live view's channels (`/scene`: foxglove.SceneUpdate; `/plots/planner`:
+    /// JSON), already encoded.
+    Foxglove {
+        /// `/scene` or `/plots/planner`.
+        topic: &'static str,
+        /// The encoded message.
+        bytes: Vec<u8>,
+    },
 }
 
 /// A sender of records, counting what a full queue drops.
@@ -215,6 +223,20 @@ impl<W: Write + std::io::Seek> Writer<W> {
                 .map_err(|e| anyhow!("mcap: {e}"))?;
             ids.insert(*topic, id);
         }
+        // The live view's channels: the scene in Foxglove's own schema, the plots as JSON.
+        let scene = <foxglove::messages::SceneUpdate as foxglove::Encode>::get_schema()
+            .ok_or_else(|| anyhow!("foxglove.SceneUpdate has no schema"))?;
+        let schema = mcap
+            .add_schema(&scene.name, &scene.encoding, &scene.data)
+            .map_err(|e| anyhow!("mcap: {e}"))?;
+        let id = mcap
+            .add_channel(schema, "/scene", "protobuf", &BTreeMap::new())
+            .map_err(|e| anyhow!("mcap: {e}"))?;
+        ids.insert("/scene", id);
+        let id = mcap
+            .add_channel(0, "/plots/planner", "json", &BTreeMap::new())
+            .map_err(|e| anyhow!("mcap: {e}"))?;
+        ids.insert("/plots/planner", id);
         Ok(Writer {
             mcap,
             ids,
@@ -224,16 +246,23 @@ impl<W: Write + std::io::Seek> Writer<W> {
     }
 
     fn write(&mut self, topic: &'static str, m: &impl Message) -> anyhow::Result<()> {
+        self.write_bytes(topic, &m.encode_to_vec())
+    }
+
+    fn write_bytes(&mut self, topic: &'static str, data: &[u8]) -> anyhow::Result<()> {
+        let Some(&channel_id) = self.ids.get(topic) else {
+            anyhow::bail!("recording: no channel {topic}");
+        };
         let now = unix_ns();
         self.seq += 1;
         let header = mcap::records::MessageHeader {
-            channel_id: self.ids[topic],
+            channel_id,
             sequence: self.seq,
             log_time: now,
             publish_time: now,
         };
         self.mcap
-            .write_to_known_channel(&header, &m.encode_to_vec())
+            .write_to_known_channel(&header, data)
             .map_err(|e| anyhow!("mcap: {e}"))?;
         *self.counts.entry(topic.to_string()).or_default() += 1;
         Ok(())
@@ -314,6 +343,7 @@ impl<W: Write + std::io::Seek> Writer<W> {
             Record::Metrics(m) => self.write("/metrics", &m),
             Record::Episode(m) => self.write("/episodes", &m),
             Record::Error(m) => self.write("/errors", &m),
+            Record::Foxglove { topic, bytes } => self.write_bytes(topic, &bytes),
         }
     }
 }

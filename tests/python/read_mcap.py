@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Reads a recording with the reference MCAP reader (PyPI `mcap`) and its protobuf decoder
-(`mcap-protobuf-support`), using only the schemas embedded in the file. Prints one JSON
+(`mcap-protobuf-support`), using only the schemas embedded in the file (JSON channels are
+schemaless). Prints one JSON
 object: messages per topic, and a few decoded fields; exits 1 if any message fails.
 
     read_mcap.py FILE.mcap
@@ -16,11 +17,23 @@ from mcap_protobuf.decoder import DecoderFactory
 def main():
     counts = collections.Counter()
     out = {"schemas": set(), "first_tick": None, "iterations_with_input": 0, "applied": []}
+    factory = DecoderFactory()
+    decoders = {}
     with open(sys.argv[1], "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, m in reader.iter_decoded_messages():
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages():
+            if channel.id not in decoders:
+                if channel.message_encoding == "json":
+                    decoders[channel.id] = lambda data: json.loads(data)
+                else:
+                    decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
+                    assert decoders[channel.id] is not None, f"no decoder for {channel.topic}"
+            m = decoders[channel.id](message.data)
             counts[channel.topic] += 1
-            out["schemas"].add(schema.name)
+            if schema is not None:
+                out["schemas"].add(schema.name)
+            if channel.topic == "/scene":
+                out["scene_entities"] = sorted(e.id for e in m.entities)
             if channel.topic == "/plant/states" and out["first_tick"] is None:
                 out["first_tick"] = m.first_tick
                 assert len(m.qpos) == len(m.time_s) * m.nq, "qpos length"
