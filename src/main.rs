@@ -87,6 +87,9 @@ enum Cmd {
         /// Print the plant state's cost terms, pad and box positions every 0.1 s (stderr, JSON lines).
         #[arg(long)]
         trace: bool,
+        /// Record the episode to DIR/scenario{K}_seed{S}.mcap (`singulate replay` re-simulates it).
+        #[arg(long, value_name = "DIR")]
+        record: Option<PathBuf>,
     },
     /// Evaluation sweeps (a markdown table in the paper's columns; JSON lines with --out).
     #[command(
@@ -152,6 +155,9 @@ planning work in ~3 (step_load_planning_states). Run it on a quiet machine."
 struct BenchArgs {
     #[command(subcommand)]
     merge: Option<BenchSub>,
+    /// Record every episode to DIR/scenario{K}_seed{S}.mcap.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
     /// Planners: ps, mppi, mppi-fixed, cem (comma-separated) [default: planner.kind].
     #[arg(long)]
     planner: Option<String>,
@@ -379,6 +385,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             timing,
             render,
             trace,
+            record,
         } => {
             let t = timing_of(&timing)?;
             if t == TimingMode::Realtime {
@@ -393,7 +400,12 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
                     nbox - 1
                 )));
             }
-            episode(&cfg, scenario, t, render, trace).map_err(Failure::Runtime)
+            if record.is_some() && render.is_some() {
+                return Err(Failure::Usage(
+                    "--record and --render: one at a time".into(),
+                ));
+            }
+            episode(&cfg, scenario, t, render, trace, record).map_err(Failure::Runtime)
         }
         Cmd::Bench(b) => bench_cmd(&cfg, b, &cli.common.set, cli.common.seed),
         Cmd::Perf {
@@ -484,8 +496,21 @@ fn episode(
     t: TimingMode,
     render: Option<PathBuf>,
     trace: bool,
+    record: Option<PathBuf>,
 ) -> anyhow::Result<()> {
     let seed = cfg.planner.seed;
+    let observer: Option<Box<dyn singulate::sim::record::EpisodeObserver>> = match &record {
+        Some(dir) => Some(Box::new(
+            singulate::service::record::EpisodeRecording::create(
+                dir,
+                cfg,
+                scenario,
+                seed,
+                t.as_str(),
+            )?,
+        )),
+        None => None,
+    };
     let mut last = std::time::Instant::now();
     let r = if let Some(dir) = &render {
         singulate::eval::render::episode_with_frames(cfg, scenario, seed, t, dir)?
@@ -498,38 +523,47 @@ fn episode(
             singulate::sim::scene::goal_for(&cfg.scene, scenario),
         );
         let mut next_trace = 0.0;
-        singulate::eval::lockstep::run_episode(cfg, scenario, seed, t, |p, data| {
-            if trace && p.episode_s >= next_trace {
-                next_trace += 0.1;
-                if cost.phase != p.phase {
-                    cost.set_phase(p.phase); // the terms of the phase the planner is in
+        let threads = cfg.planner.effective_workers();
+        singulate::eval::lockstep::run_episode_observed(
+            cfg,
+            scenario,
+            seed,
+            t,
+            threads,
+            observer,
+            |p, data| {
+                if trace && p.episode_s >= next_trace {
+                    next_trace += 0.1;
+                    if cost.phase != p.phase {
+                        cost.set_phase(p.phase); // the terms of the phase the planner is in
+                    }
+                    let terms = cost.terms(data);
+                    let idx = &scene.index;
+                    let v3 = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];
+                    let line = serde_json::json!({
+                        "t": p.episode_s,
+                        "phase": p.phase,
+                        "terms": singulate::task::singulation::TERM_NAMES.iter().zip(terms.values).map(|(n, v)| (n.to_string(), v)).collect::<std::collections::BTreeMap<_, _>>(),
+                        "pad_l": v3(singulate::sim::pad_pos(data, idx, 0)), "pad_r": v3(singulate::sim::pad_pos(data, idx, 1)),
+                        "n_l": v3(singulate::sim::pad_normal(data, idx, 0)), "n_r": v3(singulate::sim::pad_normal(data, idx, 1)),
+                        "box": v3(singulate::sim::box_pos(data, idx, scenario)),
+                        "plan0": p.plan_ends[0], "plan1": p.plan_ends[1], "best": p.report.best_cost, "nominal": p.report.nominal_cost, "lambda": p.report.lambda, "eta": p.report.eta,
+                    });
+                    eprintln!("{line}");
                 }
-                let terms = cost.terms(data);
-                let idx = &scene.index;
-                let v3 = |v: nalgebra::Vector3<f64>| [v.x, v.y, v.z];
-                let line = serde_json::json!({
-                    "t": p.episode_s,
-                    "phase": p.phase,
-                    "terms": singulate::task::singulation::TERM_NAMES.iter().zip(terms.values).map(|(n, v)| (n.to_string(), v)).collect::<std::collections::BTreeMap<_, _>>(),
-                    "pad_l": v3(singulate::sim::pad_pos(data, idx, 0)), "pad_r": v3(singulate::sim::pad_pos(data, idx, 1)),
-                    "n_l": v3(singulate::sim::pad_normal(data, idx, 0)), "n_r": v3(singulate::sim::pad_normal(data, idx, 1)),
-                    "box": v3(singulate::sim::box_pos(data, idx, scenario)),
-                    "plan0": p.plan_ends[0], "plan1": p.plan_ends[1], "best": p.report.best_cost, "nominal": p.report.nominal_cost, "lambda": p.report.lambda, "eta": p.report.eta,
-                });
-                eprintln!("{line}");
-            }
-            if !trace && last.elapsed().as_secs_f64() > 0.5 {
-                last = std::time::Instant::now();
-                eprint!(
-                    "\r  t {:5.1}/{:.0} s  replans {:4}  best cost {:9.2}  box→goal {:.3} m   ",
-                    p.episode_s,
-                    cfg.episode.duration_s,
-                    p.replans,
-                    p.report.best_cost,
-                    p.goal_dist_m
-                );
-            }
-        })?
+                if !trace && last.elapsed().as_secs_f64() > 0.5 {
+                    last = std::time::Instant::now();
+                    eprint!(
+                        "\r  t {:5.1}/{:.0} s  replans {:4}  best cost {:9.2}  box→goal {:.3} m   ",
+                        p.episode_s,
+                        cfg.episode.duration_s,
+                        p.replans,
+                        p.report.best_cost,
+                        p.goal_dist_m
+                    );
+                }
+            },
+        )?
     };
     eprintln!();
     println!("{}", serde_json::to_string(&r)?);
@@ -702,7 +736,22 @@ fn bench_cmd(
             .transpose()?
             .map(std::sync::Mutex::new),
     };
-    let eps = bench::run_tasks(cfg, &sweep, &tasks, b.jobs, |r| progress.episode(r))?;
+    let timing = sweep.timing.as_str();
+    let rec = b.record.clone();
+    let observe = move |c: &Config,
+                        scenario: usize,
+                        seed: u64|
+          -> anyhow::Result<Box<dyn singulate::sim::record::EpisodeObserver>> {
+        let dir = rec.as_deref().expect("only called with --record");
+        Ok(Box::new(
+            singulate::service::record::EpisodeRecording::create(dir, c, scenario, seed, timing)?,
+        ))
+    };
+    let observe: Option<singulate::eval::lockstep::Observe<'_>> =
+        b.record.is_some().then_some(&observe as _);
+    let eps = bench::run_tasks_observed(cfg, &sweep, &tasks, b.jobs, observe, |r| {
+        progress.episode(r)
+    })?;
     eprintln!();
     let sums = bench::summarize_all(&eps);
     if let Some(o) = &b.out {

@@ -148,6 +148,51 @@ fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
 }
 
 #[test]
+fn a_lock_step_episode_recording_replays_bit_for_bit() {
+    let dir = tmp("episodes");
+    let out = Command::new(env!("CARGO_BIN_EXE_singulate"))
+        .args([
+            "episode",
+            "--scenario",
+            "1",
+            "--seed",
+            "5",
+            "--timing",
+            "modeled",
+        ])
+        .args([
+            "--set",
+            "episode.duration_s=2.0",
+            "--record",
+            &dir.display().to_string(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let file = dir.join("scenario1_seed5.mcap").display().to_string();
+    let (ok, rep, err) = replay(&[&file]);
+    assert!(ok, "{rep} {err}");
+    assert!(rep["divergence"].is_null(), "{rep}");
+    // 2 s at 500 Hz (the last replan's ticks may run past the end by less than one replan).
+    let ticks = rep["ticks"].as_u64().unwrap();
+    assert!((1000..=1100).contains(&ticks), "{rep}");
+    assert!(rep["plans"].as_u64().unwrap() > 5, "{rep}");
+    let v = common::python_json("tests/python/read_mcap.py", &[&file]);
+    assert_eq!(v["counts"]["/episodes"], 1, "{v}");
+    // Re-running its planner is the episode itself: the answer says how.
+    let (ok, _, err) = replay(&[&file, "--replan", "1.0"]);
+    assert!(
+        !ok && err.contains("singulate episode --scenario 1 --seed 5"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn bad_recordings_and_paths_get_clear_errors() {
     // Not MCAP at all.
     let (ok, _, err) = replay(&["Cargo.toml"]);

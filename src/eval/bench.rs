@@ -302,6 +302,18 @@ pub fn run_tasks(
     jobs: usize,
     sink: impl Fn(&EpisodeResult) + Send + Sync,
 ) -> anyhow::Result<Vec<EpisodeResult>> {
+    run_tasks_observed(base, sweep, tasks, jobs, None, sink)
+}
+
+/// [`run_tasks`], each episode recorded through `observe` when given (`bench --record`).
+pub fn run_tasks_observed(
+    base: &Config,
+    sweep: &Sweep,
+    tasks: &[Job],
+    jobs: usize,
+    observe: Option<crate::eval::lockstep::Observe<'_>>,
+    sink: impl Fn(&EpisodeResult) + Send + Sync,
+) -> anyhow::Result<Vec<EpisodeResult>> {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<EpisodeResult>>> = Mutex::new(vec![None; tasks.len()]);
     let err: Mutex<Option<String>> = Mutex::new(None);
@@ -323,12 +335,20 @@ pub fn run_tasks(
                 // identical for any thread count (the modeled compute time does not depend
                 // on it either).
                 let threads = (cores / jobs).max(1).min(cfg.planner.effective_workers());
-                match crate::eval::lockstep::run_episode_threads(
+                let observer = match observe.map(|o| o(&cfg, t.scenario, t.seed)).transpose() {
+                    Ok(o) => o,
+                    Err(e) => {
+                        *err.lock().unwrap() = Some(format!("episode {i}: {e:#}"));
+                        break;
+                    }
+                };
+                match crate::eval::lockstep::run_episode_observed(
                     &cfg,
                     t.scenario,
                     t.seed,
                     sweep.timing,
                     threads,
+                    observer,
                     |_, _| {},
                 ) {
                     Ok(r) => {

@@ -13,6 +13,7 @@ use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::current_targets;
 use crate::sim::episode::EpisodeResult;
 use crate::sim::estimate::Estimator;
+use crate::sim::record::{EpisodeObserver, Iteration};
 use crate::sim::scene::Scene;
 use crate::sim::{PlantCore, Snapshot};
 use crate::task::singulation::SingulationTask;
@@ -64,6 +65,10 @@ pub struct Agent {
     estimator: Option<Estimator>,
     /// The estimated state with its kinematics, for the task's transition.
     scratch: Data,
+    /// A recording of the episode (`--record DIR`).
+    pub observer: Option<Box<dyn EpisodeObserver>>,
+    /// Physics steps in this episode.
+    ticks: u64,
 }
 
 impl Agent {
@@ -99,6 +104,8 @@ impl Agent {
             snap,
             driver: TaskDriver::new(task),
             replans: 0,
+            observer: None,
+            ticks: 0,
         })
     }
 
@@ -121,6 +128,7 @@ impl Agent {
         self.active = hold_plan(&self.core.cfg, &self.core);
         self.planner.reset(&self.active);
         self.replans = 0;
+        self.ticks = 0;
         self.estimator = Estimator::new(&self.core.cfg, &self.plan_scene.index);
         Ok(())
     }
@@ -128,11 +136,13 @@ impl Agent {
     /// One replan from the plant's state; the plant then runs the replan's compute time on
     /// the previous plan and switches to the new one. True when the episode ended.
     fn replan(&mut self, mode: TimingMode) -> (IterationReport, bool) {
-        self.snap.fill(&self.core, 0);
-        match &mut self.estimator {
+        self.snap.fill(&self.core, self.ticks);
+        let iteration = self.planner.iteration();
+        let seen = match &mut self.estimator {
             None => {
                 self.driver.prepare(&mut self.planner, &self.core.data);
                 self.planner.set_state(&self.snap);
+                &self.snap
             }
             Some(e) => {
                 let seen = e.observe(&self.snap);
@@ -140,18 +150,36 @@ impl Agent {
                 self.scratch.kinematics();
                 self.driver.prepare(&mut self.planner, &self.scratch);
                 self.planner.set_state(seen);
+                seen
             }
-        }
+        };
         let t0 = Instant::now();
         let report = self.planner.optimize();
         let compute_s = match mode {
             TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
             TimingMode::Modeled => modeled_compute_s(&self.core.cfg, self.planner.rollouts()),
         };
+        if let Some(o) = &mut self.observer {
+            o.iteration(&Iteration {
+                seq: self.replans + 1,
+                input: seen,
+                plan: self.planner.plan(),
+                compute_s,
+                best_cost: report.best_cost,
+                rollouts: self.planner.rollouts(),
+                seed: self.core.cfg.planner.seed,
+                iteration,
+            });
+        }
         let ticks = ((compute_s / self.core.cfg.scene.timestep_s).round() as u64).max(1);
         let mut ended = false;
         for _ in 0..ticks {
-            match self.core.step(Some(&self.active)) {
+            let stepped = self.core.step(Some(&self.active));
+            self.ticks += 1;
+            if let Some(o) = &mut self.observer {
+                o.tick(self.ticks, self.replans, &self.core.data);
+            }
+            match stepped {
                 Ok(Some(_)) => {
                     ended = true;
                     break;
@@ -202,7 +230,11 @@ impl Agent {
             }
         }
         let wall_s = wall.elapsed().as_secs_f64();
-        self.core.result(self.replans, mode.as_str(), wall_s)
+        let r = self.core.result(self.replans, mode.as_str(), wall_s);
+        if let Some(mut o) = self.observer.take() {
+            o.finish(&r);
+        }
+        r
     }
 }
 
@@ -239,9 +271,28 @@ pub fn run_episode_threads(
     threads: usize,
     progress: impl FnMut(&Progress, &mut Data),
 ) -> MjResult<EpisodeResult> {
+    run_episode_observed(cfg, scenario, seed, mode, threads, None, progress)
+}
+
+/// Makes the recording of an episode (configuration with its seed, scenario, seed), if one
+/// is wanted; see `singulate episode|bench --record DIR`.
+pub type Observe<'a> =
+    &'a (dyn Fn(&Config, usize, u64) -> anyhow::Result<Box<dyn EpisodeObserver>> + Sync);
+
+/// [`run_episode_threads`] reporting every tick and replan to `observer`.
+pub fn run_episode_observed(
+    cfg: &Config,
+    scenario: usize,
+    seed: u64,
+    mode: TimingMode,
+    threads: usize,
+    observer: Option<Box<dyn EpisodeObserver>>,
+    progress: impl FnMut(&Progress, &mut Data),
+) -> MjResult<EpisodeResult> {
     let mut c = cfg.clone();
     c.planner.seed = seed;
     let mut agent = Agent::with_threads(&c, scenario, threads)?;
     agent.reset(scenario, seed)?;
+    agent.observer = observer;
     Ok(agent.run_episode(mode, progress))
 }

@@ -396,6 +396,8 @@ pub struct RecordingInfo {
     pub dropped_records: u64,
     #[prost(bool, tag = "10")]
     pub last: bool,
+    #[prost(string, tag = "11")]
+    pub source: String,
 }
 
 impl Fields for RecordingInfo {
@@ -410,6 +412,7 @@ impl Fields for RecordingInfo {
         (8, "dropped_ticks"),
         (9, "dropped_records"),
         (10, "last"),
+        (11, "source"),
     ];
 }
 

@@ -112,6 +112,13 @@ impl RecordTx {
             self.dropped.records.fetch_add(1, Ordering::Relaxed);
         }
     }
+
+    /// Queues `r`, waiting for room (lock-step episodes).
+    pub fn send_blocking(&self, r: Record) {
+        if self.tx.send(r).is_err() {
+            self.dropped.records.fetch_add(1, Ordering::Relaxed);
+        }
+    }
 }
 
 /// What a finished recording holds.
@@ -148,6 +155,19 @@ impl Recorder {
         dropped: Arc<Dropped>,
         sizes: (usize, usize),
     ) -> anyhow::Result<Recorder> {
+        Recorder::start_as(path, cfg, timing, "daemon", plant, dropped, sizes)
+    }
+
+    /// [`Recorder::start`] for a recording of `source`: `daemon` or `episode`.
+    pub fn start_as(
+        path: &Path,
+        cfg: &Config,
+        timing: &str,
+        source: &str,
+        plant: PlantRecordRx,
+        dropped: Arc<Dropped>,
+        sizes: (usize, usize),
+    ) -> anyhow::Result<Recorder> {
         let file = std::fs::File::create(path)
             .with_context(|| format!("--record {}: cannot create the file", path.display()))?;
         let mut w = Writer::new(BufWriter::new(file))?;
@@ -159,6 +179,7 @@ impl Recorder {
             nq: sizes.0 as u32,
             nv: sizes.1 as u32,
             scenario: cfg.episode.scenario as u32,
+            source: source.to_string(),
             ..Default::default()
         };
         w.write("/recording", &info)?;
@@ -469,4 +490,90 @@ pub fn snapshot_of(m: &proto::PlannerInput) -> anyhow::Result<Snapshot> {
         outcome,
         ..Default::default()
     })
+}
+
+/// The recording of one lock-step episode (`singulate episode|bench --record DIR`): the same
+/// channels as a daemon recording, written as the episode runs; the episode waits for the
+/// writer rather than drop (there is no clock to keep).
+pub struct EpisodeRecording {
+    plant: Option<crate::sim::record::PlantRecorder>,
+    tx: Option<RecordTx>,
+    recorder: Option<Recorder>,
+}
+
+impl EpisodeRecording {
+    /// `DIR/scenario{K}_seed{S}.mcap` for an episode of `cfg` (its seed set).
+    pub fn create(
+        dir: &Path,
+        cfg: &Config,
+        scenario: usize,
+        seed: u64,
+        timing: &str,
+    ) -> anyhow::Result<EpisodeRecording> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--record {}: cannot create the directory", dir.display()))?;
+        let path = dir.join(format!("scenario{scenario}_seed{seed}.mcap"));
+        let scene = crate::sim::scene::Scene::build(
+            &crate::sim::plant::plant_scene(cfg).0,
+            cfg.scene.timestep_s,
+        )?;
+        let (nq, nv) = (scene.model.nq(), scene.model.nv());
+        let dropped = Arc::new(Dropped::default());
+        let (mut plant, rx) = crate::sim::record::plant_recorder(nq, nv, dropped.clone());
+        plant.blocking = true;
+        let mut c = cfg.clone();
+        c.planner.seed = seed;
+        c.episode.scenario = scenario;
+        let recorder = Recorder::start_as(&path, &c, timing, "episode", rx, dropped, (nq, nv))?;
+        Ok(EpisodeRecording {
+            plant: Some(plant),
+            tx: Some(recorder.sender()),
+            recorder: Some(recorder),
+        })
+    }
+}
+
+impl crate::sim::record::EpisodeObserver for EpisodeRecording {
+    fn tick(&mut self, tick: u64, plan_seq: u64, data: &crate::mujoco::Data) {
+        if let Some(p) = &mut self.plant {
+            p.tick(tick, plan_seq, data);
+        }
+    }
+
+    fn iteration(&mut self, it: &crate::sim::record::Iteration<'_>) {
+        if let Some(tx) = &self.tx {
+            tx.send_blocking(Record::Iteration(Box::new(IterationRecord {
+                seq: it.seq,
+                input: it.input.clone(),
+                plan: it.plan.clone(),
+                best_cost: it.best_cost,
+                compute_s: it.compute_s,
+                rollouts: it.rollouts,
+                seed: it.seed,
+                iteration: it.iteration,
+                config_toml: None,
+            })));
+        }
+    }
+
+    fn finish(&mut self, r: &crate::sim::episode::EpisodeResult) {
+        if let Some(mut p) = self.plant.take() {
+            p.flush();
+        }
+        if let Some(tx) = self.tx.take() {
+            tx.send_blocking(Record::Episode(proto::Episode {
+                header: None,
+                json: serde_json::to_string(r).unwrap_or_default(),
+                success: r.success,
+                outcome: r.outcome.as_str().into(),
+                scenario: r.scenario as u32,
+            }));
+        }
+        if let Some(rec) = self.recorder.take() {
+            match rec.finish() {
+                Ok(s) => tracing::info!("recorded {} ({} ticks)", s.path.display(), s.ticks),
+                Err(e) => tracing::error!("recording: {e:#}"),
+            }
+        }
+    }
 }

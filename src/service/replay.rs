@@ -155,7 +155,12 @@ fn compare(core: &PlantCore, b: &proto::StateBatch, i: usize, tick: u64) -> Opti
 /// step, the same stale-plan and episode rules as the plant thread.
 pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
     let cfg = &rec.cfg;
+    let episode = rec.info.source == "episode";
     let mut core = PlantCore::new(cfg, rec.info.scenario as usize)?;
+    if episode {
+        // As the lock-step agent starts its episode (`Agent::reset`).
+        core.reset(rec.info.scenario as usize)?;
+    }
     let mut plans: HashMap<u64, (f64, Plan)> = HashMap::new();
     plans.insert(0, (0.0, crate::eval::lockstep::hold_plan(cfg, &core)));
     for it in &rec.iterations {
@@ -202,11 +207,13 @@ pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
                 .get(&seq)
                 .ok_or_else(|| anyhow!("tick {tick}: plan {seq} is not in the recording"))?;
             used.insert(seq);
-            let use_plan = follows(core.data.time() - t_plan, cfg.plant.max_plan_age_s);
-            match core.step(use_plan.then_some(plan)) {
-                Ok(Some(_)) => core.reset(next_scenario(&core, cfg.episode.auto_reset))?,
-                Ok(None) => {}
-                Err(_) => core.reset(core.tracker.scenario)?,
+            // A lock-step episode follows every plan and ends at its end; the daemon's
+            // plant holds stale plans still and restarts episodes.
+            let use_plan = episode || follows(core.data.time() - t_plan, cfg.plant.max_plan_age_s);
+            match (core.step(use_plan.then_some(plan)), episode) {
+                (_, true) | (Ok(None), false) => {}
+                (Ok(Some(_)), false) => core.reset(next_scenario(&core, cfg.episode.auto_reset))?,
+                (Err(_), false) => core.reset(core.tracker.scenario)?,
             }
             ticks += 1;
             if let Some(d) = compare(&core, b, i, tick) {
@@ -252,6 +259,15 @@ pub struct PlannerReplay {
 /// Re-runs the planner on the recorded inputs, in order, up to the iteration whose input
 /// is nearest `t_s` seconds into the recording, and compares its plan with the recorded one.
 pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay> {
+    anyhow::ensure!(
+        rec.info.source != "episode",
+        "--replan replays daemon recordings (`run --record`); a lock-step episode drives its \
+         planner from the plant's own state and is reproduced whole by re-running it \
+         (`singulate episode --scenario {} --seed {} --timing {}`)",
+        rec.info.scenario,
+        rec.cfg.planner.seed,
+        rec.info.timing
+    );
     let rate = rec.cfg.plant.rate_hz;
     let target = rec
         .iterations

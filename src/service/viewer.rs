@@ -30,6 +30,8 @@ use std::time::{Duration, Instant};
 
 /// Scene updates at most this often (≥ 30 Hz: every third 100 Hz state).
 pub const SCENE_PERIOD: Duration = Duration::from_millis(30);
+/// Every this many scenes goes into a recording too (~11 Hz: the states are there at 500 Hz).
+pub const RECORD_EVERY: u64 = 3;
 /// Candidates drawn besides the plan.
 pub const CANDIDATES: usize = 3;
 
@@ -444,6 +446,7 @@ pub struct Watch {
     plan: Option<(Plan, Vec<Plan>)>,
     record: Option<super::record::RecordTx>,
     last_scene: Instant,
+    scenes: u64,
 }
 
 impl Watch {
@@ -474,6 +477,7 @@ impl Watch {
             plan: None,
             record,
             last_scene: Instant::now() - SCENE_PERIOD,
+            scenes: 0,
         };
         (w, err)
     }
@@ -485,7 +489,8 @@ impl Watch {
 
     /// A published state, `data` holding its kinematics: a scene when one is due.
     pub fn state(&mut self, data: &Data, goal: [f64; 3]) {
-        if !self.active() || self.last_scene.elapsed() < SCENE_PERIOD {
+        let due = self.last_scene.elapsed() >= SCENE_PERIOD;
+        if !self.active() || !due {
             return;
         }
         self.last_scene = Instant::now();
@@ -494,7 +499,8 @@ impl Watch {
             None => (None, &[][..]),
         };
         let u = self.builder.update(data, goal, plan, cands);
-        if let Some(r) = &self.record {
+        self.scenes += 1;
+        if let (Some(r), true) = (&self.record, self.scenes % RECORD_EVERY == 1) {
             r.send(super::record::Record::Foxglove {
                 topic: "/scene",
                 bytes: prost::Message::encode_to_vec(&u),

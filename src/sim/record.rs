@@ -4,8 +4,11 @@
 //! `try_send` and replaced by an empty one the writer returned; when the writer falls
 //! behind, ticks and commands are dropped and counted, never lost silently.
 
+use super::episode::EpisodeResult;
 use super::plant::Stamped;
+use super::snapshot::Snapshot;
 use crate::mujoco::Data;
+use crate::plan::Plan;
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -105,8 +108,41 @@ pub struct PlantRecordRx {
     pub applied: Receiver<Applied>,
 }
 
+/// What a lock-step episode (`singulate episode|bench --record DIR`) reports to its
+/// recording: every tick's state and every replan, on the episode's own thread.
+pub trait EpisodeObserver: Send {
+    /// The state after step `tick`, stepped on plan `plan_seq` (0: the initial hold plan).
+    fn tick(&mut self, tick: u64, plan_seq: u64, data: &Data);
+    /// Replan `seq`: the state it planned from, the plan, and how it was made.
+    fn iteration(&mut self, it: &Iteration<'_>);
+    /// The episode's result; the recording is closed.
+    fn finish(&mut self, result: &EpisodeResult);
+}
+
+/// One replan as [`EpisodeObserver::iteration`] sees it.
+pub struct Iteration<'a> {
+    /// The plan's sequence number (the replan count, from 1).
+    pub seq: u64,
+    /// The state it planned from (after `[estimate]`).
+    pub input: &'a Snapshot,
+    /// The plan.
+    pub plan: &'a Plan,
+    /// Compute time (s).
+    pub compute_s: f64,
+    /// Lowest candidate cost.
+    pub best_cost: f64,
+    /// Rollouts.
+    pub rollouts: usize,
+    /// `planner.seed`.
+    pub seed: u64,
+    /// The planner's iteration counter before it.
+    pub iteration: u64,
+}
+
 /// The plant's ends.
 pub struct PlantRecorder {
+    /// Wait for the writer instead of dropping (lock-step episodes: no clock to keep).
+    pub blocking: bool,
     batch: Option<StateBatch>,
     full: Sender<StateBatch>,
     empty: Receiver<StateBatch>,
@@ -129,6 +165,7 @@ pub fn plant_recorder(
     let (applied_tx, applied_rx) = crossbeam_channel::bounded(APPLIED_QUEUE);
     (
         PlantRecorder {
+            blocking: false,
             batch: Some(StateBatch::with_capacity(nq, nv)),
             full: full_tx,
             empty: empty_rx,
@@ -148,7 +185,10 @@ impl PlantRecorder {
     /// The state after step `tick`, stepped on plan `seq`.
     pub fn tick(&mut self, tick: u64, seq: u64, data: &Data) {
         if self.batch.is_none() {
-            self.batch = self.empty.try_recv().ok();
+            self.batch = match self.blocking {
+                true => self.empty.recv().ok(),
+                false => self.empty.try_recv().ok(),
+            };
         }
         let Some(b) = self.batch.as_mut() else {
             self.drop_ticks(1);
@@ -174,6 +214,10 @@ impl PlantRecorder {
         };
         if b.is_empty() {
             self.batch = Some(b);
+            return;
+        }
+        if self.blocking {
+            let _ = self.full.send(b);
             return;
         }
         if let Err(e) = self.full.try_send(b) {
