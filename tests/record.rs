@@ -90,8 +90,16 @@ fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
     record_a_run(&path);
     let file = path.display().to_string();
 
-    // The reference reader decodes every channel from the embedded schemas.
+    // The reference reader decodes every channel from the embedded schemas; every channel
+    // is declared, and every one that had something to say holds messages.
     let v = common::python_json("tests/python/read_mcap.py", &[&file]);
+    let declared = v["channels"].to_string();
+    for (topic, _) in singulate::service::record::CHANNELS {
+        assert!(
+            declared.contains(&format!("\"{topic}\"")),
+            "{topic} not declared: {v}"
+        );
+    }
     for topic in [
         "/recording",
         "/plant/states",

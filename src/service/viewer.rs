@@ -28,8 +28,8 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// Scene updates at most this often (≥ 30 Hz: every third 100 Hz state).
-pub const SCENE_PERIOD: Duration = Duration::from_millis(30);
+/// Scene updates at most this often: every third state at the default 100 Hz (33 Hz).
+pub const SCENE_PERIOD: Duration = Duration::from_millis(25);
 /// Every this many scenes goes into a recording too (~11 Hz: the states are there at 500 Hz).
 pub const RECORD_EVERY: u64 = 3;
 /// Candidates drawn besides the plan.

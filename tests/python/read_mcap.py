@@ -43,6 +43,9 @@ def main():
                 out["applied"].append(json.loads(m.command_json))
             elif channel.topic == "/recording" and m.last:
                 out["dropped"] = [m.dropped_ticks, m.dropped_records]
+    with open(sys.argv[1], "rb") as f:
+        summary = make_reader(f).get_summary()
+        out["channels"] = sorted(c.topic for c in summary.channels.values())
     out["schemas"] = sorted(out["schemas"])
     out["counts"] = dict(counts)
     print(json.dumps(out))
