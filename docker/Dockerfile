@@ -14,6 +14,7 @@ RUN /opt/singulate/scripts/setup-debian.sh && rm -rf /var/lib/apt/lists/*
 COPY --from=build /src/target/release/singulate /usr/local/bin/singulate
 COPY config /opt/singulate/config
 WORKDIR /opt/singulate
-EXPOSE 7447
-# Inside a container the listener must bind the container's interface, not loopback.
+EXPOSE 7447 8765
+# Inside a container the listener must bind the container's interface, not loopback; the
+# same for the live view: add `--viewer 0.0.0.0:8765` to watch it in Foxglove or Lichtblick.
 CMD ["singulate", "run", "--listen", "tcp/0.0.0.0:7447"]
