@@ -352,7 +352,6 @@ pub struct EpisodeConfig {
     pub scenario: usize,
 }
 
-/// `[fault]`: fault injection for tests and drills (all off by default).
 /// `[viewer]`: the live Foxglove view of `singulate run`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -364,6 +363,7 @@ pub struct ViewerConfig {
     pub addr: String,
 }
 
+/// `[fault]`: fault injection for tests and drills (all off by default).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]

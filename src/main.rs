@@ -454,8 +454,11 @@ fn replay(file: &std::path::Path, replan: Option<f64>) -> Result<(), Failure> {
         rec.applied.len(),
         match &rec.last {
             Some(l) if l.dropped_ticks + l.dropped_records > 0 => format!(
-                "; the recording lost {} ticks and {} records",
-                l.dropped_ticks, l.dropped_records
+                "; the recording lost {} ticks, {} applied commands and {} other records \
+                 (a replay past them diverges)",
+                l.dropped_ticks,
+                l.dropped_commands,
+                l.dropped_records - l.dropped_commands
             ),
             Some(_) => String::new(),
             None => "; no closing record (the daemon did not shut down cleanly)".into(),

@@ -102,7 +102,9 @@ fn start_threads(
         Some(path) => {
             let dropped = Arc::new(Dropped::default());
             let (nq, nv) = (model.nq(), model.nv());
-            let (tx, rx) = plant_recorder(nq, nv, dropped.clone());
+            let (mut tx, rx) = plant_recorder(nq, nv, dropped.clone());
+            // On virtual time the plant can wait for the writer: nothing is dropped.
+            tx.blocking = timing != TimingMode::Realtime;
             let r = Recorder::start(path, cfg, timing.as_str(), rx, dropped, (nq, nv))?;
             tracing::info!("recording to {}", path.display());
             (Some(tx), Some(r))
@@ -386,11 +388,13 @@ impl Daemon {
     async fn on_command(&mut self, s: &Sample) {
         let key = s.key_expr().as_str();
         if let Some(r) = &self.out.record {
+            let unix_ns = crate::sim::unix_ns();
             let (id, json) = commands::as_received(s, &self.keys);
             r.send(Record::Received {
                 key: key.to_string(),
                 id,
                 json,
+                unix_ns,
             });
         }
         if key == self.keys.goal {

@@ -92,8 +92,10 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
     let mut lp = PlannerLoop::new(cfg, timing, links)?;
     // The planner's view of the plant (`[estimate]`), fixed at start.
     let mut estimator = crate::sim::estimate::Estimator::new(&lp.cur, &lp.index);
+    // A configuration that arrives while no snapshot does is kept for the next iteration.
+    let mut changed = false;
     while !lp.links.stop.load(Ordering::Relaxed) {
-        let changed = lp.take_params();
+        changed |= lp.take_params();
         let Some(snap) = lp.links.link.latest(Duration::from_millis(100)) else {
             continue;
         };
@@ -101,6 +103,7 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
             None => lp.iterate(&snap, changed),
             Some(e) => lp.iterate(e.observe(&snap), changed),
         };
+        changed = false;
         lp.links.link.recycle(snap);
         if !go_on {
             break;
@@ -144,6 +147,22 @@ impl OfflinePlanner {
         Ok(OfflinePlanner {
             lp: PlannerLoop::new(cfg, TimingMode::Modeled, links)?,
         })
+    }
+
+    /// The planner's iteration counter (the next iteration's noise stream).
+    pub fn iteration(&self) -> u64 {
+        self.lp.planner.as_ref().map_or(0, |p| p.iteration())
+    }
+
+    /// The seed the next iteration runs with (`cfg` if it brings a new configuration).
+    pub fn seed(&self, cfg: Option<&Config>) -> u64 {
+        cfg.unwrap_or(&self.lp.cur).planner.seed
+    }
+
+    /// nq, nv, na of the planning model (what an input snapshot must match).
+    pub fn sizes(&self) -> (usize, usize, usize) {
+        let m = self.lp.scratch.model();
+        (m.nq(), m.nv(), m.na())
     }
 
     /// One iteration from `snap`, with the configuration `cfg` if it changed before it;
@@ -264,13 +283,18 @@ impl PlannerLoop {
         }
         // The cost terms at the planner's state (contacts included) for the plots, on a
         // Data of their own (the planner's scratch holds kinematics only, as it must).
-        snap.write_to(&mut self.probe);
-        let terms = match self.probe.forward() {
-            Ok(()) => {
-                let t = self.driver.task.cost.terms(&self.probe);
-                TERM_NAMES.iter().copied().zip(t.values).collect()
+        let terms = match self.links.viewer {
+            true => {
+                snap.write_to(&mut self.probe);
+                match self.probe.forward() {
+                    Ok(()) => {
+                        let t = self.driver.task.cost.terms(&self.probe);
+                        TERM_NAMES.iter().copied().zip(t.values).collect()
+                    }
+                    Err(_) => Vec::new(),
+                }
             }
-            Err(_) => Vec::new(),
+            false => Vec::new(),
         };
         let candidates = match self.links.viewer {
             true => p.best_candidates(crate::service::viewer::CANDIDATES),

@@ -398,6 +398,8 @@ pub struct RecordingInfo {
     pub last: bool,
     #[prost(string, tag = "11")]
     pub source: String,
+    #[prost(uint64, tag = "12")]
+    pub dropped_commands: u64,
 }
 
 impl Fields for RecordingInfo {
@@ -413,6 +415,7 @@ impl Fields for RecordingInfo {
         (9, "dropped_records"),
         (10, "last"),
         (11, "source"),
+        (12, "dropped_commands"),
     ];
 }
 

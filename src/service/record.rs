@@ -77,6 +77,8 @@ pub enum Record {
         id: u64,
         /// The decoded message as JSON.
         json: String,
+        /// When the daemon took it (wall clock, Unix ns).
+        unix_ns: u64,
     },
     /// A planner iteration.
     Iteration(Box<IterationRecord>),
@@ -322,39 +324,49 @@ impl<W: Write + std::io::Seek> Writer<W> {
                 },
             }
         }
-        let (dt, dr) = (
+        let (dt, dr, dc) = (
             dropped.ticks.load(Ordering::Relaxed),
             dropped.records.load(Ordering::Relaxed),
+            dropped.commands.load(Ordering::Relaxed),
         );
         let last = proto::RecordingInfo {
             header: super::publish::header(0, 0.0),
             dropped_ticks: dt,
-            dropped_records: dr,
+            dropped_records: dr + dc,
+            dropped_commands: dc,
             last: true,
             ..Default::default()
         };
         self.write("/recording", &last)?;
         self.mcap.finish().map_err(|e| anyhow!("mcap: {e}"))?;
-        if dt + dr > 0 {
-            tracing::warn!("recording lost {dt} plant ticks and {dr} records (queues full)");
+        if dt + dr + dc > 0 {
+            tracing::warn!(
+                "recording lost {dt} plant ticks, {dc} applied commands and {dr} other records \
+                 (queues full)"
+            );
         }
         Ok(RecordingSummary {
             messages: self.counts,
             ticks,
             dropped_ticks: dt,
-            dropped_records: dr,
+            dropped_records: dr + dc,
             ..Default::default()
         })
     }
 
     fn record(&mut self, r: Record) -> anyhow::Result<()> {
         match r {
-            Record::Received { key, id, json } => {
+            Record::Received {
+                key,
+                id,
+                json,
+                unix_ns,
+            } => {
                 let m = proto::CommandRecord {
                     id,
                     key,
                     command_json: json,
-                    unix_ns: unix_ns(),
+                    unix_ns,
                     ..Default::default()
                 };
                 self.write("/commands/received", &m)
@@ -417,11 +429,21 @@ pub fn plan_of(m: &proto::Plan) -> anyhow::Result<Plan> {
         "cubic" => Interpolation::Cubic,
         other => anyhow::bail!("plan {}: unknown interpolation `{other}`", m.seq),
     };
-    Ok(Plan {
+    let plan = Plan {
         times: m.knot_times.clone(),
         values: m.knot_values.clone(),
         interp,
-    })
+    };
+    anyhow::ensure!(
+        !plan.times.is_empty()
+            && plan.values.len() == plan.times.len() * crate::plan::KNOT_DIM
+            && plan.is_valid(),
+        "plan {}: {} knot times and {} values do not make a plan",
+        m.seq,
+        plan.times.len(),
+        plan.values.len()
+    );
+    Ok(plan)
 }
 
 fn iteration(it: &IterationRecord) -> proto::Iteration {
@@ -533,6 +555,33 @@ impl EpisodeRecording {
     }
 }
 
+impl EpisodeRecording {
+    /// Flushes the plant's last batch and closes the file.
+    fn close(&mut self, last: Option<Record>) {
+        if let Some(mut p) = self.plant.take() {
+            p.flush();
+        }
+        if let Some(tx) = self.tx.take() {
+            if let Some(r) = last {
+                tx.send_blocking(r);
+            }
+        }
+        if let Some(rec) = self.recorder.take() {
+            match rec.finish() {
+                Ok(s) => tracing::info!("recorded {} ({} ticks)", s.path.display(), s.ticks),
+                Err(e) => tracing::error!("recording: {e:#}"),
+            }
+        }
+    }
+}
+
+impl Drop for EpisodeRecording {
+    /// An episode that ended early (an error) still leaves a complete file.
+    fn drop(&mut self) {
+        self.close(None);
+    }
+}
+
 impl crate::sim::record::EpisodeObserver for EpisodeRecording {
     fn tick(&mut self, tick: u64, plan_seq: u64, data: &crate::mujoco::Data) {
         if let Some(p) = &mut self.plant {
@@ -557,23 +606,12 @@ impl crate::sim::record::EpisodeObserver for EpisodeRecording {
     }
 
     fn finish(&mut self, r: &crate::sim::episode::EpisodeResult) {
-        if let Some(mut p) = self.plant.take() {
-            p.flush();
-        }
-        if let Some(tx) = self.tx.take() {
-            tx.send_blocking(Record::Episode(proto::Episode {
-                header: None,
-                json: serde_json::to_string(r).unwrap_or_default(),
-                success: r.success,
-                outcome: r.outcome.as_str().into(),
-                scenario: r.scenario as u32,
-            }));
-        }
-        if let Some(rec) = self.recorder.take() {
-            match rec.finish() {
-                Ok(s) => tracing::info!("recorded {} ({} ticks)", s.path.display(), s.ticks),
-                Err(e) => tracing::error!("recording: {e:#}"),
-            }
-        }
+        self.close(Some(Record::Episode(proto::Episode {
+            header: None,
+            json: serde_json::to_string(r).unwrap_or_default(),
+            success: r.success,
+            outcome: r.outcome.as_str().into(),
+            scenario: r.scenario as u32,
+        })));
     }
 }

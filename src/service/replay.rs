@@ -194,6 +194,17 @@ pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
             b.nq,
             b.nv
         );
+        let n = b.time_s.len();
+        anyhow::ensure!(
+            b.plan_seq.len() == n
+                && b.qpos.len() == n * b.nq as usize
+                && b.qvel.len() == n * b.nv as usize,
+            "state batch at tick {}: {n} times but {} plan numbers, {} qpos and {} qvel values",
+            b.first_tick,
+            b.plan_seq.len(),
+            b.qpos.len(),
+            b.qvel.len()
+        );
         for i in 0..b.time_s.len() {
             let tick = b.first_tick + i as u64;
             while let Some(c) = cmds.next_if(|c| c.tick + 1 == tick) {
@@ -304,7 +315,26 @@ pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay
             "" => None,
             t => Some(Config::from_toml_str(t).map_err(|e| anyhow!("iteration {}: {e}", it.seq))?),
         };
-        let got = planner.iterate(&snapshot_of(input)?, cfg);
+        anyhow::ensure!(
+            planner.iteration() == it.iteration && it.seed == planner.seed(cfg.as_ref()),
+            "iteration {}: recorded noise stream {} (seed {}), replay at {} (seed {})",
+            it.seq,
+            it.iteration,
+            it.seed,
+            planner.iteration(),
+            planner.seed(cfg.as_ref())
+        );
+        let snap = snapshot_of(input)?;
+        let (nq, nv, na) = planner.sizes();
+        anyhow::ensure!(
+            snap.qpos.len() == nq
+                && snap.qvel.len() == nv
+                && snap.act.len() == na
+                && snap.qacc_warmstart.len() == nv,
+            "iteration {}: the recorded input's sizes are not this model's",
+            it.seq
+        );
+        let got = planner.iterate(&snap, cfg);
         let want = plan_of(
             it.plan
                 .as_ref()

@@ -529,26 +529,17 @@ impl Watch {
         self.plan = Some((p.plan.clone(), p.candidates.clone()));
     }
 
-    /// An event (episode result, error) for the live view.
-    pub fn event(&self, kind: &str, text: &str) {
-        if let Some(v) = &self.viewer {
-            v.event(kind, text);
-        }
-    }
-
-    /// Plant and service figures for the live view.
-    pub fn plant(&self, v: &serde_json::Value) {
-        if let Some(viewer) = &self.viewer {
-            viewer.plant(v);
-        }
-    }
-
     /// The next parameter request of a Foxglove client (never, without a live view).
     pub async fn param_op(&mut self) -> Option<ParamOp> {
-        match &mut self.params {
+        let op = match &mut self.params {
             Some(rx) => rx.recv().await,
             None => std::future::pending().await,
+        };
+        if op.is_none() {
+            // The server let go of its handler: never again (no spinning on a closed queue).
+            self.params = None;
         }
+        op
     }
 
     /// Stops the live view.

@@ -255,6 +255,11 @@ impl PlantCore {
                 wrench,
                 duration_s,
             } => {
+                if *body >= self.scene.model.nbody() {
+                    return Err(MjError::Runtime(format!(
+                        "wrench on body {body}: no such body"
+                    )));
+                }
                 if self.nwrench == MAX_WRENCHES {
                     return Err(MjError::Runtime(format!(
                         "too many concurrent wrenches (max {MAX_WRENCHES})"
@@ -271,6 +276,12 @@ impl PlantCore {
                 linvel,
                 angvel,
             } => {
+                let m = &self.scene.model;
+                if qpos_adr + 7 > m.nq() || dof_adr + 6 > m.nv() {
+                    return Err(MjError::Runtime(format!(
+                        "pose reset at qpos {qpos_adr} / dof {dof_adr}: not a free joint of this model"
+                    )));
+                }
                 let n = quat.iter().map(|v| v * v).sum::<f64>().sqrt();
                 let q = self.data.qpos_mut();
                 q[*qpos_adr..qpos_adr + 3].copy_from_slice(pos);

@@ -94,8 +94,10 @@ pub struct Applied {
 pub struct Dropped {
     /// Plant ticks.
     pub ticks: AtomicU64,
-    /// Applied commands and other records.
+    /// Records of the planner and the I/O loop.
     pub records: AtomicU64,
+    /// Applied commands (a replay without them diverges).
+    pub commands: AtomicU64,
 }
 
 /// The writer's ends of the plant's queues.
@@ -236,8 +238,12 @@ impl PlantRecorder {
 
     /// A command the plant applied (or refused) before step `tick + 1`.
     pub fn applied(&mut self, a: Applied) {
-        if self.applied.try_send(a).is_err() {
-            self.dropped.records.fetch_add(1, Ordering::Relaxed);
+        let sent = match self.blocking {
+            true => self.applied.send(a).is_ok(),
+            false => self.applied.try_send(a).is_ok(),
+        };
+        if !sent {
+            self.dropped.commands.fetch_add(1, Ordering::Relaxed);
         }
     }
 }
