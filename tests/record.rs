@@ -159,8 +159,14 @@ fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
     let e = replay_plant(&bad).unwrap_err().to_string();
     assert!(e.contains("state batch at tick 1"), "{e}");
     let mut bad = Recording::read(&path).unwrap();
-    let w = bad.applied.iter_mut().find(|c| c.command_json.contains("Wrench")).unwrap();
-    w.command_json = w.command_json.replacen("\"body\":", "\"body\":99999,\"was\":", 1);
+    let w = bad
+        .applied
+        .iter_mut()
+        .find(|c| c.command_json.contains("Wrench"))
+        .unwrap();
+    w.command_json = w
+        .command_json
+        .replacen("\"body\":", "\"body\":99999,\"was\":", 1);
     assert!(replay_plant(&bad).is_ok_and(|r| r.divergence.is_some()));
     let mut bad = Recording::read(&path).unwrap();
     bad.iterations[0].plan.as_mut().unwrap().knot_times.clear();
