@@ -132,7 +132,8 @@ planning work in ~3 (step_load_planning_states). Run it on a quiet machine."
     },
     /// Re-simulates a recording (`run --record`): the plant from its recorded plans and
     /// commands at their ticks, compared with the recorded states bit for bit; prints a JSON
-    /// report and exits 1 at the first difference.
+    /// report and exits 1 at the first difference. It runs on the recorded configuration:
+    /// --config, --set and --seed do not apply.
     #[command(
         after_help = "Examples:\n  singulate run --record run.mcap   (then Ctrl-C)\n  singulate replay run.mcap\n  singulate replay run.mcap --replan 12.5"
     )]
