@@ -454,6 +454,13 @@ impl Daemon {
             Some(p) => codec::decode::<proto::ParamsRequest>(&p.to_bytes(), json_in),
             None => Ok(proto::ParamsRequest::default()),
         };
+        let reply = self.answer_params(req);
+        reply_to(q, &reply, self.reply_json(q)).await;
+    }
+
+    /// Answers a params request from Zenoh or the live view: counts a refusal, records a
+    /// set (accepted or refused) when recording.
+    fn answer_params(&mut self, req: Result<proto::ParamsRequest, String>) -> proto::ParamsReply {
         let set = req.as_ref().map(|r| r.set.clone()).unwrap_or_default();
         let reply = self.params.answer(req, &self.queue);
         if let (Some(r), false) = (&self.out.record, set.is_empty()) {
@@ -467,7 +474,7 @@ impl Daemon {
         if !reply.ok {
             self.out.n_errors += 1;
         }
-        reply_to(q, &reply, self.reply_json(q)).await;
+        reply
     }
 
     /// A Foxglove client's parameter request: the same validation as `params` (all or
@@ -479,37 +486,21 @@ impl Daemon {
             ParamOp::Get(names, r) => r.respond(parameters(&self.params.live, &names)),
             ParamOp::Set(ps, client, r) => {
                 let names: Vec<String> = ps.iter().map(|p| p.name.clone()).collect();
-                let set: Result<Vec<String>, String> = ps.iter().map(assignment).collect();
-                let reply = match set {
-                    Ok(set) => {
-                        let req = proto::ParamsRequest {
-                            key: String::new(),
-                            set: set.clone(),
-                        };
-                        let reply = self.params.answer(Ok(req), &self.queue);
-                        if let Some(rec) = &self.out.record {
-                            rec.send(Record::Param(proto::ParamChange {
-                                header: None,
-                                set,
-                                ok: reply.ok,
-                                reason: reply.reason.clone(),
-                            }));
-                        }
-                        reply
-                    }
-                    Err(why) => proto::ParamsReply {
-                        ok: false,
-                        reason: why,
-                        ..Default::default()
-                    },
-                };
+                let req = ps
+                    .iter()
+                    .map(assignment)
+                    .collect::<Result<Vec<String>, String>>()
+                    .map(|set| proto::ParamsRequest {
+                        key: String::new(),
+                        set,
+                    });
+                let reply = self.answer_params(req);
                 let now = parameters(&self.params.live, &names);
                 if reply.ok {
                     if let Some(v) = &self.watch.viewer {
                         v.publish_parameters(now.clone());
                     }
                 } else {
-                    self.out.n_errors += 1;
                     client.send_error(format!("parameters refused: {}", reply.reason));
                 }
                 r.respond(now);
