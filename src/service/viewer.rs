@@ -310,17 +310,6 @@ impl Viewer {
         self.scene.log(s);
     }
 
-    /// Plant and service figures (JSON object).
-    pub fn plant(&self, v: &serde_json::Value) {
-        self.plant.log(v.to_string().as_bytes());
-    }
-
-    /// An event: an episode result or an error.
-    pub fn event(&self, kind: &str, text: &str) {
-        let v = serde_json::json!({ "kind": kind, "text": text });
-        self.events.log(v.to_string().as_bytes());
-    }
-
     /// Tells every client the current values of `params`.
     pub fn publish_parameters(&self, params: Vec<Parameter>) {
         self.server.publish_parameter_values(params);
