@@ -21,16 +21,22 @@ out = ['//! Wire messages of `proto/singulate.proto` (package `singulate.v1`) as
        '    /// (tag, name) of every field.',
        '    const FIELDS: &\'static [(u32, &\'static str)];',
        '}', '']
+
+
+def fields_of(body):
+    """(label, type, name, tag) of every field of a message body ('' label: singular)."""
+    for line in body.strip().split('\n'):
+        line = line.split('//')[0].strip()
+        if line:
+            lab, ty, fname, tag = re.match(r'(repeated |optional )?(\w+) (\w+) = (\d+);', line).groups()
+            yield (lab or '').strip(), ty, fname, tag
+
+
 for name, body in msgs:
     out += ['#[derive(Clone, PartialEq, ::prost::Message, Serialize, Deserialize)]',
             '#[serde(default, deny_unknown_fields)]', f'pub struct {name} {{']
     fields = []
-    for line in body.strip().split('\n'):
-        line = line.split('//')[0].strip()
-        if not line:
-            continue
-        lab, ty, fname, tag = re.match(r'(repeated |optional )?(\w+) (\w+) = (\d+);', line).groups()
-        lab = (lab or '').strip()
+    for lab, ty, fname, tag in fields_of(body):
         fields.append((tag, fname))
         if ty in rt:
             r = rt[ty]
@@ -82,12 +88,7 @@ def fdset():
     for name, body in msgs:
         m = _str(1, name)
         oneofs = []
-        for line in body.strip().split('\n'):
-            line = line.split('//')[0].strip()
-            if not line:
-                continue
-            lab, ty, fname, tag = re.match(r'(repeated |optional )?(\w+) (\w+) = (\d+);', line).groups()
-            lab = (lab or '').strip()
+        for lab, ty, fname, tag in fields_of(body):
             f = _str(1, fname) + _field(3, 0, int(tag))
             f += _field(4, 0, 3 if lab == 'repeated' else 1)
             if ty in types:
