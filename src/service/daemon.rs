@@ -537,18 +537,7 @@ impl Daemon {
         self.out.view = None;
         self.watch.stop();
         if let Some(r) = t.recorder {
-            match r.finish() {
-                Ok(s) => tracing::info!(
-                    "recorded {}: {} ticks, {} messages, {:.1} MB; dropped {} ticks, {} records",
-                    s.path.display(),
-                    s.ticks,
-                    s.messages.values().sum::<u64>(),
-                    s.bytes as f64 / 1e6,
-                    s.dropped_ticks,
-                    s.dropped_records
-                ),
-                Err(e) => tracing::error!("recording: {e:#}"),
-            }
+            r.close();
         }
         let _ = self.inbox.alive.undeclare().await;
         tracing::info!(

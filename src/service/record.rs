@@ -209,6 +209,22 @@ impl Recorder {
         self.tx.clone()
     }
 
+    /// [`Recorder::finish`], its summary (or its failure) in the log.
+    pub fn close(self) {
+        match self.finish() {
+            Ok(s) => tracing::info!(
+                "recorded {}: {} ticks, {} messages, {:.1} MB; dropped {} ticks, {} records",
+                s.path.display(),
+                s.ticks,
+                s.messages.values().sum::<u64>(),
+                s.bytes as f64 / 1e6,
+                s.dropped_ticks,
+                s.dropped_records
+            ),
+            Err(e) => tracing::error!("recording: {e:#}"),
+        }
+    }
+
     /// Waits for the writer to drain every queue (the plant and planner must have
     /// stopped, and every [`RecordTx`] been dropped) and closes the file.
     pub fn finish(self) -> anyhow::Result<RecordingSummary> {
@@ -567,10 +583,7 @@ impl EpisodeRecording {
             }
         }
         if let Some(rec) = self.recorder.take() {
-            match rec.finish() {
-                Ok(s) => tracing::info!("recorded {} ({} ticks)", s.path.display(), s.ticks),
-                Err(e) => tracing::error!("recording: {e:#}"),
-            }
+            rec.close();
         }
     }
 }
