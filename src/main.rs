@@ -98,6 +98,23 @@ singulate bench --planner cem --rollouts 13,26 --elite-frac 0.1,0.2 --jobs 2 --o
 singulate bench --shard 0/4 --out part0.jsonl ...   then   singulate bench merge part*.jsonl --out all.jsonl"
     )]
     Bench(BenchArgs),
+    /// Automatic tuning: CMA-ES over config values (weights, planner hyperparameters), every
+    /// trial scored on the same modeled episodes: S first, then AR.
+    #[command(
+        after_help = "Every trial is one JSON line in OUT/trials.jsonl (OUT/trials.shardIofN.jsonl with --shard);
+the best configuration is OUT/best.toml, loadable with --config. Run the same command again
+to resume an interrupted run. Shards that share OUT wait for each other; shards on machines
+without a shared directory stop at the end of their share of a generation: copy the others'
+trial files into OUT (or `singulate tune merge`) and run again.
+
+Examples:
+  singulate tune --param cost.weights.bring=1:50:log --param planner.sigma1=0.01:0.08 \
+      --trials 48 --episodes 2 --jobs 2 --out tune-bring
+  singulate tune --config config/paper.toml --space config/tune/paper.space --trials 96 --out tune-paper
+  singulate tune --space config/tune/paper.space --shard 0/2 --out /shared/tune   (and 1/2 elsewhere)
+  singulate bench --config tune-paper/best.toml --seed 101 --episodes 10   (held-out seeds)"
+    )]
+    Tune(TuneArgs),
     /// Throughput figures (bare mj_step and rollout steps/s) as one JSON object.
     #[command(
         after_help = "Every figure is measured in 7 interleaved rounds (medians), takes about 15 × SECONDS.
@@ -190,6 +207,60 @@ struct BenchArgs {
     /// Run one deterministic share I/N of the sweep (0-based I).
     #[arg(long)]
     shard: Option<String>,
+}
+
+#[derive(Args)]
+struct TuneArgs {
+    #[command(subcommand)]
+    merge: Option<TuneSub>,
+    /// A searched value KEY=LO:HI, or KEY=LO:HI:log for a log scale (repeatable).
+    #[arg(long = "param", value_name = "KEY=LO:HI[:log]")]
+    params: Vec<String>,
+    /// A file of searched values, one KEY=LO:HI[:log] per line (# comments).
+    #[arg(long, value_name = "FILE")]
+    space: Option<PathBuf>,
+    /// Trial budget (rounded up to whole generations).
+    #[arg(long, default_value_t = 48)]
+    trials: usize,
+    /// Trials per generation [default: 4 + 3 ln(parameters)].
+    #[arg(long, default_value_t = 0)]
+    popsize: usize,
+    /// Initial step, as a fraction of each range.
+    #[arg(long, default_value_t = 0.3)]
+    sigma0: f64,
+    /// Tuner seed (the episodes' seed is --seed, default 1).
+    #[arg(long, default_value_t = 1)]
+    tuner_seed: u64,
+    /// Episodes per scenario per trial.
+    #[arg(long, default_value_t = 1)]
+    episodes: usize,
+    /// Scenarios (comma-separated).
+    #[arg(long, default_value = "0,1,2,3")]
+    scenarios: String,
+    /// Parallel episodes.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Evaluate one share I/N of every generation (0-based I).
+    #[arg(long)]
+    shard: Option<String>,
+    /// With --shard: stop when a generation waits on other shards instead of polling OUT.
+    #[arg(long)]
+    no_wait: bool,
+    /// Directory of the trial log and best.toml.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Subcommand)]
+enum TuneSub {
+    /// Combines shards' trial files into OUT/trials.jsonl.
+    Merge {
+        /// Shard trial files.
+        files: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -409,6 +480,7 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             episode(&cfg, scenario, t, render, trace, record).map_err(Failure::Runtime)
         }
         Cmd::Bench(b) => bench_cmd(&cfg, b, &cli.common.set, cli.common.seed),
+        Cmd::Tune(t) => tune_cmd(&cfg, t, cli.common.seed),
         Cmd::Perf {
             seconds,
             export: Some(dir),
@@ -767,6 +839,99 @@ fn bench_cmd(
     }
     print!("{}", bench::markdown(&sums));
     Ok(())
+}
+
+fn tune_cmd(cfg: &Config, t: TuneArgs, seed: Option<u64>) -> Result<(), Failure> {
+    use singulate::eval::tune;
+    if let Some(TuneSub::Merge { files, out }) = &t.merge {
+        let n = tune::merge(files, out)?;
+        eprintln!("wrote {} ({n} trials)", out.join("trials.jsonl").display());
+        return Ok(());
+    }
+    let space = tune::space_of(cfg, t.space.as_deref(), &t.params)
+        .map_err(|e| Failure::Usage(format!("{e:#}")))?;
+    if !(t.sigma0 > 0.0 && t.sigma0 <= 1.0) {
+        return Err(Failure::Usage(format!(
+            "--sigma0 {}: must be in (0, 1]",
+            t.sigma0
+        )));
+    }
+    let nbox = cfg.scene.layer_rows * cfg.scene.layer_cols;
+    let scenarios = parse_list::<usize>(&t.scenarios, "--scenarios").map_err(Failure::Usage)?;
+    if let Some(s) = scenarios.iter().find(|s| **s >= nbox) {
+        return Err(Failure::Usage(format!(
+            "--scenarios: {s} is not a box of the layer (0..{})",
+            nbox - 1
+        )));
+    }
+    let set = tune::EpisodeSet {
+        scenarios,
+        episodes: t.episodes.max(1),
+        seed: seed.unwrap_or(1),
+        jobs: t.jobs,
+    };
+    let header = tune::header(
+        space,
+        t.tuner_seed,
+        t.popsize,
+        t.sigma0,
+        cfg,
+        set.describe(),
+    );
+    let shard = t
+        .shard
+        .as_deref()
+        .map(parse_shard)
+        .transpose()?
+        .unwrap_or((0, 1));
+    let generations = t.trials.div_ceil(header.popsize).max(1) as u64;
+    let spec = tune::TuneSpec {
+        header,
+        generations,
+        shard,
+        dir: t.out.clone(),
+        wait: !t.no_wait,
+        max_new: None,
+    };
+    eprintln!(
+        "tune: {} generations × {} trials, {} episodes each ({}), shard {}/{}, log in {}",
+        generations,
+        spec.header.popsize,
+        set.episodes * set.scenarios.len(),
+        set.describe(),
+        shard.0,
+        shard.1,
+        t.out.display()
+    );
+    let fin = tune::run(
+        &spec,
+        cfg,
+        |c| set.score(c),
+        |tr, best| eprintln!("{}", tr.line(best)),
+    )?;
+    match fin {
+        tune::Finish::Done(best) => {
+            let path = t.out.join("best.toml");
+            tune::write_best(&path, cfg, &spec.header.space, &best)?;
+            eprintln!("wrote {}", path.display());
+            println!(
+                "{}",
+                serde_json::to_string(&best).map_err(|e| Failure::Runtime(e.into()))?
+            );
+            Ok(())
+        }
+        tune::Finish::Incomplete {
+            generation,
+            missing,
+        } => {
+            eprintln!(
+                "tune: generation {generation} waits on trials {missing:?} of other shards; \
+                 bring their trial files into {} and run again",
+                t.out.display()
+            );
+            Ok(())
+        }
+    }
 }
 
 fn client(cfg: Config, common: &Common, cmd: ClientCmd) -> Result<(), Failure> {

@@ -69,6 +69,8 @@ fn summary_percentages_add_up() {
         max_lift_m: 0.0,
         longest_hold_s: held,
         at_goal_end: o == Outcome::Success,
+        min_goal_dist_m: 0.0,
+        start_goal_dist_m: 0.0,
         planner: "mppi".into(),
         rollouts: 39,
         eta: [5.0, 10.0],

@@ -3,7 +3,9 @@
 //! plant-only demo ([`demo`]).
 
 pub mod bench;
+pub mod cmaes;
 pub mod demo;
 pub mod lockstep;
 pub mod perf;
 pub mod render;
+pub mod tune;

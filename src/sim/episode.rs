@@ -58,6 +58,10 @@ pub struct EpisodeTracker {
     pub longest_hold_s: f64,
     /// Whether the focus box is within tolerance now (at the end: `S_end`).
     pub at_goal: bool,
+    /// Closest the focus box's centre came to the goal (m).
+    pub min_goal_dist_m: f64,
+    /// The focus box's distance to the goal at the first update (m).
+    pub start_goal_dist_m: Option<f64>,
     streak_s: f64,
     start_z: f64,
     last_t: f64,
@@ -83,6 +87,8 @@ impl EpisodeTracker {
             max_lift_m: 0.0,
             longest_hold_s: 0.0,
             at_goal: false,
+            min_goal_dist_m: f64::INFINITY,
+            start_goal_dist_m: None,
             streak_s: 0.0,
             start_z,
             last_t: start_s,
@@ -128,7 +134,10 @@ impl EpisodeTracker {
         let p = sim::box_pos(data, index, self.scenario);
         self.max_lift_m = self.max_lift_m.max(p.z - self.start_z);
         let g = nalgebra::Vector3::from(self.goal);
-        self.at_goal = (p - g).norm() <= self.cfg.goal_tolerance_m;
+        let dist = (p - g).norm();
+        self.start_goal_dist_m.get_or_insert(dist);
+        self.min_goal_dist_m = self.min_goal_dist_m.min(dist);
+        self.at_goal = dist <= self.cfg.goal_tolerance_m;
         if self.at_goal {
             if self.reached_at_s.is_none() {
                 self.reached_at_s = Some(self.elapsed(t));
@@ -183,6 +192,12 @@ pub struct EpisodeResult {
     /// The focus box within the goal tolerance at the episode's end (`S_end`).
     #[serde(default)]
     pub at_goal_end: bool,
+    /// Closest the focus box's centre came to the goal (m; 0 when not recorded).
+    #[serde(default)]
+    pub min_goal_dist_m: f64,
+    /// The focus box's distance to the goal at the episode's start (m; 0 when not recorded).
+    #[serde(default)]
+    pub start_goal_dist_m: f64,
     /// Planner name.
     pub planner: String,
     /// Rollouts per iteration.

@@ -219,6 +219,12 @@ impl PlantCore {
             max_lift_m: t.max_lift_m,
             longest_hold_s: t.longest_hold_s,
             at_goal_end: t.at_goal,
+            min_goal_dist_m: if t.min_goal_dist_m.is_finite() {
+                t.min_goal_dist_m
+            } else {
+                0.0
+            },
+            start_goal_dist_m: t.start_goal_dist_m.unwrap_or(0.0),
             planner: p.kind.as_str().into(),
             rollouts: p.rollouts,
             eta: [p.eta_min, p.eta_max],
