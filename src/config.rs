@@ -148,6 +148,69 @@ pub struct PlannerConfig {
     /// them when they share a core.
     pub nice: i32,
     pub seed: u64,
+    /// `[planner.robust]`: candidates scored over model variants.
+    #[serde(default)]
+    pub robust: RobustConfig,
+}
+
+/// How `[planner.robust]` aggregates a candidate's costs over the model variants.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Risk {
+    /// The mean over the variants.
+    #[default]
+    Mean,
+    /// The worst variant.
+    Worst,
+    /// CVaR_α: the mean of the worst ⌈α K⌉ variants.
+    Cvar,
+}
+
+impl Risk {
+    /// The config spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Risk::Mean => "mean",
+            Risk::Worst => "worst",
+            Risk::Cvar => "cvar",
+        }
+    }
+}
+
+/// `[planner.robust]`: each candidate is rolled out on K model variants (the nominal model
+/// and K − 1 drawn from the ranges), and its cost is their mean, worst or CVaR_α.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct RobustConfig {
+    pub variants: usize,
+    pub risk: Risk,
+    pub alpha: f64,
+    pub mass_scale: [f64; 2],
+    pub friction_scale: [f64; 2],
+    pub size_scale: [f64; 2],
+    pub bank: usize,
+}
+
+impl Default for RobustConfig {
+    fn default() -> Self {
+        RobustConfig {
+            variants: 0,
+            risk: Risk::Mean,
+            alpha: 0.5,
+            mass_scale: [0.5, 2.0],
+            friction_scale: [0.7, 1.3],
+            size_scale: [1.0, 1.0],
+            bank: 4,
+        }
+    }
+}
+
+impl RobustConfig {
+    /// Rollouts per candidate (1 when off).
+    pub fn per_candidate(&self) -> usize {
+        self.variants.max(1)
+    }
 }
 
 impl PlannerConfig {
@@ -713,6 +776,31 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     }
     range("planner.workers", p.workers as f64, 0.0, 256.0)?;
     range("planner.nice", p.nice as f64, 0.0, 19.0)?;
+    validate_robust(&p.robust)
+}
+
+/// `[planner.robust]`.
+fn validate_robust(r: &RobustConfig) -> ConfigResult<()> {
+    range("planner.robust.variants", r.variants as f64, 0.0, 16.0)?;
+    range("planner.robust.bank", r.bank as f64, 1.0, 16.0)?;
+    if !(r.alpha > 0.0 && r.alpha <= 1.0) {
+        return Err(bad("planner.robust.alpha", r.alpha, "must be in (0, 1]"));
+    }
+    for (key, [lo, hi], (min, max)) in [
+        ("planner.robust.mass_scale", r.mass_scale, (0.05, 20.0)),
+        (
+            "planner.robust.friction_scale",
+            r.friction_scale,
+            (0.05, 5.0),
+        ),
+        ("planner.robust.size_scale", r.size_scale, (0.5, 1.0)),
+    ] {
+        range(&format!("{key}[0]"), lo, min, max)?;
+        range(&format!("{key}[1]"), hi, min, max)?;
+        if hi < lo {
+            return Err(bad(&format!("{key}[1]"), hi, "must be >= the lower bound"));
+        }
+    }
     Ok(())
 }
 

@@ -110,3 +110,150 @@ fn an_episode_plans_from_a_delayed_noisy_estimate() {
     assert!(r.replans > 2, "{r:?}");
     assert_eq!(r.estimate, [0.005, 0.02, 0.05]);
 }
+
+#[test]
+fn robust_aggregation_on_hand_built_costs() {
+    use singulate::config::Risk;
+    use singulate::mpc::pool::aggregate;
+    let a = |r: Risk, alpha: f64| aggregate(r, alpha, &mut [1.0, 5.0, 3.0, 9.0]);
+    assert_eq!(a(Risk::Mean, 0.5), 4.5);
+    assert_eq!(a(Risk::Worst, 0.5), 9.0);
+    assert_eq!(a(Risk::Cvar, 0.5), 7.0, "the mean of the worst two");
+    assert_eq!(a(Risk::Cvar, 0.25), 9.0, "the worst one");
+    assert_eq!(a(Risk::Cvar, 0.3), 7.0, "ceil(0.3 x 4) = 2");
+    assert_eq!(a(Risk::Cvar, 1.0), 4.5, "alpha 1 is the mean");
+    assert_eq!(aggregate(Risk::Cvar, 0.5, &mut [2.0]), 2.0);
+}
+
+#[test]
+fn the_variant_bank_is_seeded_and_within_its_ranges() {
+    use singulate::mpc::pool::variant_bank;
+    let c = cfg(&[
+        "planner.robust.variants=3",
+        "planner.robust.bank=4",
+        "planner.robust.mass_scale=[0.5, 2.0]",
+        "planner.robust.friction_scale=[0.7, 1.3]",
+        "planner.robust.size_scale=[0.9, 1.0]",
+    ]);
+    let b = variant_bank(&c.planner.robust, 1);
+    assert_eq!(b.len(), 4 * 2);
+    assert_eq!(b, variant_bank(&c.planner.robust, 1));
+    assert_ne!(b, variant_bank(&c.planner.robust, 2));
+    for [m, f, s] in &b {
+        assert!((0.5..=2.0).contains(m) && (0.7..=1.3).contains(f) && (0.9..=1.0).contains(s));
+    }
+    assert!(
+        variant_bank(&cfg(&[]).planner.robust, 1).is_empty(),
+        "off by default"
+    );
+    for (set, key) in [
+        ("planner.robust.alpha=0", "planner.robust.alpha"),
+        (
+            "planner.robust.size_scale=[1.0, 1.2]",
+            "planner.robust.size_scale[1]",
+        ),
+        (
+            "planner.robust.mass_scale=[2.0, 1.0]",
+            "planner.robust.mass_scale[1]",
+        ),
+        ("planner.robust.variants=40", "planner.robust.variants"),
+        ("planner.robust.risk=\"median\"", "risk"),
+    ] {
+        let e = Config::load(None, &[set.into()]).unwrap_err().to_string();
+        assert!(e.contains(key), "{set}: {e}");
+    }
+}
+
+/// A box sliding outward on the pallet: its friction and mass change where it stops, so the
+/// variants' costs differ.
+fn sliding_state(c: &Config) -> (PlantCore, Snapshot) {
+    let core = PlantCore::new(c, 0).unwrap();
+    let mut st = Snapshot::default();
+    st.fill(&core, 0);
+    let idx = &core.scene.index;
+    let m = &core.scene.model;
+    let j = m.body_jntadr(idx.box_body[0]).unwrap();
+    let dof = m.jnt_dofadr(j);
+    st.qvel[dof + 1] = 0.6;
+    (core, st)
+}
+
+#[test]
+fn a_robust_candidate_costs_the_aggregate_of_its_variants_rolled_out_alone() {
+    use singulate::mpc::RolloutPool;
+    use singulate::sim::scene::{goal_for, Scene};
+    use singulate::task::{singulation::SingulationTask, Task};
+    let c = cfg(&[
+        "planner.robust.variants=3",
+        "planner.robust.risk=\"worst\"",
+        "planner.robust.friction_scale=[0.3, 1.5]",
+        "planner.robust.mass_scale=[0.5, 2.0]",
+    ]);
+    let (core, st) = sliding_state(&c);
+    let scene = Scene::build(&c.scene, c.planner.dt_s).unwrap();
+    let task = SingulationTask::new(&c, scene.index.clone(), 0, goal_for(&c.scene, 0));
+    let plan = singulate::eval::lockstep::hold_plan(&c, &core);
+    let mut pool = RolloutPool::new(&scene, &c, 2, 4, task.cost()).unwrap();
+    assert_eq!((pool.capacity(), pool.variants()), (4, 3));
+    let scales = pool.choose_variants(5);
+    assert_eq!(scales.len(), 3);
+    assert_eq!(scales[0], [1.0; 3], "the nominal model is always a variant");
+    assert_eq!(scales, pool.choose_variants(5), "seeded by the iteration");
+    let mut robust = [0.0; 2];
+    pool.evaluate(
+        &st,
+        2,
+        |cs| cs.iter_mut().for_each(|p| p.assign(&plan)),
+        None,
+        None,
+        &mut robust,
+    );
+    // Each variant on its own, robust sampling off.
+    let mut off = c.clone();
+    off.planner.robust.variants = 0;
+    let alone: Vec<f64> = scales
+        .iter()
+        .map(|[m, f, s]| {
+            let mut sc = c.scene.clone();
+            (sc.box_mass_kg, sc.box_friction, sc.box_size_m) =
+                (sc.box_mass_kg * m, sc.box_friction * f, sc.box_size_m * s);
+            let v = Scene::build(&sc, c.planner.dt_s).unwrap();
+            let mut p = RolloutPool::new(&v, &off, 1, 2, task.cost()).unwrap();
+            let mut out = [0.0; 1];
+            p.evaluate(&st, 1, |cs| cs[0].assign(&plan), None, None, &mut out);
+            out[0]
+        })
+        .collect();
+    let worst = alone.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(robust, [worst, worst], "variants {scales:?} cost {alone:?}");
+    assert!(
+        alone.iter().any(|a| *a != alone[0]),
+        "the variants must differ: {alone:?}"
+    );
+    // Modeled timing counts every variant's rollouts.
+    let ml = singulate::eval::lockstep::modeled_compute_s;
+    assert_eq!(ml(&c, 13), ml(&off, 39));
+}
+
+#[test]
+fn a_robust_episode_runs_and_its_row_says_so() {
+    let c = cfg(&[
+        "planner.robust.variants=2",
+        "planner.robust.risk=\"cvar\"",
+        "planner.rollouts=8",
+        "episode.duration_s=0.3",
+    ]);
+    let r =
+        singulate::eval::lockstep::run_episode(&c, 1, 7, TimingMode::Modeled, |_, _| {}).unwrap();
+    assert_eq!((r.robust_variants, r.robust_risk.as_str()), (2, "cvar0.5"));
+    assert!(r.replans > 0);
+    let plain_cfg = cfg(&["planner.rollouts=8", "episode.duration_s=0.3"]);
+    let plain =
+        singulate::eval::lockstep::run_episode(&plain_cfg, 1, 7, TimingMode::Modeled, |_, _| {})
+            .unwrap();
+    assert_eq!((plain.robust_variants, plain.robust_risk.as_str()), (0, ""));
+    assert!(
+        r.replans < plain.replans,
+        "two variants make each replan slower in modeled time"
+    );
+}

@@ -71,6 +71,8 @@ fn summary_percentages_add_up() {
         at_goal_end: o == Outcome::Success,
         min_goal_dist_m: 0.0,
         start_goal_dist_m: 0.0,
+        robust_variants: 0,
+        robust_risk: String::new(),
         planner: "mppi".into(),
         rollouts: 39,
         eta: [5.0, 10.0],

@@ -37,11 +37,12 @@ pub struct Progress {
     pub phase: u8,
 }
 
-/// The modeled compute time of one replan: rollouts × horizon steps over
+/// The modeled compute time of one replan: rollouts × robust variants × horizon steps over
 /// `timing.steps_per_s` × `timing.modeled_workers`, plus the per-replan overhead. It never
 /// depends on the host's cores or on `planner.workers`.
 pub fn modeled_compute_s(cfg: &Config, rollouts: usize) -> f64 {
-    let steps = (rollouts * cfg.planner.horizon_steps()) as f64;
+    let per = cfg.planner.robust.per_candidate();
+    let steps = (rollouts * per * cfg.planner.horizon_steps()) as f64;
     let workers = cfg.timing.modeled_workers.max(1) as f64;
     steps / (cfg.timing.steps_per_s * workers) + cfg.timing.overhead_s
 }

@@ -449,10 +449,17 @@ pub fn run(
         let xs = cma.ask();
         let mut scores = vec![f64::NAN; xs.len()];
         loop {
-            let missing =
-                generation_pass(spec, base, &objective, g, &xs, &log, &mut scores, &mut new)?;
-            for t in missing.evaluated {
-                progress(&t, &best);
+            let pass = generation_pass(
+                spec,
+                base,
+                &objective,
+                (g, &xs),
+                &log,
+                &scores,
+                &mut new,
+                |t| progress(t, &best),
+            )?;
+            for t in pass {
                 log.insert((g, t.index), t);
             }
             for i in 0..xs.len() {
@@ -489,10 +496,6 @@ pub fn run(
         .ok_or_else(|| anyhow!("no generations to run"))
 }
 
-struct Pass {
-    evaluated: Vec<Trial>,
-}
-
 /// Checks the logged trials of generation `g` against the strategy's candidates and
 /// evaluates this shard's missing ones (up to `max_new`).
 #[allow(clippy::too_many_arguments)]
@@ -500,12 +503,12 @@ fn generation_pass(
     spec: &TuneSpec,
     base: &Config,
     objective: &impl Fn(&Config) -> anyhow::Result<Score>,
-    g: u64,
-    xs: &[Vec<f64>],
+    (g, xs): (u64, &[Vec<f64>]),
     log: &BTreeMap<(u64, usize), Trial>,
-    scores: &mut [f64],
+    scores: &[f64],
     new: &mut usize,
-) -> anyhow::Result<Pass> {
+    mut progress: impl FnMut(&Trial),
+) -> anyhow::Result<Vec<Trial>> {
     let mut evaluated = Vec::new();
     let mine = trial_file(&spec.dir, spec.shard);
     for (i, x) in xs.iter().enumerate() {
@@ -544,9 +547,10 @@ fn generation_pass(
         writeln!(f, "{}", serde_json::to_string(&t)?)?;
         f.sync_data().ok();
         *new += 1;
+        progress(&t);
         evaluated.push(t);
     }
-    Ok(Pass { evaluated })
+    Ok(evaluated)
 }
 
 /// A header for `space` with population `popsize` (0: CMA-ES's default).

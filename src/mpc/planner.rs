@@ -262,6 +262,7 @@ impl SamplingPlanner {
         let dim = knots * KNOT_DIM;
         self.proposal_samples = self.proposal_sample_count();
         let m = self.proposal_samples;
+        self.pool.choose_variants(self.iteration);
         let (noise, bounds, base, props) =
             (&self.noise, self.bounds, &self.shifted, &self.proposals);
         self.pool.evaluate(
@@ -504,7 +505,7 @@ impl Planner for SamplingPlanner {
             eta: 0.0,
             lambda: self.lambda,
             diverged,
-            steps: (n * self.pool.horizon_steps) as u64,
+            steps: (n * self.pool.variants() * self.pool.horizon_steps) as u64,
         };
         self.log_ratio.fill(0.0);
         self.weigh(best, &mut report);

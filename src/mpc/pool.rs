@@ -16,6 +16,8 @@ use std::sync::{Arc, RwLock};
 pub const DIVERGED_COST: f64 = 1e6;
 
 struct Job {
+    /// Lane model (0: nominal, 1..: the variant bank) of each variant slot.
+    slots: Vec<usize>,
     state: Snapshot,
     candidates: Vec<Plan>,
     cost: Arc<dyn RolloutCost>,
@@ -40,9 +42,10 @@ struct Worker {
     go: crossbeam_channel::Sender<bool>,
 }
 
-/// One rollout lane: its own `mjData` and controller pipeline.
+/// One rollout lane: its own `mjData` (one per model: the nominal, then the robust
+/// variants) and controller pipeline.
 struct Lane {
-    data: Data,
+    data: Vec<Data>,
     pipe: Pipeline,
     dt: f64,
 }
@@ -55,11 +58,14 @@ impl Lane {
             self.pipe.set_config(c, self.dt);
         }
         let n = sh.n.load(Ordering::Acquire);
+        let k = job.slots.len();
         loop {
             let i = sh.next.fetch_add(1, Ordering::AcqRel);
-            if i >= n {
+            if i >= n * k {
                 break;
             }
+            // Work item i: candidate i / k on variant slot i % k.
+            let data = &mut self.data[job.slots[i % k]];
             // A panicking rollout must not take the pool down: catch it, score the
             // candidate as diverged, count it, keep serving.
             let inject = sh.inject_panic.swap(false, Ordering::AcqRel);
@@ -69,10 +75,10 @@ impl Lane {
                     panic!("injected rollout-worker panic (fault.panic_worker)");
                 }
                 rollout(
-                    &mut self.data,
+                    data,
                     &mut self.pipe,
                     &job.state,
-                    &job.candidates[i],
+                    &job.candidates[i / k],
                     &*job.cost,
                     sh.steps,
                 )
@@ -81,7 +87,7 @@ impl Lane {
                 Ok(c) => c,
                 Err(_) => {
                     sh.panics.fetch_add(1, Ordering::Relaxed);
-                    self.data.reset();
+                    data.reset();
                     None
                 }
             };
@@ -111,6 +117,43 @@ pub struct RolloutPool {
     pub horizon_steps: usize,
     /// Rollout timestep (s).
     pub dt_s: f64,
+    robust: crate::config::RobustConfig,
+    /// The variant bank's (mass, friction, size) scales; empty when robust sampling is off.
+    bank: Vec<[f64; 3]>,
+    seed: u64,
+    item_costs: Vec<f64>,
+}
+
+/// The robust variant bank: `bank × (variants − 1)` (mass, friction, size) scales drawn
+/// uniformly from the ranges with `seed` (empty when off).
+pub fn variant_bank(r: &crate::config::RobustConfig, seed: u64) -> Vec<[f64; 3]> {
+    let drawn = r.variants.saturating_sub(1) * r.bank;
+    let mut rng = crate::rng::Rng::new(seed ^ 0x726f_6275_7374, 0);
+    let mut draw = |[lo, hi]: [f64; 2]| lo + (hi - lo) * rng.uniform();
+    (0..drawn)
+        .map(|_| {
+            [
+                draw(r.mass_scale),
+                draw(r.friction_scale),
+                draw(r.size_scale),
+            ]
+        })
+        .collect()
+}
+
+/// Aggregates one candidate's costs over its variants by `risk` (`costs` is reordered).
+pub fn aggregate(risk: crate::config::Risk, alpha: f64, costs: &mut [f64]) -> f64 {
+    use crate::config::Risk;
+    let k = costs.len().max(1);
+    match risk {
+        Risk::Mean => costs.iter().sum::<f64>() / k as f64,
+        Risk::Worst => costs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        Risk::Cvar => {
+            costs.sort_by(|a, b| b.total_cmp(a));
+            let m = ((alpha * k as f64).ceil() as usize).clamp(1, k);
+            costs[..m].iter().sum::<f64>() / m as f64
+        }
+    }
 }
 
 impl RolloutPool {
@@ -134,15 +177,27 @@ impl RolloutPool {
             ..Default::default()
         };
         let plan = super::hold_plan(pc, 0.0, &[0.0; KNOT_DIM]);
+        let robust = pc.robust.clone();
+        let bank = variant_bank(&robust, pc.seed);
+        let mut models = vec![scene.model.clone()];
+        for [m, f, sz] in &bank {
+            let mut sc = cfg.scene.clone();
+            sc.box_mass_kg *= m;
+            sc.box_friction *= f;
+            sc.box_size_m *= sz;
+            models.push(Scene::build(&sc, pc.dt_s)?.model);
+        }
+        let k = robust.per_candidate();
         let shared = Arc::new(Shared {
             job: RwLock::new(Job {
+                slots: (0..k).collect(),
                 state: template,
                 candidates: vec![plan; max_candidates],
                 cost,
                 pipeline: None,
             }),
             next: AtomicUsize::new(0),
-            costs: (0..max_candidates).map(|_| AtomicU64::new(0)).collect(),
+            costs: (0..max_candidates * k).map(|_| AtomicU64::new(0)).collect(),
             diverged: AtomicUsize::new(0),
             panics: AtomicUsize::new(0),
             inject_panic: AtomicBool::new(false),
@@ -152,7 +207,7 @@ impl RolloutPool {
         });
         let lane = || -> MjResult<Lane> {
             Ok(Lane {
-                data: Data::new(&scene.model)?,
+                data: models.iter().map(Data::new).collect::<MjResult<Vec<_>>>()?,
                 pipe: Pipeline::new(
                     &cfg.controller,
                     scene.index.clone(),
@@ -193,7 +248,44 @@ impl RolloutPool {
             done_rx,
             horizon_steps: steps,
             dt_s: pc.dt_s,
+            robust,
+            bank,
+            seed: pc.seed,
+            item_costs: Vec::with_capacity(k),
         })
+    }
+
+    /// Robust sampling: the variants iteration `iteration` scores every candidate on (the
+    /// nominal, then `variants − 1` of the bank chosen with the iteration's seed); returns
+    /// their (mass, friction, size) scales. Empty when off.
+    pub fn choose_variants(&mut self, iteration: u64) -> Vec<[f64; 3]> {
+        let k = self.robust.per_candidate();
+        if k <= 1 || self.bank.is_empty() {
+            return Vec::new();
+        }
+        // A seeded partial Fisher–Yates shuffle of the bank.
+        let mut idx: Vec<usize> = (0..self.bank.len()).collect();
+        let mut rng = crate::rng::Rng::new(self.seed ^ 0x7661_7269_616e_7473, iteration);
+        for j in 0..(k - 1).min(idx.len()) {
+            let r = j + ((rng.uniform() * (idx.len() - j) as f64) as usize).min(idx.len() - j - 1);
+            idx.swap(j, r);
+        }
+        let mut slots = vec![0];
+        slots.extend(idx[..k - 1].iter().map(|i| i + 1));
+        let scales = std::iter::once([1.0; 3])
+            .chain(idx[..k - 1].iter().map(|i| self.bank[*i]))
+            .collect();
+        self.shared
+            .job
+            .write()
+            .unwrap_or_else(|e| e.into_inner())
+            .slots = slots;
+        scales
+    }
+
+    /// Model variants each candidate is rolled out on (1 when robust sampling is off).
+    pub fn variants(&self) -> usize {
+        self.robust.per_candidate()
     }
 
     /// Rollouts that panicked (caught; the worker went on) since the pool started.
@@ -219,7 +311,7 @@ impl RolloutPool {
 
     /// Maximum candidates per batch.
     pub fn capacity(&self) -> usize {
-        self.shared.costs.len()
+        self.shared.costs.len() / self.robust.per_candidate()
     }
 
     /// Rolls out `n` candidates prepared by `fill` from `state`; costs into `costs`.
@@ -243,6 +335,7 @@ impl RolloutPool {
             }
             job.pipeline = controller.cloned();
         }
+        let k = self.robust.per_candidate();
         self.shared.next.store(0, Ordering::Release);
         self.shared.n.store(n, Ordering::Release);
         self.shared.diverged.store(0, Ordering::Release);
@@ -253,8 +346,15 @@ impl RolloutPool {
         for _ in 0..self.workers.len() {
             let _ = self.done_rx.recv();
         }
+        let item = |j: usize| f64::from_bits(self.shared.costs[j].load(Ordering::Acquire));
         for (i, c) in costs.iter_mut().enumerate().take(n) {
-            *c = f64::from_bits(self.shared.costs[i].load(Ordering::Acquire));
+            if k == 1 {
+                *c = item(i);
+            } else {
+                self.item_costs.clear();
+                self.item_costs.extend((0..k).map(|v| item(i * k + v)));
+                *c = aggregate(self.robust.risk, self.robust.alpha, &mut self.item_costs);
+            }
         }
         self.shared.diverged.load(Ordering::Acquire)
     }

@@ -203,10 +203,13 @@ pub fn live_settable(key: &str) -> Result<(), String> {
     let ok = key.starts_with("cost.")
         || key.starts_with("controller.")
         || key.starts_with("fault.")
-        || (key.starts_with("planner.") && key != "planner.workers" && key != "planner.nice");
+        || (key.starts_with("planner.")
+            && key != "planner.workers"
+            && key != "planner.nice"
+            && !key.starts_with("planner.robust"));
     if ok {
         Ok(())
     } else {
-        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers and planner.nice, controller.*, fault.*); restart with --set"))
+        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, planner.nice and planner.robust.*, controller.*, fault.*); restart with --set"))
     }
 }

@@ -227,6 +227,12 @@ pub struct EpisodeResult {
     /// `[estimate]`: pose noise (m, rad) and delay (s) of the planner's view.
     #[serde(default)]
     pub estimate: [f64; 3],
+    /// `planner.robust`: model variants per candidate (0 = off).
+    #[serde(default)]
+    pub robust_variants: usize,
+    /// `planner.robust`: the aggregation (`mean`, `worst`, `cvar0.5`; empty when off).
+    #[serde(default)]
+    pub robust_risk: String,
     /// Hash of the full configuration.
     pub config_hash: String,
     /// Wall-clock seconds the episode took to compute.

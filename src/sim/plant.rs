@@ -242,6 +242,12 @@ impl PlantCore {
                 let e = &self.cfg.estimate;
                 [e.pose_noise_m, e.pose_noise_rad, e.delay_s]
             },
+            robust_variants: p.robust.variants,
+            robust_risk: match (p.robust.variants, p.robust.risk) {
+                (0, _) => String::new(),
+                (_, crate::config::Risk::Cvar) => format!("cvar{}", p.robust.alpha),
+                (_, r) => r.as_str().into(),
+            },
             config_hash: self.cfg.hash_hex(),
             wall_s,
         }
