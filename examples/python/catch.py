@@ -1,0 +1,201 @@
+#!/usr/bin/env python3
+"""The whole-arm catch (the paper's section IV, Fig. 1 bottom), scripted over Zenoh.
+
+For each release: reset the daemon to the scenario, put the focus box at a pose above the
+arms and hold it there (a pose reset every 20 ms) while the planner brings the pads under
+it, then release it. A release succeeds when the box reaches the goal within `--window`
+seconds of the release without any box falling, and is then held there: at the goal for
+`--hold-goal` seconds without a break (or at the goal when the window ends).
+
+Run the daemon with JSON publications and an episode long enough for hold + window, e.g.
+
+    singulate run --set zenoh.encoding='"json"' --set episode.duration_s=40 &
+    python3 examples/python/catch.py --releases 20 --allow-arm-contact true
+
+Each release prints one JSON line; the last line is the summary. Heights and offsets are
+drawn from --seed, so two runs release at the same poses.
+"""
+import argparse
+import json
+import math
+import random
+import sys
+import time
+
+import zenoh
+
+
+def parse_bool(s):
+    if s.lower() in ("true", "1", "yes"):
+        return True
+    if s.lower() in ("false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {s!r}")
+
+
+class Daemon:
+    def __init__(self, session, prefix, timeout):
+        self.s, self.prefix, self.timeout = session, prefix, timeout
+        self.state = None
+        self.seq = int(time.time()) * 1000
+        self.episodes = []
+        self.sub = session.declare_subscriber(f"{prefix}/state", self._on_state)
+        self.esub = session.declare_subscriber(f"{prefix}/episode", self._on_episode)
+
+    def _on_episode(self, sample):
+        try:
+            self.episodes.append(json.loads(sample.payload.to_bytes()))
+        except ValueError:
+            pass
+
+    def _on_state(self, sample):
+        try:
+            self.state = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            pass
+
+    def next_id(self):
+        self.seq += 1
+        return self.seq
+
+    def put(self, key, msg):
+        self.s.put(f"{self.prefix}/{key}", json.dumps(msg), encoding=zenoh.Encoding.APPLICATION_JSON)
+
+    def wait(self, cond, what):
+        deadline = time.time() + self.timeout
+        while time.time() < deadline:
+            st = self.state
+            if st is not None and cond(st):
+                return st
+            time.sleep(0.002)
+        raise SystemExit(f"catch: timed out waiting for {what}")
+
+    def query(self, key, body):
+        """One JSON query; the decoded JSON reply (a refusal ends the script with its reason)."""
+        replies = self.s.get(f"{self.prefix}/{key}", payload=json.dumps(body),
+                             encoding=zenoh.Encoding.APPLICATION_JSON, timeout=self.timeout)
+        for r in replies:
+            if r.ok is None:
+                raise SystemExit(f"catch: {key}: {r.err.payload.to_bytes().decode()}")
+            return json.loads(r.ok.payload.to_bytes())
+        raise SystemExit(f"catch: no reply on {key}: is `singulate run` up?")
+
+
+def focus(st):
+    return st["boxes"][st["scenario"]]["pos"]
+
+
+def release(d, a, k, rng):
+    """One release; returns its result object."""
+    rid = d.next_id()
+    d.put("cmd/reset", {"id": rid, "scenario": a.scenario})
+    st = d.wait(lambda s: s.get("last_cmd_id", 0) >= rid and s["episode_s"] < 1.0, "the reset")
+    g = st["goal"]
+    h = rng.uniform(*a.height)
+    dx, dy = rng.uniform(-a.offset, a.offset), rng.uniform(-a.offset, a.offset)
+    pos = [g[0] + dx, g[1] + dy, g[2] + h]
+    body = f"box{a.scenario}"
+    t_end = time.time() + a.hold_s
+    while time.time() < t_end:
+        pid = d.next_id()
+        d.put("cmd/perturb", {"id": pid, "body": body, "pos": pos, "quat": [1, 0, 0, 0],
+                              "linvel": [0, 0, 0], "angvel": [0, 0, 0]})
+        time.sleep(0.02)
+    st = d.wait(lambda s: s.get("last_cmd_id", 0) >= pid, "the last hold")
+    seen_episodes = len(d.episodes)
+    t0 = st["episode_s"]
+    goal = st["goal"]
+    reached, fell, streak, last_t, held_long, ended = None, False, 0.0, t0, False, False
+    lowest = pos[2]
+    while True:
+        st = d.wait(lambda s: s["episode_s"] != last_t or s.get("outcome"), "a new state")
+        t = st["episode_s"]
+        if st.get("outcome") or t < last_t or len(d.episodes) > seen_episodes:
+            # The daemon's episode ended: a fall, or its duration is shorter than hold + window.
+            deadline = time.time() + 2.0
+            while len(d.episodes) == seen_episodes and time.time() < deadline:
+                time.sleep(0.01)
+            outcome = d.episodes[-1].get("outcome") if len(d.episodes) > seen_episodes else st.get("outcome")
+            fell = outcome in ("focus_fell", "other_fell")
+            ended = not fell
+            break
+        p = focus(st)
+        lowest = min(lowest, p[2])
+        if any(b["pos"][2] < a.fall_height for b in st["boxes"]):
+            fell = True
+            break
+        at = math.dist(p, goal) <= a.tolerance
+        if at:
+            reached = t - t0 if reached is None else reached
+            streak += t - last_t
+        else:
+            streak = 0.0
+        last_t = t
+        if streak >= a.hold_goal:
+            held_long = True
+            break
+        if t - t0 >= a.window:
+            break
+    at_end = not fell and math.dist(focus(st), goal) <= a.tolerance
+    ok = reached is not None and not fell and (held_long or at_end)
+    return {"release": k, "pos": [round(v, 4) for v in pos], "success": ok, "reached_s": reached,
+            "fell": fell, "held_streak_s": round(streak, 3), "lowest_z": round(lowest, 4),
+            "watched_s": round(last_t - t0, 3), "episode_ended": ended,
+            "daemon_outcome": d.episodes[-1].get("outcome") if len(d.episodes) > seen_episodes else None}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--connect", default="tcp/127.0.0.1:7447")
+    ap.add_argument("--prefix", default="singulate/sim0")
+    ap.add_argument("--scenario", type=int, default=0)
+    ap.add_argument("--releases", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--height", type=float, nargs=2, default=[0.12, 0.25],
+                    help="release height above the goal, drawn from [lo, hi] (m)")
+    ap.add_argument("--offset", type=float, default=0.05,
+                    help="release offset from above the goal in x and y, drawn from [-o, o] (m)")
+    ap.add_argument("--hold-s", type=float, default=3.0, help="how long the box is held before its release")
+    ap.add_argument("--window", type=float, default=30.0, help="seconds after the release to reach the goal")
+    ap.add_argument("--hold-goal", type=float, default=5.0, help="unbroken seconds at the goal that end a success early")
+    ap.add_argument("--tolerance", type=float, default=0.05, help="goal tolerance (m), as episode.goal_tolerance_m")
+    ap.add_argument("--fall-height", type=float, default=0.45, help="as episode.fall_height_m")
+    ap.add_argument("--allow-arm-contact", type=parse_bool, default=None,
+                    help="set cost.careful_allow_arm_focus_contact live before the releases")
+    ap.add_argument("--timeout", type=float, default=20.0, help="seconds to wait for any one answer")
+    a = ap.parse_args()
+    if a.releases < 1 or a.hold_s < 0 or a.window <= 0 or a.height[0] > a.height[1]:
+        ap.error("need --releases >= 1, --hold-s >= 0, --window > 0 and --height LO <= HI")
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    try:
+        d = Daemon(session, a.prefix, a.timeout)
+        d.wait(lambda s: True, "a JSON state (run the daemon with --set zenoh.encoding='\"json\"')")
+        if a.allow_arm_contact is not None:
+            flag = "true" if a.allow_arm_contact else "false"
+            answer = d.query("params", {"set": [f"cost.careful_allow_arm_focus_contact={flag}"]})
+            print(f"catch: cost.careful_allow_arm_focus_contact = {flag}: {json.dumps(answer)}", file=sys.stderr)
+        rng = random.Random(a.seed)
+        results = []
+        for k in range(a.releases):
+            r = release(d, a, k, rng)
+            results.append(r)
+            print(json.dumps(r), flush=True)
+        wins = [r for r in results if r["success"]]
+        reach = [r["reached_s"] for r in wins]
+        print(json.dumps({"summary": True, "releases": len(results), "successes": len(wins),
+                          "S": 100.0 * len(wins) / len(results),
+                          "fell": sum(r["fell"] for r in results),
+                          "AR_s": sum(reach) / len(reach) if reach else None,
+                          "allow_arm_contact": a.allow_arm_contact, "seed": a.seed}))
+        return 0
+    finally:
+        session.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

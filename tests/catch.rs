@@ -1,0 +1,71 @@
+//! The whole-arm catch script (`examples/python/catch.py`) against a real daemon: one short
+//! release. It checks that the box is put above the arms, held, released, and judged.
+
+mod common;
+use common::Daemon;
+
+#[test]
+fn one_short_catch_runs_against_the_daemon() {
+    let d = Daemon::start(
+        17496,
+        &[
+            "--set",
+            "zenoh.encoding=\"json\"",
+            "--set",
+            "episode.duration_s=12",
+        ],
+    );
+    let out = std::process::Command::new("python3")
+        .args([
+            "examples/python/catch.py",
+            "--connect",
+            &d.endpoint,
+            "--prefix",
+            &d.prefix,
+        ])
+        .args([
+            "--releases",
+            "1",
+            "--hold-s",
+            "1.5",
+            "--window",
+            "3",
+            "--timeout",
+            "30",
+        ])
+        .args(["--allow-arm-contact", "true"])
+        .output()
+        .expect("python3 with eclipse-zenoh (scripts/setup-debian.sh)");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "catch.py failed:\n{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("\"ok\": true"),
+        "the live parameter was accepted: {stderr}"
+    );
+    let lines: Vec<serde_json::Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{l}: {e}")))
+        .collect();
+    assert_eq!(lines.len(), 2, "one release and the summary:\n{stdout}");
+    let (r, sum) = (&lines[0], &lines[1]);
+    assert_eq!(sum["releases"], 1);
+    assert_eq!(sum["successes"], if r["success"] == true { 1 } else { 0 });
+    let pos = r["pos"].as_array().unwrap();
+    let held_z = pos[2].as_f64().unwrap();
+    assert!(held_z > 0.95, "released above the arms: {r}");
+    // Released: it came down from where it was held (onto the arms, or further).
+    assert!(r["lowest_z"].as_f64().unwrap() < held_z - 0.02, "{r}");
+    // A fall is the daemon's own verdict.
+    if r["fell"] == true {
+        assert!(
+            matches!(
+                r["daemon_outcome"].as_str(),
+                Some("focus_fell" | "other_fell")
+            ),
+            "{r}"
+        );
+    } else {
+        assert!(r["watched_s"].as_f64().unwrap() > 0.5, "{r}");
+    }
+}
