@@ -850,6 +850,11 @@ fn tune_cmd(cfg: &Config, t: TuneArgs, seed: Option<u64>) -> Result<(), Failure>
     }
     let space = tune::space_of(cfg, t.space.as_deref(), &t.params)
         .map_err(|e| Failure::Usage(format!("{e:#}")))?;
+    if t.popsize == 1 {
+        return Err(Failure::Usage(
+            "--popsize 1: CMA-ES needs at least 2 (0 = its default)".into(),
+        ));
+    }
     if !(t.sigma0 > 0.0 && t.sigma0 <= 1.0) {
         return Err(Failure::Usage(format!(
             "--sigma0 {}: must be in (0, 1]",

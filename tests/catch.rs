@@ -56,7 +56,7 @@ fn one_short_catch_runs_against_the_daemon() {
     assert!(held_z > 0.95, "released above the arms: {r}");
     // Released: it came down from where it was held (onto the arms, or further).
     assert!(r["lowest_z"].as_f64().unwrap() < held_z - 0.02, "{r}");
-    // A fall is the daemon's own verdict.
+    // A fall is the daemon's own verdict (its episode message).
     if r["fell"] == true {
         assert!(
             matches!(

@@ -352,3 +352,74 @@ fn the_cli_tunes_on_real_episodes_and_writes_a_loadable_best() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("planner.nope"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn more_successes_always_rank_first() {
+    use singulate::sim::episode::{EpisodeResult, Outcome};
+    let line = r#"{"scenario":0,"seed":1,"success":true,"outcome":"success","reached_at_s":1.0,
+        "held_s":1.0,"duration_s":30.0,"replans":1,"replan_hz":1.0,"max_lift_m":0.2,
+        "planner":"mppi","rollouts":39,"eta":[5,10],"elite_frac":0.1,"timing":"modeled",
+        "min_goal_dist_m":0.01,"start_goal_dist_m":0.25,"config_hash":"x","wall_s":1.0}"#;
+    let fast: EpisodeResult = serde_json::from_str(line).unwrap();
+    let mut slow = fast.clone();
+    slow.reached_at_s = Some(29.0);
+    let mut fail = fast.clone();
+    (fail.success, fail.outcome, fail.reached_at_s) = (false, Outcome::FocusFell, None);
+    fail.min_goal_dist_m = 0.25;
+    let three_fast = tune::score(&[fast.clone(), fast.clone(), fast.clone(), fail], 30.0);
+    let four_slow = tune::score(&[slow.clone(), slow.clone(), slow.clone(), slow], 30.0);
+    assert!(
+        four_slow.objective < three_fast.objective,
+        "{four_slow:?} vs {three_fast:?}"
+    );
+}
+
+#[test]
+fn a_point_the_config_refuses_is_scored_infeasible_and_the_run_goes_on() {
+    let base = Config::default();
+    let dir = tmp("infeasible");
+    let space: Vec<Param> = ["planner.sigma1=0.01:0.08", "planner.sigma2=0.05:0.2"]
+        .iter()
+        .map(|s| Param::parse(s, &base).unwrap())
+        .collect();
+    let s = TuneSpec {
+        header: tune::header(
+            space,
+            3,
+            8,
+            0.5,
+            &base,
+            "sigma gap (optimum on the feasible edge)".into(),
+        ),
+        generations: 10,
+        shard: (0, 1),
+        dir: dir.clone(),
+        wait: true,
+        max_new: None,
+    };
+    let gap = |c: &Config| {
+        Ok(Score {
+            objective: c.planner.sigma2 - c.planner.sigma1,
+            episodes: 1,
+            ..Score::default()
+        })
+    };
+    let best = done(tune::run(&s, &base, gap, |_, _| {}).unwrap());
+    let log = tune::read_trials(&dir, &s.header).unwrap();
+    let refused: Vec<_> = log.values().filter(|t| t.score.error.is_some()).collect();
+    assert!(!refused.is_empty(), "some draws have sigma2 < sigma1");
+    for t in &refused {
+        assert_eq!(t.score.objective, tune::INFEASIBLE);
+        assert!(
+            t.score.error.as_ref().unwrap().contains("planner.sigma2"),
+            "{:?}",
+            t.score.error
+        );
+        assert!(t.params["planner.sigma2"] < t.params["planner.sigma1"]);
+    }
+    assert!(
+        best.score.error.is_none() && best.score.objective < 0.01,
+        "{best:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -5,7 +5,8 @@ For each release: reset the daemon to the scenario, put the focus box at a pose 
 arms and hold it there (a pose reset every 20 ms) while the planner brings the pads under
 it, then release it. A release succeeds when the box reaches the goal within `--window`
 seconds of the release without any box falling, and is then held there: at the goal for
-`--hold-goal` seconds without a break (or at the goal when the window ends).
+`--hold-goal` seconds without a break (or at the goal when the window ends). Falls are the
+daemon's own verdict (its `episode` message); --tolerance should match episode.goal_tolerance_m.
 
 Run the daemon with JSON publications and an episode long enough for hold + window, e.g.
 
@@ -95,6 +96,7 @@ def release(d, a, k, rng):
     dx, dy = rng.uniform(-a.offset, a.offset), rng.uniform(-a.offset, a.offset)
     pos = [g[0] + dx, g[1] + dy, g[2] + h]
     body = f"box{a.scenario}"
+    seen_episodes = len(d.episodes)  # an episode that ends from here on is this release's
     t_end = time.time() + a.hold_s
     while time.time() < t_end:
         pid = d.next_id()
@@ -102,46 +104,40 @@ def release(d, a, k, rng):
                               "linvel": [0, 0, 0], "angvel": [0, 0, 0]})
         time.sleep(0.02)
     st = d.wait(lambda s: s.get("last_cmd_id", 0) >= pid, "the last hold")
-    seen_episodes = len(d.episodes)
-    t0 = st["episode_s"]
-    goal = st["goal"]
-    reached, fell, streak, last_t, held_long, ended = None, False, 0.0, t0, False, False
+    t0, goal, last = st["episode_s"], st["goal"], st
+    reached, streak, held_long, verdict = None, 0.0, False, None
     lowest = pos[2]
     while True:
-        st = d.wait(lambda s: s["episode_s"] != last_t or s.get("outcome"), "a new state")
-        t = st["episode_s"]
-        if st.get("outcome") or t < last_t or len(d.episodes) > seen_episodes:
-            # The daemon's episode ended: a fall, or its duration is shorter than hold + window.
-            deadline = time.time() + 2.0
+        st = d.wait(lambda s: s["episode_s"] != last["episode_s"] or s.get("outcome"), "a new state")
+        if st.get("outcome") or st["episode_s"] < last["episode_s"] or len(d.episodes) > seen_episodes:
+            # The daemon's episode ended (a fall, or an episode shorter than hold + window):
+            # its own verdict decides, judged on the last state of that episode.
+            deadline = time.time() + 5.0
             while len(d.episodes) == seen_episodes and time.time() < deadline:
                 time.sleep(0.01)
-            outcome = d.episodes[-1].get("outcome") if len(d.episodes) > seen_episodes else st.get("outcome")
-            fell = outcome in ("focus_fell", "other_fell")
-            ended = not fell
+            verdict = d.episodes[-1] if len(d.episodes) > seen_episodes else {"outcome": st.get("outcome")}
             break
-        p = focus(st)
+        t, p = st["episode_s"], focus(st)
         lowest = min(lowest, p[2])
-        if any(b["pos"][2] < a.fall_height for b in st["boxes"]):
-            fell = True
-            break
-        at = math.dist(p, goal) <= a.tolerance
-        if at:
+        if math.dist(p, goal) <= a.tolerance:
             reached = t - t0 if reached is None else reached
-            streak += t - last_t
+            streak += t - last["episode_s"]
         else:
             streak = 0.0
-        last_t = t
+        last = st
         if streak >= a.hold_goal:
             held_long = True
             break
         if t - t0 >= a.window:
             break
-    at_end = not fell and math.dist(focus(st), goal) <= a.tolerance
+    outcome = verdict.get("outcome") if verdict else None
+    fell = outcome in ("focus_fell", "other_fell")
+    at_end = not fell and math.dist(focus(last), goal) <= a.tolerance
     ok = reached is not None and not fell and (held_long or at_end)
     return {"release": k, "pos": [round(v, 4) for v in pos], "success": ok, "reached_s": reached,
             "fell": fell, "held_streak_s": round(streak, 3), "lowest_z": round(lowest, 4),
-            "watched_s": round(last_t - t0, 3), "episode_ended": ended,
-            "daemon_outcome": d.episodes[-1].get("outcome") if len(d.episodes) > seen_episodes else None}
+            "watched_s": round(last["episode_s"] - t0, 3), "episode_ended": verdict is not None,
+            "daemon_outcome": outcome}
 
 
 def main() -> int:
@@ -159,7 +155,6 @@ def main() -> int:
     ap.add_argument("--window", type=float, default=30.0, help="seconds after the release to reach the goal")
     ap.add_argument("--hold-goal", type=float, default=5.0, help="unbroken seconds at the goal that end a success early")
     ap.add_argument("--tolerance", type=float, default=0.05, help="goal tolerance (m), as episode.goal_tolerance_m")
-    ap.add_argument("--fall-height", type=float, default=0.45, help="as episode.fall_height_m")
     ap.add_argument("--allow-arm-contact", type=parse_bool, default=None,
                     help="set cost.careful_allow_arm_focus_contact live before the releases")
     ap.add_argument("--timeout", type=float, default=20.0, help="seconds to wait for any one answer")
@@ -178,6 +173,9 @@ def main() -> int:
         if a.allow_arm_contact is not None:
             flag = "true" if a.allow_arm_contact else "false"
             answer = d.query("params", {"set": [f"cost.careful_allow_arm_focus_contact={flag}"]})
+            if not answer.get("ok"):
+                raise SystemExit(f"catch: the daemon refused the setting: {answer.get('reason')}")
+            # It stays set after the script: the daemon's live configuration is the daemon's.
             print(f"catch: cost.careful_allow_arm_focus_contact = {flag}: {json.dumps(answer)}", file=sys.stderr)
         rng = random.Random(a.seed)
         results = []

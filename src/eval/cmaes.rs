@@ -5,7 +5,8 @@
 //! which is what lets the tuner resume from and merge its trial log.
 //!
 //! The parameter choices are those of Hansen, "The CMA Evolution Strategy: A Tutorial"
-//! (arXiv:1604.00772), table 1.
+//! (arXiv:1604.00772), table 1, with positive recombination weights only (no active
+//! update); σ is capped at 1 (the whole box).
 
 use crate::rng::Rng;
 use nalgebra::{DMatrix, DVector};
@@ -90,22 +91,44 @@ impl Cmaes {
         self.lambda
     }
 
-    /// This generation's λ candidates, clamped to `[0, 1]^n`.
-    pub fn ask(&self) -> Vec<Vec<f64>> {
+    /// This generation's λ draws from N(m, σ²C), before clamping.
+    pub fn ask_raw(&self) -> Vec<Vec<f64>> {
         let mut rng = Rng::new(self.seed, self.generation);
         (0..self.lambda)
             .map(|_| {
                 let z = DVector::from_fn(self.n, |_, _| rng.normal());
                 let y = &self.b * z.component_mul(&self.d);
-                let x = &self.mean + self.sigma * y;
-                x.iter().map(|v| v.clamp(0.0, 1.0)).collect()
+                (&self.mean + self.sigma * y).iter().copied().collect()
             })
             .collect()
     }
 
-    /// Updates the distribution from the candidates `xs` (as asked) and their scores
-    /// (lower is better; ties go to the earlier candidate).
-    pub fn tell(&mut self, xs: &[Vec<f64>], scores: &[f64]) {
+    /// This generation's λ candidates, clamped to `[0, 1]^n` (what is scored).
+    pub fn ask(&self) -> Vec<Vec<f64>> {
+        self.ask_raw()
+            .into_iter()
+            .map(|x| x.iter().map(|v| v.clamp(0.0, 1.0)).collect())
+            .collect()
+    }
+
+    /// Updates the distribution from the scores of this generation's candidates (as
+    /// [`Cmaes::ask`] gave them; lower is better, ties go to the earlier candidate). The
+    /// update uses the unclamped draws, so that clamping does not shrink the spread at a
+    /// bound; a draw outside the box is ranked with a penalty of its squared distance from
+    /// the box, which keeps the mean inside.
+    pub fn tell(&mut self, scores: &[f64]) {
+        let xs = self.ask_raw();
+        let penalized: Vec<f64> = xs
+            .iter()
+            .zip(scores)
+            .map(|(x, s)| {
+                s + x
+                    .iter()
+                    .map(|v| (v - v.clamp(0.0, 1.0)).powi(2))
+                    .sum::<f64>()
+            })
+            .collect();
+        let scores = &penalized;
         let mut order: Vec<usize> = (0..xs.len()).collect();
         order.sort_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(a.cmp(&b)));
         let old = self.mean.clone();

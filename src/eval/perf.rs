@@ -520,7 +520,18 @@ fn start_snapshot(core: &PlantCore) -> Snapshot {
 
 /// Measures everything in one run, about `seconds` per figure.
 pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
-    measure_rounds(cfg, seconds, ROUNDS)
+    measure_rounds(&nominal_only(cfg), seconds, ROUNDS)
+}
+
+/// Throughput is measured on the nominal model: with `planner.robust` every candidate
+/// would be K rollouts, and the bare-step baselines run one model.
+fn nominal_only(cfg: &Config) -> Config {
+    if cfg.planner.robust.variants > 0 {
+        tracing::warn!("perf: planner.robust.variants ignored (throughput of the nominal model)");
+    }
+    let mut c = cfg.clone();
+    c.planner.robust.variants = 0;
+    c
 }
 
 /// [`measure`] in `rounds` interleaved rounds.
@@ -668,6 +679,7 @@ pub struct ExportReport {
 /// controls, which the controller computed, shape `[rollouts][steps][nu]`). Also measures
 /// our replan rate on the same start for about `seconds`.
 pub fn export(cfg: &Config, seconds: f64, dir: &std::path::Path) -> anyhow::Result<ExportReport> {
+    let cfg = &nominal_only(cfg);
     let core = PlantCore::new(cfg, 0)?;
     let start = start_snapshot(&core);
     let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;

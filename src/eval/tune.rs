@@ -10,11 +10,11 @@
 //! wait for each other, shards without a shared directory exchange their files
 //! (`tune merge`) and run again.
 //!
-//! The objective (lower is better) is the mean over the episodes of a per-episode score:
-//! a success scores its time to reach over the episode's duration (in [0, 1]); a failure
+//! The objective (lower is better) is lexicographic: the share of failed episodes first,
+//! then, as a tie-break worth less than one episode, the mean of a per-episode score: a
+//! success scores its time to reach over the episode's duration (in [0, 1]); a failure
 //! scores 1 + its closest approach to the goal over its start distance (in [1, 2]), plus 1
-//! if a box fell. Every success thus ranks above every failure, and among equal successes
-//! faster reaching ranks first: S first, then AR, as the issue asks.
+//! if a box fell. So S first, then AR (and, with no success, how near the box came).
 
 use super::cmaes::{default_popsize, Cmaes};
 use crate::config::Config;
@@ -149,6 +149,11 @@ pub fn space_of(
     if space.is_empty() {
         bail!("tune: give --param KEY=LO:HI or --space FILE");
     }
+    for (i, p) in space.iter().enumerate() {
+        if space[..i].iter().any(|q| q.key == p.key) {
+            bail!("tune parameter `{}` is given twice", p.key);
+        }
+    }
     Ok(space)
 }
 
@@ -170,7 +175,13 @@ pub struct Score {
     pub fell: f64,
     /// Episodes scored.
     pub episodes: usize,
+    /// Why the point was not run (a config the validation refused).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
+
+/// The objective of a point the configuration refuses: worse than any episode set.
+pub const INFEASIBLE: f64 = 10.0;
 
 /// One episode's score (see the module doc).
 pub fn episode_score(e: &EpisodeResult, duration_s: f64) -> f64 {
@@ -195,12 +206,16 @@ pub fn score(eps: &[EpisodeResult], duration_s: f64) -> Score {
         .iter()
         .filter(|e| matches!(e.outcome, Outcome::FocusFell | Outcome::OtherFell))
         .count();
+    let fails = eps.len() as f64 - k;
+    let mean = eps
+        .iter()
+        .map(|e| episode_score(e, duration_s))
+        .sum::<f64>()
+        / n;
     Score {
-        objective: eps
-            .iter()
-            .map(|e| episode_score(e, duration_s))
-            .sum::<f64>()
-            / n,
+        // Failures first (each counts 1/n), then the mean episode score (in [0, 3], scaled
+        // below one failure's 1/n): a trial with more successes always ranks first.
+        objective: (fails + mean / 3.01) / n,
         s: 100.0 * k / n,
         ar: (k > 0.0).then(|| wins.iter().filter_map(|e| e.reached_at_s).sum::<f64>() / k),
         ah: if k > 0.0 {
@@ -210,6 +225,7 @@ pub fn score(eps: &[EpisodeResult], duration_s: f64) -> Score {
         },
         fell: 100.0 * fell as f64 / n,
         episodes: eps.len(),
+        error: None,
     }
 }
 
@@ -423,27 +439,13 @@ pub fn run(
 ) -> anyhow::Result<Finish> {
     let h = &spec.header;
     std::fs::create_dir_all(&spec.dir).with_context(|| spec.dir.display().to_string())?;
-    let mine = trial_file(&spec.dir, spec.shard);
-    match std::fs::read_to_string(&mine) {
-        Err(_) => {
-            let mut f = std::fs::File::create(&mine).with_context(|| mine.display().to_string())?;
-            writeln!(f, "{}", serde_json::to_string(h)?)?;
-        }
-        // An interruption mid-line: cut the partial line off before appending to the file.
-        Ok(text) if !text.is_empty() && !text.ends_with('\n') => {
-            let keep = text.rfind('\n').map_or(0, |i| i + 1);
-            let head = if keep == 0 {
-                serde_json::to_string(h)? + "\n"
-            } else {
-                text[..keep].to_string()
-            };
-            std::fs::write(&mine, head).with_context(|| mine.display().to_string())?;
-        }
-        Ok(_) => {}
-    }
-    let mut cma = Cmaes::new(&start_point(base, &h.space), h.sigma0, h.popsize, h.seed);
+    // The header check of every file in the directory comes first: a mistyped command must
+    // not leave a file of its own there.
     let mut log = read_trials(&spec.dir, h)?;
+    prepare_own_file(&trial_file(&spec.dir, spec.shard), h)?;
+    let mut cma = Cmaes::new(&start_point(base, &h.space), h.sigma0, h.popsize, h.seed);
     let mut best: Option<Trial> = None;
+    let mut waited = std::time::Instant::now();
     let mut new = 0usize;
     for g in 0..spec.generations {
         let xs = cma.ask();
@@ -478,6 +480,13 @@ pub fn run(
                     missing: left,
                 });
             }
+            if waited.elapsed().as_secs() >= 30 {
+                tracing::info!(
+                    "tune: generation {g} waits on trials {left:?} of other shards in {}",
+                    spec.dir.display()
+                );
+                waited = std::time::Instant::now();
+            }
             std::thread::sleep(std::time::Duration::from_millis(200));
             log = read_trials(&spec.dir, h)?;
         }
@@ -490,10 +499,35 @@ pub fn run(
                 best = Some(t.clone());
             }
         }
-        cma.tell(&xs, &scores);
+        cma.tell(&scores);
     }
     best.map(Finish::Done)
         .ok_or_else(|| anyhow!("no generations to run"))
+}
+
+/// Creates this process's trial file with its header, or readies it for appending: a
+/// line cut short by an interruption is cut off, an empty file gets its header.
+fn prepare_own_file(mine: &Path, h: &Header) -> anyhow::Result<()> {
+    let header = serde_json::to_string(h)? + "\n";
+    let text = match std::fs::read_to_string(mine) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(e).with_context(|| mine.display().to_string()),
+    };
+    let keep = if text.ends_with('\n') {
+        text.len()
+    } else {
+        text.rfind('\n').map_or(0, |i| i + 1)
+    };
+    if keep == text.len() && keep > 0 {
+        return Ok(());
+    }
+    let body = if keep == 0 {
+        header
+    } else {
+        text[..keep].to_string()
+    };
+    std::fs::write(mine, body).with_context(|| mine.display().to_string())
 }
 
 /// Checks the logged trials of generation `g` against the strategy's candidates and
@@ -528,9 +562,23 @@ fn generation_pass(
         if spec.max_new.is_some_and(|m| *new >= m) {
             break;
         }
-        let cfg = config_at(base, &spec.header.space, x)?;
         let t0 = std::time::Instant::now();
-        let score = objective(&cfg).with_context(|| format!("trial {g}.{i}"))?;
+        // A point the config refuses (a cross-key rule such as sigma2 >= sigma1) is scored
+        // worse than any episode, and the run goes on.
+        let score = match config_at(base, &spec.header.space, x) {
+            Ok(cfg) => objective(&cfg).with_context(|| format!("trial {g}.{i}"))?,
+            Err(e) => Score {
+                objective: INFEASIBLE,
+                error: Some(format!("{e:#}")),
+                ..Score::default()
+            },
+        };
+        if !score.objective.is_finite() {
+            bail!(
+                "trial {g}.{i}: the objective is not finite ({})",
+                score.objective
+            );
+        }
         let t = Trial {
             generation: g,
             index: i,
@@ -544,7 +592,7 @@ fn generation_pass(
             .append(true)
             .open(&mine)
             .with_context(|| mine.display().to_string())?;
-        writeln!(f, "{}", serde_json::to_string(&t)?)?;
+        f.write_all((serde_json::to_string(&t)? + "\n").as_bytes())?;
         f.sync_data().ok();
         *new += 1;
         progress(&t);
@@ -603,17 +651,24 @@ pub fn write_best(path: &Path, base: &Config, space: &[Param], best: &Trial) -> 
 pub fn merge(files: &[PathBuf], out_dir: &Path) -> anyhow::Result<usize> {
     let mut header: Option<Header> = None;
     let mut all = BTreeMap::new();
-    for f in files {
+    let path = out_dir.join("trials.jsonl");
+    let mut inputs: Vec<PathBuf> = files.to_vec();
+    if path.exists() && !inputs.contains(&path) {
+        inputs.push(path.clone()); // what is there already is kept, not overwritten
+    }
+    for f in &inputs {
         let text = std::fs::read_to_string(f).with_context(|| f.display().to_string())?;
+        if text.trim().is_empty() {
+            continue;
+        }
         let first = text.lines().next().unwrap_or("");
         let h: Header = serde_json::from_str(first)
             .with_context(|| format!("{}: line 1 is not a tuning header", f.display()))?;
         let h = header.get_or_insert(h).clone();
         read_trial_text(&text, f, &h, &mut all)?;
     }
-    let h = header.ok_or_else(|| anyhow!("tune merge: no files"))?;
+    let h = header.ok_or_else(|| anyhow!("tune merge: no trial files with a header"))?;
     std::fs::create_dir_all(out_dir)?;
-    let path = out_dir.join("trials.jsonl");
     let mut text = serde_json::to_string(&h)? + "\n";
     for t in all.values() {
         text += &(serde_json::to_string(t)? + "\n");
@@ -640,7 +695,7 @@ impl EpisodeSet {
     /// What it runs, for the header.
     pub fn describe(&self) -> String {
         format!(
-            "episodes {} per scenario, scenarios {:?}, seed {}, modeled timing",
+            "objective v2 (failures, then mean episode score); episodes {} per scenario, scenarios {:?}, seed {}, modeled timing",
             self.episodes, self.scenarios, self.seed
         )
     }
