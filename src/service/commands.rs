@@ -1,14 +1,11 @@
-//! Commands from Zenoh (`cmd/goal`, `cmd/perturb`, `cmd/reset`): decoded and validated by
-//! [`super::codec`], given an id if they carry none, and queued to the plant thread, which
-//! applies them between physics steps.
+//! Commands from Zenoh (`cmd/goal`, `cmd/perturb`, `cmd/reset`): decoded once by their key
+//! ([`Incoming`]), validated by [`super::codec`], given an id if they carry none, and queued
+//! to the plant thread, which applies them between physics steps.
 
 use super::codec;
 use super::proto;
-use crate::mujoco::Model;
-use crate::sim::scene::SceneIndex;
 use crate::sim::{Command, Stamped};
 use crossbeam_channel::Sender;
-use std::sync::Arc;
 use std::time::Instant;
 use zenoh::bytes::Encoding;
 use zenoh::sample::Sample;
@@ -68,53 +65,62 @@ pub fn is_json(s: &Sample) -> bool {
     *s.encoding() == Encoding::APPLICATION_JSON
 }
 
-/// A command sample as recorded on receipt: its id (0 if it names none or cannot be read)
-/// and the message as JSON (a JSON payload as it came; a protobuf one decoded by its key).
-pub fn as_received(s: &Sample, keys: &super::Keys) -> (u64, String) {
-    let bytes = s.payload().to_bytes();
-    let key = s.key_expr().as_str();
-    let json = is_json(s);
-    fn read<
-        T: prost::Message + Default + serde::Serialize + serde::de::DeserializeOwned + proto::Fields,
-    >(
-        b: &[u8],
-        json: bool,
-        id: fn(&T) -> u64,
-    ) -> (u64, String) {
-        match codec::decode::<T>(b, json) {
-            Ok(m) => (id(&m), serde_json::to_string(&m).unwrap_or_default()),
-            Err(e) => (0, serde_json::json!({ "undecodable": e }).to_string()),
+/// A command message, decoded once by its key.
+#[derive(Debug, Clone)]
+pub enum Incoming {
+    /// `cmd/goal`.
+    Goal(proto::Goal),
+    /// `cmd/perturb`.
+    Perturb(proto::Perturb),
+    /// `cmd/reset`.
+    Reset(proto::Reset),
+}
+
+impl Incoming {
+    /// Decodes a command sample by its key (protobuf, or JSON by its encoding); the error
+    /// names what was wrong, or the key if it is no command key.
+    pub fn decode(s: &Sample, keys: &super::Keys) -> Result<Incoming, String> {
+        let b = s.payload().to_bytes();
+        let (key, json) = (s.key_expr().as_str(), is_json(s));
+        if key == keys.goal {
+            codec::decode(&b, json).map(Incoming::Goal)
+        } else if key == keys.perturb {
+            codec::decode(&b, json).map(Incoming::Perturb)
+        } else if key == keys.reset {
+            codec::decode(&b, json).map(Incoming::Reset)
+        } else {
+            Err(format!(
+                "unknown command key `{key}` (commands: {}, {}, {})",
+                keys.goal, keys.perturb, keys.reset
+            ))
         }
     }
-    if key == keys.goal {
-        read::<proto::Goal>(&bytes, json, |m| m.id)
-    } else if key == keys.perturb {
-        read::<proto::Perturb>(&bytes, json, |m| m.id)
-    } else if key == keys.reset {
-        read::<proto::Reset>(&bytes, json, |m| m.id)
-    } else {
-        (0, serde_json::json!({ "unknown_key": key }).to_string())
+
+    /// The id the client gave it (0: none).
+    pub fn id(&self) -> u64 {
+        match self {
+            Incoming::Goal(m) => m.id,
+            Incoming::Perturb(m) => m.id,
+            Incoming::Reset(m) => m.id,
+        }
+    }
+
+    /// The message as JSON, for the recording.
+    pub fn json(&self) -> String {
+        match self {
+            Incoming::Goal(m) => serde_json::to_string(m),
+            Incoming::Perturb(m) => serde_json::to_string(m),
+            Incoming::Reset(m) => serde_json::to_string(m),
+        }
+        .unwrap_or_default()
     }
 }
 
-/// A `cmd/goal` sample as (id, command).
-pub fn goal(s: &Sample) -> Result<(u64, Command), String> {
-    let m: proto::Goal = codec::decode(&s.payload().to_bytes(), is_json(s))?;
-    Ok((m.id, codec::goal(&m)?))
-}
-
-/// A `cmd/perturb` sample as (id, command), checked against the model.
-pub fn perturb(s: &Sample, model: &Arc<Model>, idx: &SceneIndex) -> Result<(u64, Command), String> {
-    let m: proto::Perturb = codec::decode(&s.payload().to_bytes(), is_json(s))?;
-    Ok((m.id, codec::perturb(&m, model, idx)?))
-}
-
-/// A `cmd/reset` sample as (id, new planner seed if any, command).
-pub fn reset(
-    s: &Sample,
-    nbox: usize,
-    current: usize,
-) -> Result<(u64, Option<u64>, Command), String> {
-    let m: proto::Reset = codec::decode(&s.payload().to_bytes(), is_json(s))?;
-    Ok((m.id, m.seed, codec::reset(&m, nbox, current)?))
+/// A decoded command as recorded on receipt: its id (0 if it names none or could not be
+/// read) and its JSON (or what was wrong with it).
+pub fn as_received(m: &Result<Incoming, String>) -> (u64, String) {
+    match m {
+        Ok(m) => (m.id(), m.json()),
+        Err(e) => (0, serde_json::json!({ "undecodable": e }).to_string()),
+    }
 }

@@ -384,55 +384,33 @@ impl Daemon {
         }
     }
 
-    /// One command sample, dispatched by its key.
+    /// One command sample: decoded once, recorded, converted and queued by its kind.
     async fn on_command(&mut self, s: &Sample) {
-        let key = s.key_expr().as_str();
+        let key = s.key_expr().as_str().to_string();
+        let msg = commands::Incoming::decode(s, &self.keys);
         if let Some(r) = &self.out.record {
             let unix_ns = crate::sim::unix_ns();
-            let (id, json) = commands::as_received(s, &self.keys);
+            let (id, json) = commands::as_received(&msg);
             r.send(Record::Received {
-                key: key.to_string(),
+                key: key.clone(),
                 id,
                 json,
                 unix_ns,
             });
         }
-        if key == self.keys.goal {
-            self.on_goal(s).await;
-        } else if key == self.keys.perturb {
-            self.on_perturb(s).await;
-        } else if key == self.keys.reset {
-            self.on_reset(s).await;
-        } else {
-            let why = format!(
-                "unknown command key `{key}` (commands: {}, {}, {})",
-                self.keys.goal, self.keys.perturb, self.keys.reset
-            );
-            self.out.error(key, why, 0).await;
-        }
-    }
-
-    async fn on_goal(&mut self, s: &Sample) {
-        let key = self.keys.goal.clone();
-        self.enqueue(&key, commands::goal(s)).await;
-    }
-
-    async fn on_perturb(&mut self, s: &Sample) {
-        let key = self.keys.perturb.clone();
+        use commands::Incoming;
         let t = &self.threads;
-        let cmd = commands::perturb(s, &t.model, &t.index);
-        self.enqueue(&key, cmd).await;
-    }
-
-    async fn on_reset(&mut self, s: &Sample) {
-        let key = self.keys.reset.clone();
-        let cmd =
-            commands::reset(s, self.threads.index.nbox(), self.scenario).map(|(id, seed, c)| {
-                if let Some(seed) = seed {
+        let cmd = match msg {
+            Err(e) => Err(e),
+            Ok(Incoming::Goal(m)) => codec::goal(&m).map(|c| (m.id, c)),
+            Ok(Incoming::Perturb(m)) => codec::perturb(&m, &t.model, &t.index).map(|c| (m.id, c)),
+            Ok(Incoming::Reset(m)) => codec::reset(&m, t.index.nbox(), self.scenario).map(|c| {
+                if let Some(seed) = m.seed {
                     self.params.reseed(seed);
                 }
-                (id, c)
-            });
+                (m.id, c)
+            }),
+        };
         self.enqueue(&key, cmd).await;
     }
 
