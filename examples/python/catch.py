@@ -13,6 +13,10 @@ Run the daemon with JSON publications and an episode long enough for hold + wind
     singulate run --set zenoh.encoding='"json"' --set episode.duration_s=40 &
     python3 examples/python/catch.py --releases 20 --allow-arm-contact true
 
+With `singulate run --timing modeled` the daemon runs on virtual time (lock-step, the
+planner's compute time modeled as in benches), so the figures do not depend on the load of
+the machine; every time in the script is simulated time.
+
 Each release prints one JSON line; the last line is the summary. Heights and offsets are
 drawn from --seed, so two runs release at the same poses.
 """
@@ -97,8 +101,10 @@ def release(d, a, k, rng):
     pos = [g[0] + dx, g[1] + dy, g[2] + h]
     body = f"box{a.scenario}"
     seen_episodes = len(d.episodes)  # an episode that ends from here on is this release's
-    t_end = time.time() + a.hold_s
-    while time.time() < t_end:
+    # Held for --hold-s of simulated time (a pose reset every 20 ms of wall time), so that a
+    # lock-step daemon (`run --timing modeled`) holds it as long as a realtime one.
+    t_end = st["episode_s"] + a.hold_s
+    while (d.state or st)["episode_s"] < t_end:
         pid = d.next_id()
         d.put("cmd/perturb", {"id": pid, "body": body, "pos": pos, "quat": [1, 0, 0, 0],
                               "linvel": [0, 0, 0], "angvel": [0, 0, 0]})
@@ -151,7 +157,7 @@ def main() -> int:
                     help="release height above the goal, drawn from [lo, hi] (m)")
     ap.add_argument("--offset", type=float, default=0.05,
                     help="release offset from above the goal in x and y, drawn from [-o, o] (m)")
-    ap.add_argument("--hold-s", type=float, default=3.0, help="how long the box is held before its release")
+    ap.add_argument("--hold-s", type=float, default=3.0, help="simulated seconds the box is held before its release")
     ap.add_argument("--window", type=float, default=30.0, help="seconds after the release to reach the goal")
     ap.add_argument("--hold-goal", type=float, default=5.0, help="unbroken seconds at the goal that end a success early")
     ap.add_argument("--tolerance", type=float, default=0.05, help="goal tolerance (m), as episode.goal_tolerance_m")
