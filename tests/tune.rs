@@ -251,11 +251,7 @@ fn bad_tune_parameters_are_named() {
 #[test]
 fn every_success_scores_below_every_failure_and_faster_is_better() {
     use singulate::sim::episode::{EpisodeResult, Outcome};
-    let line = r#"{"scenario":0,"seed":1,"success":true,"outcome":"success","reached_at_s":29.0,
-        "held_s":1.0,"duration_s":30.0,"replans":1,"replan_hz":1.0,"max_lift_m":0.2,
-        "planner":"mppi","rollouts":39,"eta":[5,10],"elite_frac":0.1,"timing":"modeled",
-        "min_goal_dist_m":0.01,"start_goal_dist_m":0.25,"config_hash":"x","wall_s":1.0}"#;
-    let slow: EpisodeResult = serde_json::from_str(line).unwrap();
+    let slow = success_at(29.0);
     let mut fast = slow.clone();
     fast.reached_at_s = Some(4.0);
     let mut near = slow.clone();
@@ -355,12 +351,8 @@ fn the_cli_tunes_on_real_episodes_and_writes_a_loadable_best() {
 
 #[test]
 fn more_successes_always_rank_first() {
-    use singulate::sim::episode::{EpisodeResult, Outcome};
-    let line = r#"{"scenario":0,"seed":1,"success":true,"outcome":"success","reached_at_s":1.0,
-        "held_s":1.0,"duration_s":30.0,"replans":1,"replan_hz":1.0,"max_lift_m":0.2,
-        "planner":"mppi","rollouts":39,"eta":[5,10],"elite_frac":0.1,"timing":"modeled",
-        "min_goal_dist_m":0.01,"start_goal_dist_m":0.25,"config_hash":"x","wall_s":1.0}"#;
-    let fast: EpisodeResult = serde_json::from_str(line).unwrap();
+    use singulate::sim::episode::Outcome;
+    let fast = success_at(1.0);
     let mut slow = fast.clone();
     slow.reached_at_s = Some(29.0);
     let mut fail = fast.clone();
@@ -422,4 +414,15 @@ fn a_point_the_config_refuses_is_scored_infeasible_and_the_run_goes_on() {
         "{best:?}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A successful episode's row that reached the goal at `reached_s` (from 0.25 m away).
+fn success_at(reached_s: f64) -> singulate::sim::episode::EpisodeResult {
+    let line = r#"{"scenario":0,"seed":1,"success":true,"outcome":"success","reached_at_s":1.0,
+        "held_s":1.0,"duration_s":30.0,"replans":1,"replan_hz":1.0,"max_lift_m":0.2,
+        "planner":"mppi","rollouts":39,"eta":[5,10],"elite_frac":0.1,"timing":"modeled",
+        "min_goal_dist_m":0.01,"start_goal_dist_m":0.25,"config_hash":"x","wall_s":1.0}"#;
+    let mut e: singulate::sim::episode::EpisodeResult = serde_json::from_str(line).unwrap();
+    e.reached_at_s = Some(reached_s);
+    e
 }

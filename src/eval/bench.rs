@@ -22,6 +22,17 @@ pub struct SweepConfig {
 }
 
 impl SweepConfig {
+    /// The configuration's own planner (what [`SweepConfig::apply`] leaves unchanged).
+    pub fn of(cfg: &Config) -> SweepConfig {
+        let p = &cfg.planner;
+        SweepConfig {
+            planner: p.kind,
+            rollouts: p.rollouts,
+            eta: [p.eta_min, p.eta_max],
+            elite_frac: p.elite_frac,
+        }
+    }
+
     /// Key used to group episodes of the same configuration.
     pub fn key(&self, timing: &str) -> String {
         format!(

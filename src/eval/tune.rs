@@ -702,14 +702,8 @@ impl EpisodeSet {
 
     /// Runs the episodes on `cfg` and scores them.
     pub fn score(&self, cfg: &Config) -> anyhow::Result<Score> {
-        let p = &cfg.planner;
         let sweep = super::bench::Sweep {
-            configs: vec![super::bench::SweepConfig {
-                planner: p.kind,
-                rollouts: p.rollouts,
-                eta: [p.eta_min, p.eta_max],
-                elite_frac: p.elite_frac,
-            }],
+            configs: vec![super::bench::SweepConfig::of(cfg)],
             scenarios: self.scenarios.clone(),
             episodes: self.episodes,
             seed: self.seed,
