@@ -132,6 +132,9 @@ pub struct PlannerConfig {
     pub alternate_arms: bool,
     pub couple_carry: bool,
     pub hold_sigma_scale: f64,
+    /// Predictive Sampling keeps the nominal unless a candidate's cost is lower by this
+    /// share of the nominal's (0: the plain argmax).
+    pub ps_margin: f64,
     pub proposals: bool,
     pub proposal_share: f64,
     pub eta_min: f64,
@@ -765,6 +768,7 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
     range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
     range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
+    range("planner.ps_margin", p.ps_margin, 0.0, 0.5)?;
     range("planner.proposal_share", p.proposal_share, 0.0, 1.0)?;
     if p.proposal_share > 0.0 && p.alternate_arms {
         return Err(bad(

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use singulate::config::{Config, PlannerKind};
 use singulate::mpc::{
-    adapt_temperature, mppi_weights, Bounds, Planner, RolloutPool, SamplingPlanner,
+    adapt_temperature, mppi_weights, ps_choice, Bounds, Planner, RolloutPool, SamplingPlanner,
 };
 use singulate::mujoco::Data;
 use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
@@ -158,6 +158,58 @@ fn ps_never_returns_a_plan_worse_than_the_nominal() {
         );
         prev = r.best_cost;
     }
+}
+
+#[test]
+fn ps_margin_keeps_the_nominal_unless_a_candidate_is_clearly_better() {
+    // Nominal 100: with a 2 % margin a candidate must cost below 98 to replace it.
+    let costs = [100.0, 99.0, 101.0, 98.5];
+    assert_eq!(ps_choice(&costs, 1, 0.0), 1, "no margin: the plain argmax");
+    assert_eq!(ps_choice(&costs, 1, 0.02), 0, "1 % better is not enough");
+    let costs = [100.0, 97.0, 101.0];
+    assert_eq!(ps_choice(&costs, 1, 0.02), 1, "3 % better wins");
+    // Negative costs: the margin is a share of |nominal|.
+    let costs = [-50.0, -50.5, -52.0];
+    assert_eq!(ps_choice(&costs, 2, 0.02), 2);
+    assert_eq!(ps_choice(&[-50.0, -50.5], 1, 0.02), 0);
+    // A diverged nominal never stays.
+    assert_eq!(ps_choice(&[f64::INFINITY, 3.0], 1, 0.5), 1);
+}
+
+#[test]
+fn ps_with_a_margin_moves_only_on_clear_improvements() {
+    // From a fixed state, PS's next nominal cost is the cost of what it picked. With a 5 %
+    // margin every change must improve the nominal by at least 5 %, and the plan then stops
+    // moving near the optimum, where plain PS keeps taking tiny improvements.
+    let run = |margin: f64| {
+        let mut cfg = small_cfg(PlannerKind::Ps);
+        cfg.planner.ps_margin = margin;
+        let mut s = setup(&cfg, 2);
+        let mut prev = s.planner.optimize().nominal_cost;
+        let mut changes = 0;
+        let mut smallest_gain = f64::INFINITY;
+        for _ in 0..30 {
+            let now = s.planner.optimize().nominal_cost;
+            if now.to_bits() != prev.to_bits() {
+                changes += 1;
+                smallest_gain = smallest_gain.min((prev - now) / prev);
+            }
+            prev = now;
+        }
+        (changes, smallest_gain, prev)
+    };
+    let (plain, plain_gain, plain_cost) = run(0.0);
+    let (kept, kept_gain, kept_cost) = run(0.05);
+    assert!(kept_gain >= 0.05, "a change improved by only {kept_gain}");
+    assert!(
+        plain_gain < 0.05,
+        "plain PS took no small step ({plain_gain})"
+    );
+    assert!(kept < plain, "margin: {kept} changes, plain: {plain}");
+    assert!(
+        kept_cost < 2.0 * plain_cost,
+        "margin {kept_cost} vs plain {plain_cost}"
+    );
 }
 
 #[test]

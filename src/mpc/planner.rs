@@ -456,6 +456,18 @@ pub fn biased_mppi_weights(
     eta
 }
 
+/// Predictive Sampling's pick: `best` (the lowest cost) unless it improves on the nominal
+/// (candidate 0) by less than `margin` × |nominal cost|; then the nominal stays. A
+/// non-finite nominal cost never stays.
+pub fn ps_choice(costs: &[f64], best: usize, margin: f64) -> usize {
+    let nominal = costs[0];
+    if margin > 0.0 && nominal.is_finite() && costs[best] > nominal - margin * nominal.abs() {
+        0
+    } else {
+        best
+    }
+}
+
 /// The evolutionary temperature rule: η above the band → λ·decrease, below → λ·increase,
 /// inside → unchanged; then clamped to [λ_min, λ_max].
 pub fn adapt_temperature(cfg: &PlannerConfig, lambda: f64, eta: f64) -> f64 {
@@ -508,14 +520,15 @@ impl Planner for SamplingPlanner {
             steps: (n * self.pool.variants() * self.pool.horizon_steps) as u64,
         };
         self.log_ratio.fill(0.0);
-        self.weigh(best, &mut report);
+        let pick = ps_choice(&self.costs, best, self.cfg.ps_margin);
+        self.weigh(pick, &mut report);
         self.average_into_nominal();
         if self.cfg.kind == PlannerKind::Cem {
             self.refit_sigma();
         }
         let out = &mut self.nominal;
         if self.cfg.kind == PlannerKind::Ps || !out.is_valid() {
-            let b = if out.is_valid() { best } else { 0 };
+            let b = if out.is_valid() { pick } else { 0 };
             self.pool.with_candidate(b, |c| out.assign(c));
         }
         self.iteration += 1;
