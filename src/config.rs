@@ -1000,7 +1000,8 @@ mod tests {
     #[test]
     fn defaults_load_and_validate() {
         let c = Config::default();
-        assert_eq!(c.planner.rollouts, 39);
+        assert_eq!((c.planner.kind, c.planner.rollouts), (PlannerKind::Ps, 13));
+        assert_eq!(c.planner.ps_margin, 0.005);
         assert_eq!(c.scene.layer_rows, 2);
     }
 

@@ -120,5 +120,15 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     assert_eq!(r3.planner.couple_carry, default.planner.couple_carry);
     let mut r4 = r3.clone();
     r4.planner.proposals = true;
-    assert_eq!(r4, default, "rung 3 is the default without proposals");
+    let rung4 = at("config/ladder/rung4_mppi39.toml");
+    assert_eq!(r4, rung4, "rung 3 is rung 4 without proposals");
+    // Rung 4 is the shipped default with the ladder's planner (MPPI, N = 39).
+    let mut d = default.clone();
+    d.planner.kind = rung4.planner.kind;
+    d.planner.rollouts = rung4.planner.rollouts;
+    assert_eq!(d, rung4, "rung 4 is the default but for its planner");
+    assert_eq!(
+        (rung4.planner.kind, rung4.planner.rollouts),
+        (PlannerKind::Mppi, 39)
+    );
 }

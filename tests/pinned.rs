@@ -32,6 +32,9 @@ fn run(scenario: usize, seed: u64, duration_s: f64) -> Pinned {
         &[
             format!("episode.duration_s={duration_s}"),
             "planner.workers=2".into(),
+            // The planner these were recorded with (the default until 2026-12-17).
+            "planner.kind=\"mppi\"".into(),
+            "planner.rollouts=39".into(),
         ],
     )
     .unwrap();

@@ -143,7 +143,9 @@ fn every_planner_lowers_the_cost_and_reaches_the_point() {
 
 #[test]
 fn ps_never_returns_a_plan_worse_than_the_nominal() {
-    let cfg = small_cfg(PlannerKind::Ps);
+    // Plain PS (no margin): the next nominal is always the last iteration's best.
+    let mut cfg = small_cfg(PlannerKind::Ps);
+    cfg.planner.ps_margin = 0.0;
     let mut s = setup(&cfg, 2);
     // From a fixed state and time, the next nominal is exactly the last winner.
     let mut prev = s.planner.optimize().best_cost;

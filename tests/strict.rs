@@ -99,7 +99,7 @@ fn unknown_fields_keys_and_encodings_under_json() {
             )),
         )
         .await;
-        assert_eq!(json(&r)["values_toml"], "planner.rollouts = 39");
+        assert_eq!(json(&r)["values_toml"], "planner.rollouts = 13");
         // A protobuf query gets a protobuf reply.
         let req = proto::ParamsRequest {
             key: "planner.rollouts".into(),
