@@ -520,7 +520,11 @@ impl Planner for SamplingPlanner {
             steps: (n * self.pool.variants() * self.pool.horizon_steps) as u64,
         };
         self.log_ratio.fill(0.0);
-        let pick = ps_choice(&self.costs, best, self.cfg.ps_margin);
+        // Only PS picks one candidate; the other rules weigh them all.
+        let pick = match self.cfg.kind {
+            PlannerKind::Ps => ps_choice(&self.costs, best, self.cfg.ps_margin),
+            _ => best,
+        };
         self.weigh(pick, &mut report);
         self.average_into_nominal();
         if self.cfg.kind == PlannerKind::Cem {
