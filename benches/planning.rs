@@ -26,7 +26,7 @@ fn setup() -> (Config, PlantCore, Scene, Snapshot, Cost) {
 
 fn benches(c: &mut Criterion) {
     let (cfg, core, scene, snap, cost) = setup();
-    let plan = singulate::eval::lockstep::hold_plan(&cfg, &core);
+    let plan = singulate::eval::lockstep::hold_current_plan(&cfg, &core);
     c.bench_function("spline_eval_cubic", |b| {
         let mut out = [0.0; KNOT_DIM];
         let mut t = 0.0;

@@ -269,6 +269,7 @@ pub struct ShapingConfig {
     pub phase2_tilt: f64,
     pub phase2_under: f64,
     pub switch_travel_m: f64,
+    pub ledge_ref_m: f64,
     pub switch_under_m: f64,
     pub under_gap_m: f64,
     pub press_m: f64,
@@ -838,6 +839,7 @@ fn validate_cost(c: &CostConfig) -> ConfigResult<()> {
     ] {
         range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
     }
+    range("cost.shaping.ledge_ref_m", sh.ledge_ref_m, -0.5, 0.5)?;
     range("cost.shaping.press_force_n", sh.press_force_n, 0.1, 1e3)?;
     let w = &c.weights;
     for (k, v) in [

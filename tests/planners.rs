@@ -66,7 +66,7 @@ fn setup(cfg: &Config, threads: usize) -> Setup {
         target,
     });
     let pool = RolloutPool::new(&scene, cfg, threads, cfg.planner.rollouts, cost).unwrap();
-    let hold = singulate::eval::lockstep::hold_plan(cfg, &core);
+    let hold = singulate::eval::lockstep::hold_current_plan(cfg, &core);
     let mut planner =
         SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
     planner.set_state(&state);

@@ -192,7 +192,7 @@ fn a_robust_candidate_costs_the_aggregate_of_its_variants_rolled_out_alone() {
     let (core, st) = sliding_state(&c);
     let scene = Scene::build(&c.scene, c.planner.dt_s).unwrap();
     let task = SingulationTask::new(&c, scene.index.clone(), 0, goal_for(&c.scene, 0));
-    let plan = singulate::eval::lockstep::hold_plan(&c, &core);
+    let plan = singulate::eval::lockstep::hold_current_plan(&c, &core);
     let mut pool = RolloutPool::new(&scene, &c, 2, 4, task.cost()).unwrap();
     assert_eq!((pool.capacity(), pool.variants()), (4, 3));
     let scales = pool.choose_variants(5);

@@ -252,6 +252,37 @@ fn proposals_are_bounded_steps_from_the_current_pads() {
     }
 }
 
+/// Travel counts from the calibrated ledge: on the shipped layer it is the raw outward travel
+/// bit for bit; on a layer of 10 cm boxes, whose outer faces start 4 cm further inside the
+/// pallet edge, it counts 4 cm less, so the phase switch waits for the same overhang.
+#[test]
+fn travel_counts_from_the_calibrated_ledge() {
+    for (size, shift) in [(0.14, 0.0), (0.10, 0.04)] {
+        let mut cfg = Config::default();
+        cfg.scene.box_size_m = size;
+        for scenario in 0..4 {
+            let mut core = PlantCore::new(&cfg, scenario).unwrap();
+            let idx = core.scene.index.clone();
+            let goal = core.tracker.goal;
+            let task = SingulationTask::new(&cfg, idx.clone(), scenario, goal);
+            let s = task.cost.ledge_shift();
+            assert!((s - shift).abs() < 1e-9, "size {size} s{scenario}: {s}");
+            if shift == 0.0 {
+                assert_eq!(s, 0.0);
+            }
+            // Drag the focus box 6 cm outward (away from the layer centre).
+            let a = idx.box_qpos[scenario];
+            let out = core.data.qpos()[a + 1].signum();
+            core.data.qpos_mut()[a + 1] += 0.06 * out;
+            let travel = task.cost.travel(&core.data);
+            assert!(
+                (travel - (0.06 - shift)).abs() < 1e-9,
+                "size {size} s{scenario}: {travel}"
+            );
+        }
+    }
+}
+
 #[test]
 fn modeled_compute_time_follows_the_reference_machine_not_the_host() {
     let mut cfg = Config::default();

@@ -5,9 +5,7 @@
 
 use crate::agent::TaskDriver;
 use crate::config::{Config, TimingMode};
-use crate::mpc::{
-    hold_plan as hold, Bounds, IterationReport, Planner, RolloutPool, SamplingPlanner,
-};
+use crate::mpc::{hold_plan, Bounds, IterationReport, Planner, RolloutPool, SamplingPlanner};
 use crate::mujoco::{Data, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::current_targets;
@@ -88,7 +86,7 @@ impl Agent {
         task.reset(scenario, goal, core.data.qpos());
         let capacity = cfg.planner.rollouts.max(2);
         let pool = RolloutPool::new(&plan_scene, cfg, threads, capacity, task.cost())?;
-        let start = hold_plan(cfg, &core);
+        let start = hold_current_plan(cfg, &core);
         let bounds = Bounds::for_scene(&cfg.scene);
         let planner = SamplingPlanner::new(&cfg.planner, pool, bounds, &start);
         let mut snap = Snapshot::default();
@@ -126,7 +124,7 @@ impl Agent {
         self.driver
             .task
             .reset(scenario, goal, self.core.data.qpos());
-        self.active = hold_plan(&self.core.cfg, &self.core);
+        self.active = hold_current_plan(&self.core.cfg, &self.core);
         self.planner.reset(&self.active);
         self.replans = 0;
         self.ticks = 0;
@@ -240,9 +238,9 @@ impl Agent {
 }
 
 /// A plan that holds both pads at their current poses.
-pub fn hold_plan(cfg: &Config, core: &PlantCore) -> Plan {
+pub fn hold_current_plan(cfg: &Config, core: &PlantCore) -> Plan {
     let target = current_targets(&core.data, &core.scene.index);
-    hold(&cfg.planner, core.data.time(), &target)
+    hold_plan(&cfg.planner, core.data.time(), &target)
 }
 
 /// Runs one episode of `scenario` with `seed` from a fresh agent.

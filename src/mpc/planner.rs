@@ -526,14 +526,19 @@ impl Planner for SamplingPlanner {
             _ => best,
         };
         self.weigh(pick, &mut report);
-        self.average_into_nominal();
-        if self.cfg.kind == PlannerKind::Cem {
-            self.refit_sigma();
+        let out = &mut self.nominal;
+        if self.cfg.kind == PlannerKind::Ps {
+            // The pick is the plan: one copy, no weighted average of one weight.
+            self.pool.with_candidate(pick, |c| out.assign(c));
+        } else {
+            self.average_into_nominal();
+            if self.cfg.kind == PlannerKind::Cem {
+                self.refit_sigma();
+            }
         }
         let out = &mut self.nominal;
-        if self.cfg.kind == PlannerKind::Ps || !out.is_valid() {
-            let b = if out.is_valid() { pick } else { 0 };
-            self.pool.with_candidate(b, |c| out.assign(c));
+        if !out.is_valid() {
+            self.pool.with_candidate(0, |c| out.assign(c));
         }
         self.iteration += 1;
         self.proposals.clear();

@@ -11,7 +11,7 @@ use super::record::{Record, Recorder};
 use super::viewer::{ParamOp, Viewer, Watch};
 use super::{codec, proto, zenoh_config, Keys};
 use crate::config::{Config, TimingMode};
-use crate::eval::lockstep::hold_plan;
+use crate::eval::lockstep::hold_current_plan;
 use crate::mujoco::{Data, Model};
 use crate::sim::record::{plant_recorder, Dropped};
 use crate::sim::scene::SceneIndex;
@@ -112,7 +112,7 @@ fn start_threads(
     };
     let record_tx = recorder.as_ref().map(Recorder::sender);
     let index = core.scene.index.clone();
-    let slot = Arc::new(PlanSlot::new(hold_plan(cfg, &core)));
+    let slot = Arc::new(PlanSlot::new(hold_current_plan(cfg, &core)));
     let (ev_tx, ev_rx) = crossbeam_channel::bounded::<PlantEvent>(4096);
     let mut tmpl = Snapshot::default();
     tmpl.fill(&core, 0);

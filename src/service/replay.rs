@@ -162,7 +162,10 @@ pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
         core.reset(rec.info.scenario as usize)?;
     }
     let mut plans: HashMap<u64, (f64, Plan)> = HashMap::new();
-    plans.insert(0, (0.0, crate::eval::lockstep::hold_plan(cfg, &core)));
+    plans.insert(
+        0,
+        (0.0, crate::eval::lockstep::hold_current_plan(cfg, &core)),
+    );
     for it in &rec.iterations {
         let p = it
             .plan

@@ -180,9 +180,30 @@ impl Cost {
         self.weights = weights_of(&self.cfg, phase);
     }
 
-    /// Outward travel of the focus box since the start (m).
+    /// Outward travel of the focus box since the start (m), less [`Cost::ledge_shift`]: the
+    /// travel that the phase switch measures.
     pub fn travel(&self, data: &Data) -> f64 {
+        self.raw_travel(data) - self.ledge_shift()
+    }
+
+    /// Outward travel of the focus box since the start (m).
+    fn raw_travel(&self, data: &Data) -> f64 {
         (sim::box_pos(data, &self.index, self.focus) - self.rest[self.focus]).y * self.out_sign
+    }
+
+    /// How much further inside the pallet edge the focus box's outer face starts than on the
+    /// layer the travel thresholds were set on (`cost.shaping.ledge_ref_m`); 0 within 1 µm,
+    /// so that on that layer the travel is the raw travel bit for bit. Without it a smaller
+    /// box would switch to the carry before it overhung the edge enough for the near pad to
+    /// get under it.
+    pub fn ledge_shift(&self) -> f64 {
+        let outer = self.rest[self.focus].y * self.out_sign + self.index.box_size_m / 2.0;
+        let shift = (self.pallet_edge * self.out_sign - outer) - self.cfg.shaping.ledge_ref_m;
+        if shift.abs() < 1e-6 {
+            0.0
+        } else {
+            shift
+        }
     }
 
     /// The near pad's support point: below the overhanging bottom of the focus box,
@@ -285,8 +306,9 @@ impl Cost {
         v[8] = self.cfg.pallet_scale_per_m * (sim::pallet_pos(data, idx) - self.pallet_rest).norm();
         if self.cfg.shaping.enabled {
             let s = &self.cfg.shaping;
-            let travel = (b - self.rest[self.focus]).y * self.out_sign;
-            v[9] = 1.0 - (travel / s.overhang_target_m.max(1e-6)).clamp(0.0, 1.0);
+            // Rewarded from the start, up to the same overhang over the edge on any layer.
+            let target = (s.overhang_target_m + self.ledge_shift()).max(1e-6);
+            v[9] = 1.0 - (self.raw_travel(data) / target).clamp(0.0, 1.0);
             let zb = bq * Vector3::z();
             let d = (pads[self.near] - self.support_point(data)).norm();
             v[10] = d / 0.2 + 0.5 * (1.0 - normals[self.near].dot(&zb));
