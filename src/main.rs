@@ -161,6 +161,20 @@ planning work in ~3 (step_load_planning_states). Run it on a quiet machine."
         /// seconds into the recording and compare its plan with the recorded one.
         #[arg(long, value_name = "T")]
         replan: Option<f64>,
+        /// Instead: render the recorded plant states (no re-simulation) to PNG frames every
+        /// 0.2 s and a 5-frame strip.png in DIR; without --segment, list the recording's
+        /// segments (the plant time restarts at each reset) as JSON.
+        #[arg(long, value_name = "DIR")]
+        render: Option<std::path::PathBuf>,
+        /// With --render: the segment to render (0-based).
+        #[arg(long, requires = "render")]
+        segment: Option<usize>,
+        /// With --render: from this plant time in the segment (s).
+        #[arg(long, requires = "render", default_value_t = 0.0)]
+        from: f64,
+        /// With --render: up to this plant time in the segment (s).
+        #[arg(long, requires = "render", default_value_t = f64::INFINITY)]
+        to: f64,
     },
     /// Zenoh client for humans and scripts.
     Client {
@@ -512,8 +526,48 @@ fn dispatch(cli: Cli, cfg: Config) -> Result<(), Failure> {
             singulate::eval::demo::run(&cfg, duration_s).map_err(Failure::Runtime)
         }
         Cmd::Client { cmd } => client(cfg, &cli.common, cmd),
-        Cmd::Replay { file, replan } => replay(&file, replan),
+        Cmd::Replay {
+            file,
+            replan,
+            render: Some(dir),
+            segment,
+            from,
+            to,
+        } => {
+            if replan.is_some() {
+                return Err(Failure::Usage(
+                    "--replan and --render: one at a time".into(),
+                ));
+            }
+            render_recording(&file, &dir, segment, from, to)
+        }
+        Cmd::Replay { file, replan, .. } => replay(&file, replan),
     }
+}
+
+fn render_recording(
+    file: &std::path::Path,
+    dir: &std::path::Path,
+    segment: Option<usize>,
+    from: f64,
+    to: f64,
+) -> Result<(), Failure> {
+    use singulate::eval::render as r;
+    let rec = singulate::service::replay::Recording::read(file)?;
+    let segs = r::segments(&rec);
+    let Some(k) = segment else {
+        for (i, s) in segs.iter().enumerate() {
+            println!(
+                "{}",
+                serde_json::json!({"segment": i, "first_tick": s.first_tick,
+                    "start_s": s.start_s, "end_s": s.end_s})
+            );
+        }
+        return Ok(());
+    };
+    let n = r::recording_frames(&rec, k, from, to, dir)?;
+    eprintln!("{n} frames and strip.png in {}", dir.display());
+    Ok(())
 }
 
 fn replay(file: &std::path::Path, replan: Option<f64>) -> Result<(), Failure> {
