@@ -257,3 +257,40 @@ fn a_robust_episode_runs_and_its_row_says_so() {
         "two variants make each replan slower in modeled time"
     );
 }
+
+/// Robust sampling over variants equal to the nominal model, on a modeled machine as much
+/// faster as it has variants, is the nominal planner: the mean of identical costs is the
+/// cost, and the replans fall at the same times. The episode's plant ends bit for bit where
+/// the nominal one does.
+#[test]
+fn identical_variants_at_matched_compute_reproduce_the_nominal_episode() {
+    let base = ["planner.rollouts=8", "episode.duration_s=1.0"];
+    let steps = Config::default().timing.steps_per_s;
+    let run = |c: &Config| {
+        let mut agent = Agent::new(c, 2).unwrap();
+        agent.reset(2, 11).unwrap();
+        let r = agent.run_episode(TimingMode::Modeled, |_, _| {});
+        (r, agent.core.data.qpos().to_vec())
+    };
+    let (nominal, q_nominal) = run(&cfg(&base));
+    let twice = format!("timing.steps_per_s={}", 2.0 * steps);
+    let mut sets = base.to_vec();
+    sets.extend([
+        "planner.robust.variants=2",
+        "planner.robust.mass_scale=[1.0,1.0]",
+        "planner.robust.friction_scale=[1.0,1.0]",
+        twice.as_str(),
+    ]);
+    let (robust, q_robust) = run(&cfg(&sets));
+    assert_eq!(robust.robust_variants, 2);
+    assert_eq!(robust.replans, nominal.replans);
+    assert_eq!(
+        q_robust, q_nominal,
+        "the plant diverged from the nominal episode"
+    );
+    // With real variants the plans differ (the aggregate is not the nominal cost).
+    let mut sets = base.to_vec();
+    sets.extend(["planner.robust.variants=2", twice.as_str()]);
+    let (_, q_varied) = run(&cfg(&sets));
+    assert_ne!(q_varied, q_nominal);
+}

@@ -75,9 +75,11 @@ pub fn episode_with_frames(
     let mut paths: Vec<PathBuf> = Vec::new();
     let mut next_t = 0.0;
     let mut err = None;
+    let goal = agent.core.tracker.goal;
     let res = agent.run_episode(t, |p, data| {
         if p.episode_s + 1e-9 >= next_t && err.is_none() {
             next_t += FRAME_DT_S;
+            show_goal(data, goal);
             r.render(data, &mut rgb);
             let path = dir.join(format!("frame_{:04}.png", paths.len()));
             if let Err(e) = write_png(&path, &rgb, FRAME_W, FRAME_H) {
@@ -97,6 +99,14 @@ pub fn episode_with_frames(
     }
     write_strip(dir, &paths)?;
     Ok(res)
+}
+
+/// Puts the green goal marker (the scene's only mocap body, placed at the unmirrored
+/// `scene.goal_pos_m`) at this episode's goal. It has no contacts: nothing else changes.
+fn show_goal(data: &mut crate::mujoco::Data, goal: [f64; 3]) {
+    if let Some(m) = data.mocap_pos_mut().get_mut(0..3) {
+        m.copy_from_slice(&goal);
+    }
 }
 
 /// `strip.png` in `dir`: 5 of the frames in `paths`, evenly spread, the last one included.
@@ -175,6 +185,8 @@ pub fn recording_frames(
     std::fs::create_dir_all(dir)?;
     let core = crate::sim::PlantCore::new(&rec.cfg, rec.info.scenario as usize)?;
     let mut data = crate::mujoco::Data::new(&core.scene.model)?;
+    // The recorded scenario's goal (a goal a client set later is not in the states).
+    show_goal(&mut data, core.tracker.goal);
     let mut r = Renderer::new(&core.scene.model, FRAME_W, FRAME_H)?;
     r.set_camera(default_view(&rec.cfg));
     let (mut rgb, mut paths) = (Vec::new(), Vec::<PathBuf>::new());

@@ -513,6 +513,7 @@ impl Data {
         xquat, xquat_mut, |m: &Model| 4 * m.nbody();
         xmat, xmat_mut, |m: &Model| 9 * m.nbody();
         site_xpos, site_xpos_mut, |m: &Model| 3 * m.nsite();
+        mocap_pos, mocap_pos_mut, |m: &Model| 3 * m.nmocap();
         site_xmat, site_xmat_mut, |m: &Model| 9 * m.nsite();
         geom_xpos, geom_xpos_mut, |m: &Model| 3 * m.ngeom();
         geom_xmat, geom_xmat_mut, |m: &Model| 9 * m.ngeom();
