@@ -261,6 +261,7 @@ pub struct CostWeights {
 pub struct ShapingConfig {
     pub enabled: bool,
     pub phase_switch: bool,
+    pub phase_return: bool,
     pub overhang: f64,
     pub overhang_target_m: f64,
     pub under: f64,

@@ -10,7 +10,9 @@ use singulate::plan::{KNOT_DIM, POSE_DIM};
 use singulate::sim::controller::current_targets;
 use singulate::sim::episode::{EpisodeResult, Outcome};
 use singulate::sim::PlantCore;
-use singulate::task::singulation::phases::{hold_hysteresis, switch_ready, SwitchState};
+use singulate::task::singulation::phases::{
+    hold_hysteresis, resting, should_return, switch_ready, SwitchState,
+};
 use singulate::task::singulation::{proposals, SingulationTask};
 
 /// Plays a hand-built trajectory of box positions through the plant's referee: `at(t)`
@@ -280,6 +282,34 @@ fn travel_counts_from_the_calibrated_ledge() {
                 "size {size} s{scenario}: {travel}"
             );
         }
+    }
+}
+
+/// The return to phase 1 (`cost.shaping.phase_return`): only in phase 2, only when switched
+/// on, and only while the focus box rests on the pallet again.
+#[test]
+fn the_phase_returns_only_when_the_box_rests_on_the_pallet_again() {
+    let s = Config::default().cost.shaping;
+    assert!(resting(0.004, 0.0, &s));
+    assert!(!resting(0.02, 0.0, &s), "lifted");
+    assert!(!resting(-0.02, 0.0, &s), "fallen below the pallet top");
+    assert!(!resting(0.0, s.switch_travel_m, &s), "over the edge");
+    let mut cfg = Config::default();
+    let mut core = PlantCore::new(&cfg, 1).unwrap();
+    let idx = core.scene.index.clone();
+    let goal = core.tracker.goal;
+    for on in [false, true] {
+        cfg.cost.shaping.phase_return = on;
+        let mut task = SingulationTask::new(&cfg, idx.clone(), 1, goal);
+        // At the start the box rests where it stood.
+        assert!(!should_return(&task.cost, &core.data), "phase 1 stays");
+        task.cost.set_phase(2);
+        assert_eq!(should_return(&task.cost, &core.data), on);
+        // Lifted 5 cm, it is carried: no return.
+        let a = idx.box_qpos[1];
+        core.data.qpos_mut()[a + 2] += 0.05;
+        assert!(!should_return(&task.cost, &core.data));
+        core.data.qpos_mut()[a + 2] -= 0.05;
     }
 }
 

@@ -106,6 +106,13 @@ impl Task for SingulationTask {
             self.cost.set_phase(2);
             tracing::debug!(t = data.time(), "shaping: phase 2 (carry)");
             self.changed = true;
+        } else if phases::should_return(&self.cost, data) {
+            self.cost.set_phase(1);
+            tracing::debug!(
+                t = data.time(),
+                "shaping: back to phase 1 (the box rests again)"
+            );
+            self.changed = true;
         }
         let tol = self.goal_tolerance_m;
         self.holding = !self.fresh && phases::holding(&self.cost, data, self.holding, tol);

@@ -27,6 +27,23 @@ pub fn should_switch(cost: &Cost, data: &Data) -> bool {
     switch_ready(&at, s)
 }
 
+/// Whether the plant state calls for the return from phase 2 to phase 1
+/// (`cost.shaping.phase_return`): the focus box rests on the pallet again, see [`resting`].
+pub fn should_return(cost: &Cost, data: &Data) -> bool {
+    let s = cost.shaping();
+    if !s.enabled || !s.phase_switch || !s.phase_return || cost.phase < 2 {
+        return false;
+    }
+    let b = sim::box_pos(data, cost.index(), cost.focus);
+    resting(b.z - cost.rest_height(), cost.travel(data), s)
+}
+
+/// The return rule: the box's centre within 1 cm of its start height, and its travel (from
+/// the calibrated ledge) short of `switch_travel_m`: it stands on the pallet, not over the edge.
+pub fn resting(height_above_rest_m: f64, travel_m: f64, s: &ShapingConfig) -> bool {
+    height_above_rest_m.abs() <= 0.01 && travel_m < s.switch_travel_m
+}
+
 /// What the phase switch looks at.
 #[derive(Debug, Clone, Copy)]
 pub struct SwitchState {

@@ -180,6 +180,11 @@ impl Cost {
         self.weights = weights_of(&self.cfg, phase);
     }
 
+    /// The focus box's start height (m).
+    pub fn rest_height(&self) -> f64 {
+        self.rest[self.focus].z
+    }
+
     /// Outward travel of the focus box since the start (m), less [`Cost::ledge_shift`]: the
     /// travel that the phase switch measures.
     pub fn travel(&self, data: &Data) -> f64 {
