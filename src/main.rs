@@ -552,8 +552,8 @@ fn render_recording(
     from: f64,
     to: f64,
 ) -> Result<(), Failure> {
-    use singulate::eval::render as r;
-    let rec = singulate::service::replay::Recording::read(file)?;
+    use singulate::service::replay as r;
+    let rec = r::Recording::read(file)?;
     let segs = r::segments(&rec);
     let Some(k) = segment else {
         for (i, s) in segs.iter().enumerate() {

@@ -377,3 +377,104 @@ pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay
         first_different,
     })
 }
+
+// Pictures of a recording (`singulate replay FILE --render DIR`).
+use crate::eval::render;
+
+/// One stretch of a recording between resets: the plant's time restarts at each reset.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Segment {
+    /// First recorded tick.
+    pub first_tick: u64,
+    /// Plant time at its first and last recorded state (s).
+    pub start_s: f64,
+    /// See `start_s`.
+    pub end_s: f64,
+}
+
+/// The segments of a recording's plant states, split where the plant time goes back.
+pub fn segments(rec: &Recording) -> Vec<Segment> {
+    let mut out: Vec<Segment> = Vec::new();
+    let mut prev = f64::NEG_INFINITY;
+    for b in &rec.states {
+        for (i, &t) in b.time_s.iter().enumerate() {
+            match out.last_mut() {
+                Some(seg) if t >= prev => seg.end_s = t,
+                _ => out.push(Segment {
+                    first_tick: b.first_tick + i as u64,
+                    start_s: t,
+                    end_s: t,
+                }),
+            }
+            prev = t;
+        }
+    }
+    out
+}
+
+/// Renders the recorded plant states of segment `segment` between `from_s` and `to_s` (its
+/// plant time) as `frame_NNNN.png` every [`render::FRAME_DT_S`] and `strip.png` in `dir`, from the
+/// recorded `qpos` alone (kinematics only, no re-simulation). Returns the frames written.
+pub fn recording_frames(
+    rec: &Recording,
+    segment: usize,
+    from_s: f64,
+    to_s: f64,
+    dir: &Path,
+) -> anyhow::Result<usize> {
+    let segs = segments(rec);
+    let seg = *segs.get(segment).ok_or_else(|| {
+        anyhow::anyhow!(
+            "segment {segment}: the recording has {} (0..{})",
+            segs.len(),
+            segs.len().saturating_sub(1)
+        )
+    })?;
+    anyhow::ensure!(
+        from_s <= to_s && from_s <= seg.end_s && to_s >= seg.start_s,
+        "--from {from_s} --to {to_s}: outside segment {segment} ({:.2}..{:.2} s)",
+        seg.start_s,
+        seg.end_s
+    );
+    std::fs::create_dir_all(dir)?;
+    let core = crate::sim::PlantCore::new(&rec.cfg, rec.info.scenario as usize)?;
+    let mut data = crate::mujoco::Data::new(&core.scene.model)?;
+    // The recorded scenario's goal (a goal a client set later is not in the states).
+    render::show_goal(&mut data, core.tracker.goal);
+    let mut r =
+        crate::mujoco::render::Renderer::new(&core.scene.model, render::FRAME_W, render::FRAME_H)?;
+    r.set_camera(render::default_view(&rec.cfg));
+    let (mut rgb, mut paths) = (Vec::new(), Vec::<std::path::PathBuf>::new());
+    let mut next_t = from_s;
+    let mut prev = f64::NEG_INFINITY;
+    let mut seg_no = usize::MAX;
+    for b in &rec.states {
+        let nq = b.nq as usize;
+        anyhow::ensure!(
+            nq == data.qpos().len(),
+            "the recorded nq ({nq}) is not this model's ({})",
+            data.qpos().len()
+        );
+        for (i, &t) in b.time_s.iter().enumerate() {
+            if t < prev || seg_no == usize::MAX {
+                seg_no = seg_no.wrapping_add(1);
+                next_t = from_s;
+            }
+            prev = t;
+            if seg_no != segment || t + 1e-9 < next_t || t > to_s + 1e-9 {
+                continue;
+            }
+            next_t += render::FRAME_DT_S;
+            data.qpos_mut()
+                .copy_from_slice(&b.qpos[i * nq..(i + 1) * nq]);
+            data.set_time(t);
+            data.forward()?;
+            r.render(&mut data, &mut rgb);
+            let path = dir.join(format!("frame_{:04}.png", paths.len()));
+            render::write_png(&path, &rgb, render::FRAME_W, render::FRAME_H)?;
+            paths.push(path);
+        }
+    }
+    render::write_strip(dir, &paths)?;
+    Ok(paths.len())
+}
