@@ -294,6 +294,11 @@ fn the_phase_returns_only_when_the_box_rests_on_the_pallet_again() {
     assert!(!resting(0.02, 0.0, &s), "lifted");
     assert!(!resting(-0.02, 0.0, &s), "fallen below the pallet top");
     assert!(!resting(0.0, s.switch_travel_m, &s), "over the edge");
+    assert!(
+        !resting(0.0, 0.6 * s.switch_travel_m, &s),
+        "within the hysteresis"
+    );
+    assert!(resting(0.0, 0.4 * s.switch_travel_m, &s));
     let mut cfg = Config::default();
     let mut core = PlantCore::new(&cfg, 1).unwrap();
     let idx = core.scene.index.clone();

@@ -39,9 +39,11 @@ pub fn should_return(cost: &Cost, data: &Data) -> bool {
 }
 
 /// The return rule: the box's centre within 1 cm of its start height, and its travel (from
-/// the calibrated ledge) short of `switch_travel_m`: it stands on the pallet, not over the edge.
+/// the calibrated ledge) short of half of `switch_travel_m`: it stands on the pallet again,
+/// well back from where the carry began (the half is the hysteresis, as for the hold, so a box
+/// that settles just after the switch does not flip the phase back and forth).
 pub fn resting(height_above_rest_m: f64, travel_m: f64, s: &ShapingConfig) -> bool {
-    height_above_rest_m.abs() <= 0.01 && travel_m < s.switch_travel_m
+    height_above_rest_m.abs() <= 0.01 && travel_m < 0.5 * s.switch_travel_m
 }
 
 /// What the phase switch looks at.
