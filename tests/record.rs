@@ -213,49 +213,20 @@ fn a_lock_step_episode_recording_replays_bit_for_bit() {
     assert_eq!(v["counts"]["/episodes"], 1, "{v}");
     // Rendered from the recorded states: one segment (no reset), frames every 0.2 s.
     let frames = dir.join("frames");
-    let bin = env!("CARGO_BIN_EXE_singulate");
     let fr = frames.display().to_string();
-    let out = Command::new(bin)
-        .args(["replay", &file, "--render", &fr])
-        .output()
-        .unwrap();
-    let listed = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(listed.lines().count(), 1, "{listed}");
-    let seg: serde_json::Value = serde_json::from_str(listed.lines().next().unwrap()).unwrap();
+    let (ok, seg, err) = replay(&[&file, "--render", &fr]);
+    assert!(ok, "{err}");
+    // One segment: stdout is a single JSON line (two would not parse as one value).
+    assert!(seg.is_object(), "{seg}");
     assert!(seg["end_s"].as_f64().unwrap() >= 1.99, "{seg}");
-    let out = Command::new(bin)
-        .args([
-            "replay",
-            &file,
-            "--render",
-            &fr,
-            "--segment",
-            "0",
-            "--to",
-            "1.0",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (ok, _, err) = replay(&[&file, "--render", &fr, "--segment", "0", "--to", "1.0"]);
+    assert!(ok, "{err}");
     let n = std::fs::read_dir(&frames).unwrap().count();
     // frame_0000..frame_0005 at 0, 0.2, ..., 1.0 s and strip.png (the last may fall just past 1.0).
     assert!((6..=7).contains(&n), "{n} files");
     assert!(frames.join("strip.png").exists());
-    let out = Command::new(bin)
-        .args(["replay", &file, "--render", &fr, "--segment", "3"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("segment 3"), "{err}");
+    let (ok, _, err) = replay(&[&file, "--render", &fr, "--segment", "3"]);
+    assert!(!ok && err.contains("segment 3"), "{err}");
     // Re-running its planner is the episode itself: the answer says how.
     let (ok, _, err) = replay(&[&file, "--replan", "1.0"]);
     assert!(

@@ -526,9 +526,9 @@ impl Planner for SamplingPlanner {
             _ => best,
         };
         self.weigh(pick, &mut report);
-        let out = &mut self.nominal;
         if self.cfg.kind == PlannerKind::Ps {
             // The pick is the plan: one copy, no weighted average of one weight.
+            let out = &mut self.nominal;
             self.pool.with_candidate(pick, |c| out.assign(c));
         } else {
             self.average_into_nominal();

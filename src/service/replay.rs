@@ -445,9 +445,9 @@ pub fn recording_frames(
         crate::mujoco::render::Renderer::new(&core.scene.model, render::FRAME_W, render::FRAME_H)?;
     r.set_camera(render::default_view(&rec.cfg));
     let (mut rgb, mut paths) = (Vec::new(), Vec::<std::path::PathBuf>::new());
+    // The segment's ticks: from its first to the next segment's first.
+    let ticks = seg.first_tick..segs.get(segment + 1).map_or(u64::MAX, |s| s.first_tick);
     let mut next_t = from_s;
-    let mut prev = f64::NEG_INFINITY;
-    let mut seg_no = usize::MAX;
     for b in &rec.states {
         let nq = b.nq as usize;
         anyhow::ensure!(
@@ -456,12 +456,8 @@ pub fn recording_frames(
             data.qpos().len()
         );
         for (i, &t) in b.time_s.iter().enumerate() {
-            if t < prev || seg_no == usize::MAX {
-                seg_no = seg_no.wrapping_add(1);
-                next_t = from_s;
-            }
-            prev = t;
-            if seg_no != segment || t + 1e-9 < next_t || t > to_s + 1e-9 {
+            let in_segment = ticks.contains(&(b.first_tick + i as u64));
+            if !in_segment || t + 1e-9 < next_t || t > to_s + 1e-9 {
                 continue;
             }
             next_t += render::FRAME_DT_S;
