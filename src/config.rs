@@ -277,6 +277,8 @@ pub struct ShapingConfig {
     pub drag_m: f64,
     pub press: f64,
     pub press_force_n: f64,
+    pub phase2_grip: f64,
+    pub grip_force_n: f64,
 }
 
 /// `[cost]`.
@@ -837,11 +839,13 @@ fn validate_cost(c: &CostConfig) -> ConfigResult<()> {
         ("press_m", sh.press_m, 0.1),
         ("drag_m", sh.drag_m, 0.2),
         ("press", sh.press, 1e4),
+        ("phase2_grip", sh.phase2_grip, 1e4),
     ] {
         range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
     }
     range("cost.shaping.ledge_ref_m", sh.ledge_ref_m, -0.5, 0.5)?;
     range("cost.shaping.press_force_n", sh.press_force_n, 0.1, 1e3)?;
+    range("cost.shaping.grip_force_n", sh.grip_force_n, 0.1, 1e3)?;
     let w = &c.weights;
     for (k, v) in [
         ("reach_left", w.reach_left),

@@ -482,6 +482,51 @@ fn press_is_low_while_the_far_pad_pushes_down_on_the_box_and_one_when_it_hovers(
 }
 
 #[test]
+fn grip_is_low_only_while_both_pads_clamp_the_box_and_weighs_only_in_the_carry() {
+    // The box held in the air between the pads on opposite faces (y), each pad's target
+    // `depth` inside its face: grip needs both normal forces, so one pad off the box is 1.
+    let c = Vector3::new(0.0, 0.0, 1.0);
+    let grip = |left_depth: f64, right_depth: f64| {
+        let mut w = world();
+        pose_pads(
+            &mut w,
+            c,
+            [
+                facing(0, c - Vector3::y() * (0.07 - left_depth), Vector3::y()),
+                facing(1, c + Vector3::y() * (0.07 - right_depth), -Vector3::y()),
+            ],
+        );
+        w.cost.terms(&w.core.data).get("grip")
+    };
+    let both = grip(0.04, 0.04);
+    let one = grip(0.04, -0.03);
+    let light = grip(0.01, 0.01);
+    assert!(both < 0.5, "both pads 4 cm in: {both}");
+    assert_eq!(one, 1.0, "the right pad 3 cm off its face");
+    assert!(
+        light > both,
+        "a lighter clamp grips less: {light} vs {both}"
+    );
+
+    // Weighted only in phase 2, by cost.shaping.phase2_grip.
+    let mut cfg = Config::default();
+    cfg.cost.shaping.phase2_grip = 7.0;
+    let core = PlantCore::new(&cfg, 3).unwrap();
+    let mut cost = Cost::for_scenario(&cfg, core.scene.index.clone(), 3, core.tracker.goal);
+    let t = cost.terms(&core.data);
+    let mut only_grip = t;
+    only_grip.values.iter_mut().for_each(|v| *v = 0.0);
+    let g = singulate::task::singulation::TERM_NAMES
+        .iter()
+        .position(|n| *n == "grip")
+        .unwrap();
+    only_grip.values[g] = 1.0;
+    assert_eq!(cost.weighted(&only_grip), 0.0, "phase 1");
+    cost.set_phase(2);
+    assert_eq!(cost.weighted(&only_grip), 7.0, "phase 2");
+}
+
+#[test]
 fn crossed_arms_raise_y_difference() {
     let mut w = world();
     let t0 = w.cost.terms(&w.core.data);

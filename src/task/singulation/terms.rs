@@ -20,6 +20,7 @@
 //! | `under` | ‖p_near − p_support‖ / 0.2 + ½(1 − n_near·z_box) | ≥ 0 (distance-like) | the near pad below the overhanging bottom, facing up |
 //! | `tilt` | 1 − cos(tilt of the box) | [0, 2] | keeping the box upright |
 //! | `press` | 1 − clamp(F / `press_force_n`, 0, 1), F the far pad's normal force on the focus box | [0, 1] | pressing on the box top, so that the pad drags it (phase 1) |
+//! | `grip` | 1 − clamp(min(F_l, F_r) / `grip_force_n`, 0, 1), F each pad's normal force on the focus box | [0, 1] | clamping the box harder than the model needs, a margin for a heavier box than it says (phase 2) |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
 //! the current phase).
@@ -31,8 +32,8 @@ use crate::sim::scene::SceneIndex;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
-/// Number of terms (nine of the paper, four of the shaping).
-pub const NTERMS: usize = 13;
+/// Number of terms (nine of the paper, five of the shaping).
+pub const NTERMS: usize = 14;
 
 /// Names of the terms, in [`Terms::values`] order.
 pub const TERM_NAMES: [&str; NTERMS] = [
@@ -49,6 +50,7 @@ pub const TERM_NAMES: [&str; NTERMS] = [
     "under",
     "tilt",
     "press",
+    "grip",
 ];
 
 /// Values of every term for one state.
@@ -110,6 +112,7 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
         on * if p2 { s.phase2_under } else { s.under },
         on * if p2 { s.phase2_tilt } else { s.tilt },
         if p2 { 0.0 } else { on * s.press },
+        if p2 { on * s.phase2_grip } else { 0.0 },
     ]
 }
 
@@ -119,8 +122,8 @@ struct Contacts {
     sensed: [Option<Vector3<f64>>; 2],
     /// Unintended contacts (arm–box, pad–obstacle, pad–pallet at ½).
     careless: f64,
-    /// The far pad's normal force on the focus box (N).
-    press_force: f64,
+    /// Each pad's normal force on the focus box (N), `[left, right]`.
+    pad_force: [f64; 2],
 }
 
 /// Distance from `p` to the surface of an axis-aligned-in-its-frame box (0 inside).
@@ -284,7 +287,7 @@ impl Cost {
         let Contacts {
             sensed,
             careless,
-            press_force,
+            pad_force,
         } = self.contacts(data, &normals);
         v[3] = match sensed {
             [Some(l), Some(r)] => 0.5 * (1.0 + l.dot(&r)),
@@ -318,22 +321,24 @@ impl Cost {
             let d = (pads[self.near] - self.support_point(data)).norm();
             v[10] = d / 0.2 + 0.5 * (1.0 - normals[self.near].dot(&zb));
             v[11] = 1.0 - zb.z;
-            v[12] = 1.0 - (press_force / s.press_force_n).clamp(0.0, 1.0);
+            let far = 1 - self.near;
+            v[12] = 1.0 - (pad_force[far] / s.press_force_n).clamp(0.0, 1.0);
+            let clamp = pad_force[0].min(pad_force[1]);
+            v[13] = 1.0 - (clamp / s.grip_force_n).clamp(0.0, 1.0);
         }
         Terms { values: v }
     }
 
     /// One pass over the contact list: what each pad's detector senses of the focus box,
-    /// the unintended touches, and the far pad's normal force on the focus box.
+    /// the unintended touches, and each pad's normal force on the focus box.
     fn contacts(&self, data: &Data, normals: &[Vector3<f64>; 2]) -> Contacts {
         let idx = &*self.index;
         let focus_geom = idx.box_geom[self.focus];
         let mut sensed: [Option<Vector3<f64>>; 2] = [None, None];
         let mut sensed_dist = [f64::INFINITY; 2];
         let mut careless = 0.0;
-        let far = 1 - self.near;
-        let press_on = self.cfg.shaping.enabled;
-        let mut press_force = 0.0;
+        let forces_on = self.cfg.shaping.enabled;
+        let mut pad_force = [0.0; 2];
         for i in 0..data.ncon() {
             let c = data.contact(i);
             for a in 0..2 {
@@ -367,8 +372,8 @@ impl Cost {
                     if o == idx.pallet_geom {
                         careless += 0.5;
                     } else if o == focus_geom {
-                        if a == far && press_on {
-                            press_force += data.contact_normal_force(i);
+                        if forces_on {
+                            pad_force[a] += data.contact_normal_force(i);
                         }
                     } else if idx.geom_box[o].is_some() {
                         careless += 1.0;
@@ -390,7 +395,7 @@ impl Cost {
         Contacts {
             sensed,
             careless,
-            press_force,
+            pad_force,
         }
     }
 
