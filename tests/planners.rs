@@ -488,6 +488,10 @@ fn grip_is_low_only_while_both_pads_clamp_the_box_and_weighs_only_in_the_carry()
     let c = Vector3::new(0.0, 0.0, 1.0);
     let grip = |left_depth: f64, right_depth: f64| {
         let mut w = world();
+        // A target force above what either clamp reaches, so that neither saturates.
+        let mut cost_cfg = w.cfg.cost.clone();
+        cost_cfg.shaping.grip_force_n = 200.0;
+        w.cost.set_config(&cost_cfg);
         pose_pads(
             &mut w,
             c,
@@ -501,7 +505,7 @@ fn grip_is_low_only_while_both_pads_clamp_the_box_and_weighs_only_in_the_carry()
     let both = grip(0.04, 0.04);
     let one = grip(0.04, -0.03);
     let light = grip(0.01, 0.01);
-    assert!(both < 0.5, "both pads 4 cm in: {both}");
+    assert!(both < 0.95, "both pads 4 cm in: {both}");
     assert_eq!(one, 1.0, "the right pad 3 cm off its face");
     assert!(
         light > both,
