@@ -279,6 +279,7 @@ pub struct ShapingConfig {
     pub press_force_n: f64,
     pub phase2_grip: f64,
     pub grip_force_n: f64,
+    pub phase2_centre: f64,
 }
 
 /// `[cost]`.
@@ -840,6 +841,7 @@ fn validate_cost(c: &CostConfig) -> ConfigResult<()> {
         ("drag_m", sh.drag_m, 0.2),
         ("press", sh.press, 1e4),
         ("phase2_grip", sh.phase2_grip, 1e4),
+        ("phase2_centre", sh.phase2_centre, 1e4),
     ] {
         range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
     }

@@ -531,6 +531,50 @@ fn grip_is_low_only_while_both_pads_clamp_the_box_and_weighs_only_in_the_carry()
 }
 
 #[test]
+fn centre_grows_with_the_pads_offset_across_the_arms_plane_and_weighs_only_in_the_carry() {
+    // The box held in the air between the pads on opposite faces (y); both pads moved by `dx`
+    // along x. Each pad adds min(1, |x_pad - x_box| / 0.07).
+    let c = Vector3::new(0.0, 0.0, 1.0);
+    let centre = |dx: f64| {
+        let mut w = world();
+        let off = Vector3::x() * dx;
+        pose_pads(
+            &mut w,
+            c,
+            [
+                facing(0, c - Vector3::y() * 0.06 + off, Vector3::y()),
+                facing(1, c + Vector3::y() * 0.06 + off, -Vector3::y()),
+            ],
+        );
+        w.cost.terms(&w.core.data).get("centre")
+    };
+    let centred = centre(0.0);
+    let half_off = centre(0.035);
+    let far_off = centre(0.12);
+    assert!(centred < 0.1, "centred pads: {centred}");
+    assert!(
+        (half_off - 1.0).abs() < 0.2,
+        "3.5 cm off, half the half-edge each: {half_off}"
+    );
+    assert!(far_off > 1.9, "12 cm off caps at 1 per pad: {far_off}");
+
+    let mut cfg = Config::default();
+    cfg.cost.shaping.phase2_centre = 4.0;
+    let core = PlantCore::new(&cfg, 3).unwrap();
+    let mut cost = Cost::for_scenario(&cfg, core.scene.index.clone(), 3, core.tracker.goal);
+    let mut only = cost.terms(&core.data);
+    only.values.iter_mut().for_each(|v| *v = 0.0);
+    let k = singulate::task::singulation::TERM_NAMES
+        .iter()
+        .position(|n| *n == "centre")
+        .unwrap();
+    only.values[k] = 1.0;
+    assert_eq!(cost.weighted(&only), 0.0, "phase 1");
+    cost.set_phase(2);
+    assert_eq!(cost.weighted(&only), 4.0, "phase 2");
+}
+
+#[test]
 fn crossed_arms_raise_y_difference() {
     let mut w = world();
     let t0 = w.cost.terms(&w.core.data);

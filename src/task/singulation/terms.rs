@@ -20,6 +20,7 @@
 //! | `under` | ‖p_near − p_support‖ / 0.2 + ½(1 − n_near·z_box) | ≥ 0 (distance-like) | the near pad below the overhanging bottom, facing up |
 //! | `tilt` | 1 − cos(tilt of the box) | [0, 2] | keeping the box upright |
 //! | `press` | 1 − clamp(F / `press_force_n`, 0, 1), F the far pad's normal force on the focus box | [0, 1] | pressing on the box top, so that the pad drags it (phase 1) |
+//! | `centre` | Σ over pads of min(1, \|x_pad − x_box\| / half the box edge), world x (across the arms' y-z plane) | [0, 2] | the box centred between the pads, so that its weight does not turn it out of the clamp (phase 2) |
 //! | `grip` | 1 − clamp(min(F_l, F_r) / `grip_force_n`, 0, 1), F each pad's normal force on the focus box | [0, 1] | clamping the box harder than the model needs, a margin for a heavier box than it says (phase 2) |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
@@ -32,8 +33,8 @@ use crate::sim::scene::SceneIndex;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
-/// Number of terms (nine of the paper, five of the shaping).
-pub const NTERMS: usize = 14;
+/// Number of terms (nine of the paper, six of the shaping).
+pub const NTERMS: usize = 15;
 
 /// Names of the terms, in [`Terms::values`] order.
 pub const TERM_NAMES: [&str; NTERMS] = [
@@ -51,6 +52,7 @@ pub const TERM_NAMES: [&str; NTERMS] = [
     "tilt",
     "press",
     "grip",
+    "centre",
 ];
 
 /// Values of every term for one state.
@@ -113,6 +115,7 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
         on * if p2 { s.phase2_tilt } else { s.tilt },
         if p2 { 0.0 } else { on * s.press },
         if p2 { on * s.phase2_grip } else { 0.0 },
+        if p2 { on * s.phase2_centre } else { 0.0 },
     ]
 }
 
@@ -325,6 +328,10 @@ impl Cost {
             v[12] = 1.0 - (pad_force[far] / s.press_force_n).clamp(0.0, 1.0);
             let clamp = pad_force[0].min(pad_force[1]);
             v[13] = 1.0 - (clamp / s.grip_force_n).clamp(0.0, 1.0);
+            v[14] = pads
+                .iter()
+                .map(|p| ((p.x - b.x).abs() / half).min(1.0))
+                .sum();
         }
         Terms { values: v }
     }
