@@ -13,8 +13,8 @@ use singulate::sim;
 use singulate::sim::controller::{current_targets, Pipeline};
 use singulate::sim::scene::Scene;
 use singulate::sim::{PlantCore, Snapshot};
-use singulate::task::singulation::Cost;
 use singulate::task::singulation::SingulationTask;
+use singulate::task::singulation::{Cost, Terms, TERM_NAMES};
 use singulate::task::{RolloutCost, SamplingShape, Task};
 use std::sync::Arc;
 
@@ -513,21 +513,8 @@ fn grip_is_low_only_while_both_pads_clamp_the_box_and_weighs_only_in_the_carry()
     );
 
     // Weighted only in phase 2, by cost.shaping.phase2_grip.
-    let mut cfg = Config::default();
-    cfg.cost.shaping.phase2_grip = 7.0;
-    let core = PlantCore::new(&cfg, 3).unwrap();
-    let mut cost = Cost::for_scenario(&cfg, core.scene.index.clone(), 3, core.tracker.goal);
-    let t = cost.terms(&core.data);
-    let mut only_grip = t;
-    only_grip.values.iter_mut().for_each(|v| *v = 0.0);
-    let g = singulate::task::singulation::TERM_NAMES
-        .iter()
-        .position(|n| *n == "grip")
-        .unwrap();
-    only_grip.values[g] = 1.0;
-    assert_eq!(cost.weighted(&only_grip), 0.0, "phase 1");
-    cost.set_phase(2);
-    assert_eq!(cost.weighted(&only_grip), 7.0, "phase 2");
+    let weights = weight_by_phase("grip", |c| c.cost.shaping.phase2_grip = 7.0);
+    assert_eq!(weights, (0.0, 7.0), "(phase 1, phase 2)");
 }
 
 #[test]
@@ -558,20 +545,23 @@ fn centre_grows_with_the_pads_offset_across_the_arms_plane_and_weighs_only_in_th
     );
     assert!(far_off > 1.9, "12 cm off caps at 1 per pad: {far_off}");
 
+    let weights = weight_by_phase("centre", |c| c.cost.shaping.phase2_centre = 4.0);
+    assert_eq!(weights, (0.0, 4.0), "(phase 1, phase 2)");
+}
+
+/// The weight of term `name` in phase 1 and in phase 2 under the default config as `set`
+/// changes it: the weighted cost of a state whose only nonzero term is `name` at 1.
+fn weight_by_phase(name: &str, set: impl FnOnce(&mut Config)) -> (f64, f64) {
     let mut cfg = Config::default();
-    cfg.cost.shaping.phase2_centre = 4.0;
+    set(&mut cfg);
     let core = PlantCore::new(&cfg, 3).unwrap();
     let mut cost = Cost::for_scenario(&cfg, core.scene.index.clone(), 3, core.tracker.goal);
-    let mut only = cost.terms(&core.data);
-    only.values.iter_mut().for_each(|v| *v = 0.0);
-    let k = singulate::task::singulation::TERM_NAMES
-        .iter()
-        .position(|n| *n == "centre")
-        .unwrap();
+    let mut only = Terms::default();
+    let k = TERM_NAMES.iter().position(|n| *n == name).unwrap();
     only.values[k] = 1.0;
-    assert_eq!(cost.weighted(&only), 0.0, "phase 1");
+    let phase1 = cost.weighted(&only);
     cost.set_phase(2);
-    assert_eq!(cost.weighted(&only), 4.0, "phase 2");
+    (phase1, cost.weighted(&only))
 }
 
 #[test]

@@ -7,6 +7,7 @@
 use super::proto;
 use super::record::{plan_of, snapshot_of};
 use crate::config::Config;
+use crate::eval::render;
 use crate::plan::Plan;
 use crate::sim::realtime::{follows, next_scenario};
 use crate::sim::{Command, PlantCore};
@@ -379,7 +380,6 @@ pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay
 }
 
 // Pictures of a recording (`singulate replay FILE --render DIR`).
-use crate::eval::render;
 
 /// One stretch of a recording between resets: the plant's time restarts at each reset.
 #[derive(Debug, Clone, Copy, serde::Serialize)]

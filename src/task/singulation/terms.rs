@@ -20,8 +20,8 @@
 //! | `under` | ‖p_near − p_support‖ / 0.2 + ½(1 − n_near·z_box) | ≥ 0 (distance-like) | the near pad below the overhanging bottom, facing up |
 //! | `tilt` | 1 − cos(tilt of the box) | [0, 2] | keeping the box upright |
 //! | `press` | 1 − clamp(F / `press_force_n`, 0, 1), F the far pad's normal force on the focus box | [0, 1] | pressing on the box top, so that the pad drags it (phase 1) |
-//! | `centre` | Σ over pads of min(1, \|x_pad − x_box\| / half the box edge), world x (across the arms' y-z plane) | [0, 2] | the box centred between the pads, so that its weight does not turn it out of the clamp (phase 2) |
 //! | `grip` | 1 − clamp(min(F_l, F_r) / `grip_force_n`, 0, 1), F each pad's normal force on the focus box | [0, 1] | clamping the box harder than the model needs, a margin for a heavier box than it says (phase 2) |
+//! | `centre` | Σ over pads of min(1, \|x_pad − x_box\| / half the box edge), world x (across the arms' y-z plane) | [0, 2] | the box centred between the pads, so that its weight does not turn it out of the clamp (phase 2) |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
 //! the current phase).
