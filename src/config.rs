@@ -354,12 +354,16 @@ pub struct EstimateConfig {
     pub pose_noise_m: f64,
     pub pose_noise_rad: f64,
     pub delay_s: f64,
+    pub rate_hz: f64,
 }
 
 impl EstimateConfig {
     /// Whether the planner sees the exact state.
     pub fn exact(&self) -> bool {
-        self.pose_noise_m == 0.0 && self.pose_noise_rad == 0.0 && self.delay_s == 0.0
+        self.pose_noise_m == 0.0
+            && self.pose_noise_rad == 0.0
+            && self.delay_s == 0.0
+            && self.rate_hz == 0.0
     }
 }
 
@@ -926,7 +930,8 @@ fn validate_plant_model(c: &Config) -> ConfigResult<()> {
     let e = &c.estimate;
     range("estimate.pose_noise_m", e.pose_noise_m, 0.0, 0.1)?;
     range("estimate.pose_noise_rad", e.pose_noise_rad, 0.0, 1.0)?;
-    range("estimate.delay_s", e.delay_s, 0.0, 1.0)
+    range("estimate.delay_s", e.delay_s, 0.0, 1.0)?;
+    range("estimate.rate_hz", e.rate_hz, 0.0, 1000.0)
 }
 
 /// `[plant]`, `[timing]`, `[episode]`, `[zenoh]` and `[fault]`.

@@ -4,9 +4,11 @@
 
 use singulate::config::{Config, TimingMode};
 use singulate::eval::lockstep::Agent;
-use singulate::sim::estimate::Estimator;
+use singulate::sim::estimate::{DelayLine, Estimator};
 use singulate::sim::plant::plant_scene;
+use singulate::sim::record::{EpisodeObserver, Iteration};
 use singulate::sim::{PlantCore, Snapshot};
+use std::sync::{Arc, Mutex};
 
 fn cfg(sets: &[&str]) -> Config {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -68,17 +70,24 @@ fn the_estimate_is_delayed_and_noisy_as_configured() {
         Estimator::new(&Config::default(), &idx).is_none(),
         "exact by default"
     );
-    let mut e = Estimator::new(&cfg(&["estimate.delay_s=0.25"]), &idx).unwrap();
+    assert!(DelayLine::new(&Config::default()).is_none());
+    let mut d = DelayLine::new(&cfg(&["estimate.delay_s=0.25"])).unwrap();
+    assert!(d.delayed().is_none());
     let mut snap = Snapshot::default();
     snap.fill(&core, 0);
     let mut seen = Vec::new();
     for k in 0..=10 {
         snap.time_s = 0.1 * k as f64;
-        seen.push(e.observe(&snap).time_s);
+        d.push_snapshot(&snap);
+        seen.push(d.delayed().unwrap().time_s);
     }
     // At t = 1.0 the newest state at least 0.25 s old is the one of t = 0.7.
     assert!((seen[10] - 0.7).abs() < 1e-9, "{seen:?}");
     assert_eq!(seen[0], 0.0);
+    // Time going back (an episode reset) forgets the past.
+    snap.time_s = 0.05;
+    d.push_snapshot(&snap);
+    assert_eq!(d.delayed().unwrap().time_s, 0.05);
     let sigma = 0.01;
     let mut e = Estimator::new(&cfg(&["estimate.pose_noise_m=0.01"]), &idx).unwrap();
     let a = idx.box_qpos[0];
@@ -93,6 +102,86 @@ fn the_estimate_is_delayed_and_noisy_as_configured() {
         mean.abs() < 0.1 * sigma && (sd - sigma).abs() < 0.1 * sigma,
         "{mean} {sd}"
     );
+}
+
+/// `estimate.rate_hz`: between frames the planner sees the last frame's box poses.
+#[test]
+fn box_poses_are_measured_at_the_configured_rate() {
+    let core = PlantCore::new(&Config::default(), 0).unwrap();
+    let idx = core.scene.index.clone();
+    let mut e = Estimator::new(
+        &cfg(&["estimate.rate_hz=10", "estimate.pose_noise_m=0.01"]),
+        &idx,
+    )
+    .unwrap();
+    let a = idx.box_qpos[0];
+    let mut snap = Snapshot::default();
+    snap.fill(&core, 0);
+    let mut seen = Vec::new();
+    for k in 0..=5 {
+        snap.time_s = 0.05 * k as f64;
+        seen.push(e.observe(&snap).qpos[a]);
+    }
+    // Frames at t = 0, 0.1, 0.2: each held for the observation 50 ms later.
+    assert_eq!(seen[0], seen[1]);
+    assert_eq!(seen[2], seen[3]);
+    assert_eq!(seen[4], seen[5]);
+    assert_ne!(seen[0], seen[2]);
+    assert_ne!(seen[2], seen[4]);
+    // A frame holds the pose it measured, not the one the box has moved to.
+    snap.time_s = 0.62;
+    let first = e.observe(&snap).qpos[a];
+    snap.qpos[a] += 0.1;
+    snap.time_s = 0.66;
+    assert_eq!(e.observe(&snap).qpos[a], first);
+    let bad = Config::load(None, &["estimate.rate_hz=-1".into()]).unwrap_err();
+    assert!(bad.to_string().contains("estimate.rate_hz"), "{bad}");
+}
+
+/// Records, at every replan, how old the state the planner planned from was.
+struct Ages {
+    now: f64,
+    ages: Arc<Mutex<Vec<f64>>>,
+}
+
+impl EpisodeObserver for Ages {
+    fn tick(&mut self, _: u64, _: u64, data: &singulate::mujoco::Data) {
+        self.now = data.time();
+    }
+    fn iteration(&mut self, it: &Iteration<'_>) {
+        self.ages.lock().unwrap().push(self.now - it.input.time_s);
+    }
+    fn finish(&mut self, _: &singulate::sim::episode::EpisodeResult) {}
+}
+
+/// The planner sees the state exactly `estimate.delay_s` late, at the plant's 2 ms
+/// resolution, whatever its replan period (21.8 Hz here, 46 ms: a delay over the replans'
+/// states alone would be 46 ms).
+#[test]
+fn a_lockstep_planner_sees_the_state_exactly_the_delay_late() {
+    let ages = |sets: &[&str]| {
+        let mut sets = sets.to_vec();
+        sets.push("episode.duration_s=0.5");
+        let mut agent = Agent::new(&cfg(&sets), 0).unwrap();
+        agent.reset(0, 1).unwrap();
+        let out = Arc::new(Mutex::new(Vec::new()));
+        agent.observer = Some(Box::new(Ages {
+            now: 0.0,
+            ages: out.clone(),
+        }));
+        agent.run_episode(TimingMode::Modeled, |_, _| {});
+        let v = out.lock().unwrap().clone();
+        v
+    };
+    let late = ages(&["estimate.delay_s=0.02"]);
+    assert!(late.len() > 5, "{late:?}");
+    // The first replan, at t = 0, has no older state to see.
+    assert_eq!(late[0], 0.0);
+    for a in &late[1..] {
+        assert!((a - 0.02).abs() < 1e-6, "{late:?}");
+    }
+    let exact = ages(&[]);
+    assert!(exact.iter().all(|a| a.abs() < 1e-9), "{exact:?}");
 }
 
 /// A lock-step episode plans from the estimate and runs (and records its settings).
@@ -293,4 +382,59 @@ fn identical_variants_at_matched_compute_reproduce_the_nominal_episode() {
     sets.extend(["planner.robust.variants=2", twice.as_str()]);
     let (_, q_varied) = run(&cfg(&sets));
     assert_ne!(q_varied, q_nominal);
+}
+
+/// The daemon's plant thread hands its planner the state `estimate.delay_s` late too: in
+/// lock-step, at each plan boundary, the snapshot it publishes is 20 ms older than the plant.
+#[test]
+fn the_plant_thread_publishes_the_delayed_state() {
+    use singulate::plan::{Interpolation, Plan};
+    use singulate::sim::{spawn_realtime, PlanSlot, RealtimeOptions, SnapshotLink};
+    use std::time::Duration;
+    let c = cfg(&["estimate.delay_s=0.02"]);
+    let core = PlantCore::new(&c, 0).unwrap();
+    let mut tmpl = Snapshot::default();
+    tmpl.fill(&core, 0);
+    let hold = Plan::constant(0.0, 1.0, 2, Interpolation::Zero, &tmpl.filter);
+    let slot = Arc::new(PlanSlot::new(hold));
+    let (_cmd_tx, cmd_rx) = crossbeam_channel::bounded(4);
+    let (ev_tx, _ev_rx) = crossbeam_channel::bounded(64);
+    let (step_tx, step_rx) = crossbeam_channel::bounded(1);
+    let link = SnapshotLink::new(4, &tmpl);
+    let rt = spawn_realtime(
+        core,
+        slot,
+        cmd_rx,
+        link.clone(),
+        None,
+        ev_tx,
+        RealtimeOptions {
+            period: Duration::from_millis(2),
+            spin: Duration::ZERO,
+            state_every: 1000,
+            max_plan_age_s: f64::INFINITY,
+            max_ticks: Some(200),
+            auto_reset: false,
+            lockstep: Some(step_rx),
+            timing: "modeled",
+            rt_priority: 0,
+            record: None,
+        },
+    )
+    .unwrap();
+    let mut times = Vec::new();
+    for _ in 0..4 {
+        let s = link.latest(Duration::from_secs(10)).expect("a snapshot");
+        times.push(s.time_s);
+        link.recycle(s);
+        step_tx.send(0.05).unwrap();
+    }
+    rt.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    drop(step_tx);
+    let _ = rt.handle.join();
+    // Boundaries at 0, 50, 100, 150 ms; the planner sees 0 (nothing older), 30, 80, 130 ms.
+    assert_eq!(times[0], 0.0);
+    for (k, t) in times.iter().enumerate().skip(1) {
+        assert!((t - (0.05 * k as f64 - 0.02)).abs() < 1e-6, "{times:?}");
+    }
 }

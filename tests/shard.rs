@@ -84,6 +84,7 @@ fn summary_percentages_add_up() {
         mismatch: [1.0, 1.0],
         plant_model: [0.0; 4],
         estimate: [0.0; 3],
+        estimate_rate_hz: 0.0,
         config_hash: String::new(),
         wall_s: 0.0,
     };

@@ -10,7 +10,7 @@ use crate::mujoco::{Data, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::current_targets;
 use crate::sim::episode::EpisodeResult;
-use crate::sim::estimate::Estimator;
+use crate::sim::estimate::{DelayLine, Estimator};
 use crate::sim::record::{EpisodeObserver, Iteration};
 use crate::sim::scene::Scene;
 use crate::sim::{PlantCore, Snapshot};
@@ -60,7 +60,9 @@ pub struct Agent {
     pub driver: TaskDriver<SingulationTask>,
     /// Replans in this episode.
     pub replans: u64,
-    /// The planner's view of the plant (`[estimate]`); `None`: the exact state.
+    /// The plant's states `estimate.delay_s` back, pushed every tick; `None`: no delay.
+    delay: Option<DelayLine>,
+    /// The planner's view of the plant (`[estimate]`'s pose noise); `None`: no noise.
     estimator: Option<Estimator>,
     /// The estimated state with its kinematics, for the task's transition.
     scratch: Data,
@@ -92,8 +94,13 @@ impl Agent {
         let mut snap = Snapshot::default();
         snap.fill(&core, 0);
         let estimator = Estimator::new(cfg, &plan_scene.index);
+        let mut delay = DelayLine::new(cfg);
+        if let Some(d) = &mut delay {
+            d.push(&core, 0);
+        }
         let scratch = Data::new(&plan_scene.model)?;
         Ok(Agent {
+            delay,
             estimator,
             scratch,
             core,
@@ -129,28 +136,36 @@ impl Agent {
         self.replans = 0;
         self.ticks = 0;
         self.estimator = Estimator::new(&self.core.cfg, &self.plan_scene.index);
+        self.delay = DelayLine::new(&self.core.cfg);
+        if let Some(d) = &mut self.delay {
+            d.push(&self.core, 0);
+        }
         Ok(())
     }
 
     /// One replan from the plant's state; the plant then runs the replan's compute time on
     /// the previous plan and switches to the new one. True when the episode ended.
     fn replan(&mut self, mode: TimingMode) -> (IterationReport, bool) {
-        self.snap.fill(&self.core, self.ticks);
+        match self.delay.as_ref().and_then(|d| d.delayed()) {
+            Some(late) => self.snap.assign(late),
+            None => self.snap.fill(&self.core, self.ticks),
+        }
         let iteration = self.planner.iteration();
-        let seen = match &mut self.estimator {
-            None => {
-                self.driver.prepare(&mut self.planner, &self.core.data);
-                self.planner.set_state(&self.snap);
-                &self.snap
-            }
-            Some(e) => {
-                let seen = e.observe(&self.snap);
-                seen.write_to(&mut self.scratch);
-                self.scratch.kinematics();
-                self.driver.prepare(&mut self.planner, &self.scratch);
-                self.planner.set_state(seen);
-                seen
-            }
+        let seen = if self.delay.is_none() && self.estimator.is_none() {
+            self.driver.prepare(&mut self.planner, &self.core.data);
+            self.planner.set_state(&self.snap);
+            &self.snap
+        } else {
+            // The task's transitions (phase, hold) are decided on what the planner sees.
+            let seen = match &mut self.estimator {
+                Some(e) => e.observe(&self.snap),
+                None => &self.snap,
+            };
+            seen.write_to(&mut self.scratch);
+            self.scratch.kinematics();
+            self.driver.prepare(&mut self.planner, &self.scratch);
+            self.planner.set_state(seen);
+            seen
         };
         let t0 = Instant::now();
         let report = self.planner.optimize();
@@ -175,6 +190,9 @@ impl Agent {
         for _ in 0..ticks {
             let stepped = self.core.step(Some(&self.active));
             self.ticks += 1;
+            if let Some(d) = &mut self.delay {
+                d.push(&self.core, self.ticks);
+            }
             if let Some(o) = &mut self.observer {
                 o.tick(self.ticks, self.replans, &self.core.data);
             }

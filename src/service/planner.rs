@@ -90,7 +90,7 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
     // rollouts (this thread included) run at `planner.nice`.
     crate::os::set_thread_nice(cfg.planner.nice);
     let mut lp = PlannerLoop::new(cfg, timing, links)?;
-    // The planner's view of the plant (`[estimate]`), fixed at start.
+    // The pose noise of `[estimate]`, fixed at start (the plant thread applies its delay).
     let mut estimator = crate::sim::estimate::Estimator::new(&lp.cur, &lp.index);
     // A configuration that arrives while no snapshot does is kept for the next iteration.
     let mut changed = false;

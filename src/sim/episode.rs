@@ -227,6 +227,9 @@ pub struct EpisodeResult {
     /// `[estimate]`: pose noise (m, rad) and delay (s) of the planner's view.
     #[serde(default)]
     pub estimate: [f64; 3],
+    /// `estimate.rate_hz`: how often the box poses are measured (0 = at every replan).
+    #[serde(default)]
+    pub estimate_rate_hz: f64,
     /// `planner.robust`: model variants per candidate (0 = off).
     #[serde(default)]
     pub robust_variants: usize,

@@ -1,8 +1,10 @@
 //! What the planner sees of the plant (`[estimate]`): the newest state at least `delay_s`
-//! old, with Gaussian noise on every box's position and orientation, seeded by the
+//! old ([`DelayLine`], on the plant's side, fed every tick), with Gaussian noise on every
+//! box's position and orientation ([`Estimator`], on the planner's side), seeded by the
 //! episode's seed and the observation's count. With everything 0 the planner sees the exact
-//! state and this is not used.
+//! state and neither is used.
 
+use super::plant::PlantCore;
 use super::scene::SceneIndex;
 use super::snapshot::Snapshot;
 use crate::config::Config;
@@ -10,46 +12,137 @@ use crate::rng::Rng;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::collections::VecDeque;
 
-/// A delayed, noisy view of the plant's snapshots.
+/// The plant's state as the planner receives it `estimate.delay_s` late: a ring of the
+/// plant's states, pushed every plant tick, from which the planner is handed the newest one
+/// at least `delay_s` old. It runs on the plant's side of the link so that the delay is the
+/// configured one at the plant's 2 ms resolution. (A delay taken over only the states the
+/// planner is handed at its replans would round up to whole replan periods: at 21.8 Hz a
+/// 20 ms delay became 46 ms.)
+pub struct DelayLine {
+    delay_s: f64,
+    cap: usize,
+    ring: VecDeque<Snapshot>,
+    spare: Vec<Snapshot>,
+}
+
+impl DelayLine {
+    /// A delay line for `cfg.estimate.delay_s` at the plant's timestep, or `None` when the
+    /// delay is 0.
+    pub fn new(cfg: &Config) -> Option<DelayLine> {
+        let d = cfg.estimate.delay_s;
+        (d > 0.0).then(|| {
+            let cap = (d / cfg.scene.timestep_s).ceil() as usize + 2;
+            DelayLine {
+                delay_s: d,
+                cap,
+                ring: VecDeque::with_capacity(cap),
+                spare: Vec::new(),
+            }
+        })
+    }
+
+    /// The configured delay (s).
+    pub fn delay_s(&self) -> f64 {
+        self.delay_s
+    }
+
+    /// Forgets every state (an episode reset).
+    pub fn clear(&mut self) {
+        self.spare.extend(self.ring.drain(..));
+    }
+
+    /// A buffer for the next state: the oldest once the ring is full (time going back, an
+    /// episode reset, forgets the past first).
+    fn slot(&mut self, time_s: f64) -> Snapshot {
+        if self.ring.back().is_some_and(|b| time_s < b.time_s) {
+            self.clear();
+        }
+        if self.ring.len() >= self.cap {
+            self.ring.pop_front().unwrap_or_default()
+        } else {
+            self.spare.pop().unwrap_or_default()
+        }
+    }
+
+    /// Records the plant's state at `tick` (call once per plant tick). Allocation-free once
+    /// the ring has filled.
+    pub fn push(&mut self, core: &PlantCore, tick: u64) {
+        let mut s = self.slot(core.data.time());
+        s.fill(core, tick);
+        self.ring.push_back(s);
+    }
+
+    /// Records a state (in time order).
+    pub fn push_snapshot(&mut self, snap: &Snapshot) {
+        let mut s = self.slot(snap.time_s);
+        s.assign(snap);
+        self.ring.push_back(s);
+    }
+
+    /// The newest recorded state at least `delay_s` older than the newest one; the oldest
+    /// while the line holds less than the delay (the start of an episode). `None` before the
+    /// first push.
+    pub fn delayed(&self) -> Option<&Snapshot> {
+        let now = self.ring.back()?.time_s;
+        let seen_at = now - self.delay_s + 1e-9;
+        self.ring
+            .iter()
+            .rev()
+            .find(|s| s.time_s <= seen_at)
+            .or(self.ring.front())
+    }
+}
+
+/// A noisy view of the (already delayed, see [`DelayLine`]) plant state: Gaussian noise on
+/// every box's position and orientation, seeded by the episode's seed and the observation's
+/// count.
 pub struct Estimator {
     noise_m: f64,
     noise_rad: f64,
-    delay_s: f64,
+    /// Frame period (s, `1 / estimate.rate_hz`); 0: every observation is a new frame.
+    period_s: f64,
+    /// The last frame: its time and every box's measured pose (7 values each).
+    frame: Option<(f64, Vec<f64>)>,
     seed: u64,
     count: u64,
     box_qpos: Vec<usize>,
-    history: VecDeque<Snapshot>,
     out: Snapshot,
 }
 
 impl Estimator {
-    /// An estimator for `cfg.estimate`, or `None` when the planner sees the exact state.
+    /// An estimator for `cfg.estimate`'s pose noise and frame rate, or `None` when the
+    /// planner sees every box exactly at every replan.
     pub fn new(cfg: &Config, index: &SceneIndex) -> Option<Estimator> {
         let e = &cfg.estimate;
-        (!e.exact()).then(|| Estimator {
+        (e.pose_noise_m > 0.0 || e.pose_noise_rad > 0.0 || e.rate_hz > 0.0).then(|| Estimator {
             noise_m: e.pose_noise_m,
             noise_rad: e.pose_noise_rad,
-            delay_s: e.delay_s,
+            period_s: if e.rate_hz > 0.0 {
+                1.0 / e.rate_hz
+            } else {
+                0.0
+            },
+            frame: None,
             seed: cfg.planner.seed ^ 0x6573_7469_6d61_7465,
             count: 0,
             box_qpos: index.box_qpos.clone(),
-            history: VecDeque::new(),
             out: Snapshot::default(),
         })
     }
 
-    /// The planner's view of the true state `snap` (observed in time order; an episode
-    /// reset, time going back, forgets the history).
+    /// The planner's view of `snap`: the boxes' poses measured with fresh noise, or, when
+    /// the last frame is younger than the frame period, that frame's poses.
     pub fn observe(&mut self, snap: &Snapshot) -> &Snapshot {
-        if self.history.back().is_some_and(|b| snap.time_s < b.time_s) {
-            self.history.clear();
+        self.out.assign(snap);
+        if let Some((t, poses)) = &self.frame {
+            let age = snap.time_s - t;
+            if age >= 0.0 && age < self.period_s - 1e-9 {
+                for (k, &a) in self.box_qpos.iter().enumerate() {
+                    self.out.qpos[a..a + 7].copy_from_slice(&poses[7 * k..7 * k + 7]);
+                }
+                return &self.out;
+            }
         }
-        self.history.push_back(snap.clone());
-        let seen_at = snap.time_s - self.delay_s + 1e-12;
-        while self.history.len() > 1 && self.history[1].time_s <= seen_at {
-            self.history.pop_front();
-        }
-        self.out.assign(&self.history[0]);
         let mut rng = Rng::new(self.seed, self.count);
         self.count += 1;
         for &a in &self.box_qpos {
@@ -66,6 +159,14 @@ impl Estimator {
             ));
             let seen = UnitQuaternion::from_scaled_axis(turn) * now;
             q[a + 3..a + 7].copy_from_slice(&[seen.w, seen.i, seen.j, seen.k]);
+        }
+        if self.period_s > 0.0 {
+            let q = &self.out.qpos;
+            let poses = self
+                .box_qpos
+                .iter()
+                .flat_map(|&a| q[a..a + 7].iter().copied());
+            self.frame = Some((snap.time_s, poses.collect()));
         }
         &self.out
     }

@@ -242,6 +242,7 @@ impl PlantCore {
                 let e = &self.cfg.estimate;
                 [e.pose_noise_m, e.pose_noise_rad, e.delay_s]
             },
+            estimate_rate_hz: self.cfg.estimate.rate_hz,
             robust_variants: p.robust.variants,
             robust_risk: match (p.robust.variants, p.robust.risk) {
                 (0, _) => String::new(),

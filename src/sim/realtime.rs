@@ -140,7 +140,12 @@ pub fn spawn_realtime(
 ) -> std::io::Result<RealtimePlant> {
     let stop = Arc::new(AtomicBool::new(false));
     let stats = Arc::new(PlantStats::default());
+    let mut delay = super::estimate::DelayLine::new(&core.cfg);
+    if let Some(d) = &mut delay {
+        d.push(&core, 0);
+    }
     let mut lp = PlantLoop {
+        delay,
         active: plans.current.load_full(),
         seq0: plans.current.load().0,
         last_t: core.data.time(),
@@ -219,6 +224,9 @@ struct PlantLoop {
     /// backwards marks a reset, by command or automatic).
     seq0: u64,
     last_t: f64,
+    /// The states the planner is handed `estimate.delay_s` late (fixed at start); `None`:
+    /// it gets the newest.
+    delay: Option<super::estimate::DelayLine>,
 }
 
 impl PlantLoop {
@@ -238,8 +246,11 @@ impl PlantLoop {
                 r.tick(self.tick, seq, &self.core.data);
             }
             self.stats.ticks.store(self.tick, Ordering::Relaxed);
+            if let Some(d) = &mut self.delay {
+                d.push(&self.core, self.tick);
+            }
             if self.opts.lockstep.is_none() {
-                self.planner_link.publish(&self.core, self.tick, seq, age);
+                self.publish_to_planner(seq, age);
             }
             if let Some(l) = &self.state_link {
                 if self.tick.is_multiple_of(self.opts.state_every) {
@@ -255,6 +266,14 @@ impl PlantLoop {
         }
     }
 
+    /// Hands the planner the plant's state, `estimate.delay_s` late if configured.
+    fn publish_to_planner(&self, seq: u64, age: f64) {
+        match self.delay.as_ref().and_then(|d| d.delayed()) {
+            Some(late) => self.planner_link.publish_snapshot(late, seq, age),
+            None => self.planner_link.publish(&self.core, self.tick, seq, age),
+        };
+    }
+
     /// Lock-step: once the ticks owed to the active plan are spent, switch to the newest
     /// plan, publish a snapshot to the planner and wait for its compute time. False when
     /// the loop must stop.
@@ -266,8 +285,7 @@ impl PlantLoop {
             if self.tick > 0 {
                 self.active = self.plans.current.load_full();
             }
-            self.planner_link
-                .publish(&self.core, self.tick, self.active.0, 0.0);
+            self.publish_to_planner(self.active.0, 0.0);
             let dt = self.core.cfg.scene.timestep_s;
             loop {
                 match rx.recv_timeout(Duration::from_millis(50)) {

@@ -143,6 +143,15 @@ impl SnapshotLink {
 
     /// Producer side: publish the core's state if a buffer is free (never blocks).
     pub fn publish(&self, core: &PlantCore, tick: u64, plan_seq: u64, plan_age_s: f64) -> bool {
+        self.send(|b| b.fill(core, tick), plan_seq, plan_age_s)
+    }
+
+    /// Producer side: publish a recorded state (the delayed one, [`super::estimate::DelayLine`]).
+    pub fn publish_snapshot(&self, snap: &Snapshot, plan_seq: u64, plan_age_s: f64) -> bool {
+        self.send(|b| b.assign(snap), plan_seq, plan_age_s)
+    }
+
+    fn send(&self, fill: impl FnOnce(&mut Snapshot), plan_seq: u64, plan_age_s: f64) -> bool {
         let mut b = match self.free_rx.try_recv() {
             Ok(b) => b,
             Err(_) => match self.full_rx.try_recv() {
@@ -151,7 +160,7 @@ impl SnapshotLink {
                 Err(_) => return false,
             },
         };
-        b.fill(core, tick);
+        fill(&mut b);
         b.plan_seq = plan_seq;
         b.plan_age_s = plan_age_s;
         match self.full_tx.try_send(b) {
