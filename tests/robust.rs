@@ -118,16 +118,23 @@ fn box_poses_are_measured_at_the_configured_rate() {
     let mut snap = Snapshot::default();
     snap.fill(&core, 0);
     let mut seen = Vec::new();
-    for k in 0..=5 {
-        snap.time_s = 0.05 * k as f64;
+    for k in 0..=7 {
+        snap.time_s = 0.06 * k as f64;
         seen.push(e.observe(&snap).qpos[a]);
     }
-    // Frames at t = 0, 0.1, 0.2: each held for the observation 50 ms later.
+    // Observed every 60 ms, frames every 100 ms: t = 0 and 0.06 fall in frame 0, 0.12 and
+    // 0.18 in frame 1, 0.24 in frame 2, 0.30 and 0.36 in frame 3, 0.42 in frame 4.
     assert_eq!(seen[0], seen[1]);
     assert_eq!(seen[2], seen[3]);
-    assert_eq!(seen[4], seen[5]);
-    assert_ne!(seen[0], seen[2]);
-    assert_ne!(seen[2], seen[4]);
+    assert_eq!(seen[5], seen[6]);
+    for (x, y) in [(1, 2), (3, 4), (4, 5), (6, 7)] {
+        assert_ne!(seen[x], seen[y], "{x} {y}: {seen:?}");
+    }
+    // An episode reset (time going back) inside the held frame's interval measures anew.
+    snap.time_s = 0.45;
+    let before = e.observe(&snap).qpos[a];
+    snap.time_s = 0.41;
+    assert_ne!(e.observe(&snap).qpos[a], before);
     // A frame holds the pose it measured, not the one the box has moved to.
     snap.time_s = 0.62;
     let first = e.observe(&snap).qpos[a];
@@ -161,7 +168,12 @@ impl EpisodeObserver for Ages {
 fn a_lockstep_planner_sees_the_state_exactly_the_delay_late() {
     let ages = |sets: &[&str]| {
         let mut sets = sets.to_vec();
-        sets.push("episode.duration_s=0.5");
+        // A replan takes 46 ms of modeled time, longer than the 20 ms delay.
+        sets.extend([
+            "episode.duration_s=0.5",
+            "planner.rollouts=13",
+            "timing.steps_per_s=9000",
+        ]);
         let mut agent = Agent::new(&cfg(&sets), 0).unwrap();
         agent.reset(0, 1).unwrap();
         let out = Arc::new(Mutex::new(Vec::new()));

@@ -99,6 +99,11 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
         let Some(snap) = lp.links.link.latest(Duration::from_millis(100)) else {
             continue;
         };
+        // A new episode (time going back, or a new scenario) gets a fresh estimator, seeded
+        // by the configuration in force, as in lock-step.
+        if estimator.is_some() && (snap.time_s < lp.last.0 || snap.scenario != lp.last.1) {
+            estimator = crate::sim::estimate::Estimator::new(&lp.cur, &lp.index);
+        }
         let go_on = match &mut estimator {
             None => lp.iterate(&snap, changed),
             Some(e) => lp.iterate(e.observe(&snap), changed),

@@ -36,7 +36,7 @@ impl DelayLine {
                 delay_s: d,
                 cap,
                 ring: VecDeque::with_capacity(cap),
-                spare: Vec::new(),
+                spare: Vec::with_capacity(cap),
             }
         })
     }
@@ -44,6 +44,13 @@ impl DelayLine {
     /// The configured delay (s).
     pub fn delay_s(&self) -> f64 {
         self.delay_s
+    }
+
+    /// Fills the spare buffers with copies of `template` (the plant's state), so that
+    /// pushing never allocates, from the first tick on.
+    pub fn preallocate(&mut self, template: &Snapshot) {
+        let n = self.cap.saturating_sub(self.ring.len() + self.spare.len());
+        self.spare.extend((0..n).map(|_| template.clone()));
     }
 
     /// Forgets every state (an episode reset).
@@ -94,15 +101,17 @@ impl DelayLine {
 }
 
 /// A noisy view of the (already delayed, see [`DelayLine`]) plant state: Gaussian noise on
-/// every box's position and orientation, seeded by the episode's seed and the observation's
-/// count.
+/// every box's position and orientation, seeded by `planner.seed` and the observation's
+/// count. Lock-step episodes and the daemon build a new one at every episode start.
 pub struct Estimator {
     noise_m: f64,
     noise_rad: f64,
-    /// Frame period (s, `1 / estimate.rate_hz`); 0: every observation is a new frame.
-    period_s: f64,
-    /// The last frame: its time and every box's measured pose (7 values each).
-    frame: Option<(f64, Vec<f64>)>,
+    /// `estimate.rate_hz`; 0: every observation is a new frame.
+    rate_hz: f64,
+    /// The last frame: its index on the frame grid (floor(t x rate_hz)) and its time.
+    frame: Option<(i64, f64)>,
+    /// The last frame's box poses (7 values per box).
+    poses: Vec<f64>,
     seed: u64,
     count: u64,
     box_qpos: Vec<usize>,
@@ -117,12 +126,9 @@ impl Estimator {
         (e.pose_noise_m > 0.0 || e.pose_noise_rad > 0.0 || e.rate_hz > 0.0).then(|| Estimator {
             noise_m: e.pose_noise_m,
             noise_rad: e.pose_noise_rad,
-            period_s: if e.rate_hz > 0.0 {
-                1.0 / e.rate_hz
-            } else {
-                0.0
-            },
+            rate_hz: e.rate_hz,
             frame: None,
+            poses: Vec::with_capacity(7 * index.box_qpos.len()),
             seed: cfg.planner.seed ^ 0x6573_7469_6d61_7465,
             count: 0,
             box_qpos: index.box_qpos.clone(),
@@ -130,15 +136,18 @@ impl Estimator {
         })
     }
 
-    /// The planner's view of `snap`: the boxes' poses measured with fresh noise, or, when
-    /// the last frame is younger than the frame period, that frame's poses.
+    /// The planner's view of `snap`: the boxes' poses measured with fresh noise, or, with
+    /// `estimate.rate_hz`, the poses of the last frame while `snap` falls in the same frame
+    /// interval (frame k covers [k, k + 1) / rate_hz; a frame is taken at the first
+    /// observation in its interval, so the planner sees at most min(rate, replan rate) new
+    /// frames per second). Time going back (an episode reset) drops the held frame.
     pub fn observe(&mut self, snap: &Snapshot) -> &Snapshot {
         self.out.assign(snap);
-        if let Some((t, poses)) = &self.frame {
-            let age = snap.time_s - t;
-            if age >= 0.0 && age < self.period_s - 1e-9 {
-                for (k, &a) in self.box_qpos.iter().enumerate() {
-                    self.out.qpos[a..a + 7].copy_from_slice(&poses[7 * k..7 * k + 7]);
+        let grid = (self.rate_hz > 0.0).then(|| (snap.time_s * self.rate_hz + 1e-9).floor() as i64);
+        if let (Some(k), Some((held, t))) = (grid, self.frame) {
+            if k == held && snap.time_s >= t {
+                for (i, &a) in self.box_qpos.iter().enumerate() {
+                    self.out.qpos[a..a + 7].copy_from_slice(&self.poses[7 * i..7 * i + 7]);
                 }
                 return &self.out;
             }
@@ -160,13 +169,12 @@ impl Estimator {
             let seen = UnitQuaternion::from_scaled_axis(turn) * now;
             q[a + 3..a + 7].copy_from_slice(&[seen.w, seen.i, seen.j, seen.k]);
         }
-        if self.period_s > 0.0 {
-            let q = &self.out.qpos;
-            let poses = self
-                .box_qpos
-                .iter()
-                .flat_map(|&a| q[a..a + 7].iter().copied());
-            self.frame = Some((snap.time_s, poses.collect()));
+        if let Some(k) = grid {
+            self.poses.clear();
+            for &a in &self.box_qpos {
+                self.poses.extend_from_slice(&self.out.qpos[a..a + 7]);
+            }
+            self.frame = Some((k, snap.time_s));
         }
         &self.out
     }

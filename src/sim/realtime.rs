@@ -142,6 +142,10 @@ pub fn spawn_realtime(
     let stats = Arc::new(PlantStats::default());
     let mut delay = super::estimate::DelayLine::new(&core.cfg);
     if let Some(d) = &mut delay {
+        // Every buffer allocated here, before the 500 Hz thread starts.
+        let mut tmpl = super::snapshot::Snapshot::default();
+        tmpl.fill(&core, 0);
+        d.preallocate(&tmpl);
         d.push(&core, 0);
     }
     let mut lp = PlantLoop {
@@ -312,6 +316,11 @@ impl PlantLoop {
             let now = unix_ns();
             let error = match self.core.apply(&s.cmd) {
                 Ok(()) => {
+                    if matches!(s.cmd, super::plant::Command::Reset { .. }) {
+                        if let Some(d) = &mut self.delay {
+                            d.clear();
+                        }
+                    }
                     self.core.last_cmd_id = s.id;
                     self.core.last_cmd_applied_unix_ns = now;
                     self.core.last_cmd_received_unix_ns = s.received_unix_ns;
@@ -397,6 +406,9 @@ impl PlantLoop {
         let _ = self.events.try_send(PlantEvent::EpisodeEnd(Box::new(r)));
         if let Err(e) = self.core.reset(next_scenario(&self.core, advance)) {
             let _ = self.events.try_send(PlantEvent::Fault(e.to_string()));
+        }
+        if let Some(d) = &mut self.delay {
+            d.clear();
         }
     }
 
