@@ -357,16 +357,6 @@ pub struct EstimateConfig {
     pub rate_hz: f64,
 }
 
-impl EstimateConfig {
-    /// Whether the planner sees the exact state.
-    pub fn exact(&self) -> bool {
-        self.pose_noise_m == 0.0
-            && self.pose_noise_rad == 0.0
-            && self.delay_s == 0.0
-            && self.rate_hz == 0.0
-    }
-}
-
 /// Timing modes of the agent.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]

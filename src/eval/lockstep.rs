@@ -94,10 +94,7 @@ impl Agent {
         let mut snap = Snapshot::default();
         snap.fill(&core, 0);
         let estimator = Estimator::new(cfg, &plan_scene.index);
-        let mut delay = DelayLine::new(cfg);
-        if let Some(d) = &mut delay {
-            d.push(&core, 0);
-        }
+        let delay = DelayLine::start(cfg, &core);
         let scratch = Data::new(&plan_scene.model)?;
         Ok(Agent {
             delay,
@@ -136,10 +133,7 @@ impl Agent {
         self.replans = 0;
         self.ticks = 0;
         self.estimator = Estimator::new(&self.core.cfg, &self.plan_scene.index);
-        self.delay = DelayLine::new(&self.core.cfg);
-        if let Some(d) = &mut self.delay {
-            d.push(&self.core, 0);
-        }
+        self.delay = DelayLine::start(&self.core.cfg, &self.core);
         Ok(())
     }
 

@@ -41,16 +41,15 @@ impl DelayLine {
         })
     }
 
-    /// The configured delay (s).
-    pub fn delay_s(&self) -> f64 {
-        self.delay_s
-    }
-
-    /// Fills the spare buffers with copies of `template` (the plant's state), so that
-    /// pushing never allocates, from the first tick on.
-    pub fn preallocate(&mut self, template: &Snapshot) {
-        let n = self.cap.saturating_sub(self.ring.len() + self.spare.len());
-        self.spare.extend((0..n).map(|_| template.clone()));
+    /// [`DelayLine::new`] started on `core`'s state (tick 0), with every buffer allocated
+    /// here, so that pushing never allocates (the 500 Hz plant thread).
+    pub fn start(cfg: &Config, core: &PlantCore) -> Option<DelayLine> {
+        let mut d = DelayLine::new(cfg)?;
+        let mut first = Snapshot::default();
+        first.fill(core, 0);
+        d.spare.extend((1..d.cap).map(|_| first.clone()));
+        d.ring.push_back(first);
+        Some(d)
     }
 
     /// Forgets every state (an episode reset).

@@ -140,14 +140,7 @@ pub fn spawn_realtime(
 ) -> std::io::Result<RealtimePlant> {
     let stop = Arc::new(AtomicBool::new(false));
     let stats = Arc::new(PlantStats::default());
-    let mut delay = super::estimate::DelayLine::new(&core.cfg);
-    if let Some(d) = &mut delay {
-        // Every buffer allocated here, before the 500 Hz thread starts.
-        let mut tmpl = super::snapshot::Snapshot::default();
-        tmpl.fill(&core, 0);
-        d.preallocate(&tmpl);
-        d.push(&core, 0);
-    }
+    let delay = super::estimate::DelayLine::start(&core.cfg, &core);
     let mut lp = PlantLoop {
         delay,
         active: plans.current.load_full(),
