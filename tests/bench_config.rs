@@ -131,4 +131,14 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
         (rung4.planner.kind, rung4.planner.rollouts),
         (PlannerKind::Mppi, 39)
     );
+    // The stiffer controller of the mismatch rows is the default but for two gains.
+    let stiff = at("config/stiff.toml");
+    let mut d = default.clone();
+    d.controller.stiffness_pos = 1600.0;
+    d.controller.damping_pos = 85.0;
+    assert_ne!(stiff, default);
+    assert_eq!(
+        d, stiff,
+        "config/stiff.toml is the default but for its two gains"
+    );
 }
