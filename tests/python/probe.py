@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""A new user's checks of the daemon with the eclipse-zenoh Python client (tests/strict.rs and
-tests/tls.rs run it; it is not a test runner of its own).
+"""A new user's checks of the daemon with the eclipse-zenoh Python client (tests/daemon/strict.rs and
+tests/daemon/tls.rs run it; it is not a test runner of its own).
 
     probe.py strict --connect tcp/127.0.0.1:17468 --prefix P
         against a daemon with zenoh.encoding=json: JSON replies from every queryable, unknown

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """A plain WebSocket client speaking the Foxglove WebSocket protocol (subprotocol foxglove.sdk.v1, the same as
 foxglove.websocket.v1 under its new name) to the live view
-of `singulate run --viewer`, as Foxglove or Lichtblick would (tests/viewer.rs runs it).
+of `singulate run --viewer`, as Foxglove or Lichtblick would (tests/daemon/viewer.rs runs it).
 
 Connects, reads serverInfo and the channel advertisements, subscribes to /scene and the
 plots, decodes a scene update with the protobuf schema the server advertised, then gets

@@ -1,9 +1,9 @@
 //! Faults in the loop: a stalled planner, a diverged simulation, a panicking rollout worker.
 //! Each test asserts the daemon reports the fault on `errors` and keeps publishing state.
 
-mod common;
+use crate::common;
 
-use common::{next_state, rt, session, wait_error, wait_state, Daemon, Sub};
+use crate::common::{next_state, rt, session, wait_error, wait_state, Daemon, Sub};
 use prost::Message;
 use singulate::service::proto;
 use std::time::{Duration, Instant};

@@ -2,9 +2,7 @@
 //! time, so the episode does not depend on how fast this machine is) carries the focus box
 //! to the default goal, a client then sends a new goal, and the box ends up near it.
 
-mod common;
-
-use common::{rt, session, wait_state, Daemon};
+use crate::common::{rt, session, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::time::Duration;

@@ -1,8 +1,7 @@
 //! The whole-arm catch script (`examples/python/catch.py`) against a real daemon: one short
 //! release. It checks that the box is put above the arms, held, released, and judged.
 
-mod common;
-use common::Daemon;
+use crate::common::Daemon;
 
 #[test]
 fn one_short_catch_runs_against_the_daemon() {

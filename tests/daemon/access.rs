@@ -1,9 +1,9 @@
 //! Access control with Zenoh's own mechanisms (user/password authentication + ACL): a
 //! `viewer` reads state but cannot move the robot; an `operator` can.
 
-mod common;
+use crate::common;
 
-use common::{rt, session_as, wait_state, Daemon};
+use crate::common::{rt, session_as, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::time::Duration;

@@ -3,9 +3,9 @@
 //! certificate, or with one from another CA, is refused; the ACL applies per certificate
 //! identity (a `viewer` cannot send commands, an `operator` can).
 
-mod common;
+use crate::common;
 
-use common::{rt, wait_state, Daemon};
+use crate::common::{rt, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::path::{Path, PathBuf};

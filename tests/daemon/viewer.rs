@@ -3,9 +3,9 @@
 //! topics, reads the parameters, sets one, and sees an out-of-range one refused with its
 //! reason. A viewer port already in use is reported and the daemon runs on without it.
 
-mod common;
+use crate::common;
 
-use common::{rt, session, Daemon};
+use crate::common::{rt, session, Daemon};
 
 #[test]
 fn a_foxglove_client_sees_the_scene_plots_and_parameters() {

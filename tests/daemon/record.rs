@@ -3,9 +3,9 @@
 //! replay` re-simulates its plant bit for bit and re-runs its planner to the recorded plan;
 //! replay notices a recording that was tampered with; bad files get clear errors.
 
-mod common;
+use crate::common;
 
-use common::{rt, session, wait_state, Daemon};
+use crate::common::{rt, session, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use singulate::service::replay::{replay_plant, Recording};

@@ -1,9 +1,9 @@
 //! The daemon over a real Zenoh session on loopback: each test starts `singulate run` on its
 //! own port and waits on conditions with deadlines (no fixed sleeps).
 
-mod common;
+use crate::common;
 
-use common::{next_state, rt, session, wait_state, Daemon};
+use crate::common::{next_state, rt, session, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::process::Command;

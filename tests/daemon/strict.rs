@@ -2,9 +2,9 @@
 //! fields refused with the field named (JSON and protobuf), replies in JSON for every
 //! queryable, unknown keys apart from keys that cannot change live, and a quiet CLI.
 
-mod common;
+use crate::common;
 
-use common::{rt, session, wait_error, wait_state, Daemon};
+use crate::common::{rt, session, wait_error, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::process::Command;

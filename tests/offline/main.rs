@@ -1,0 +1,15 @@
+//! The in-process tests: the library, lock-step episodes on real MuJoCo physics in virtual
+//! time, the bench, tuner and shard commands, and the layout rules. One binary so CI links once;
+//! the tests that need a Zenoh daemon are in `tests/daemon`.
+
+mod bench_config;
+mod episode;
+mod foundation;
+mod fuzz;
+mod layout;
+mod pinned;
+mod planners;
+mod robust;
+mod shard;
+mod task;
+mod tune;
