@@ -549,6 +549,49 @@ fn centre_grows_with_the_pads_offset_across_the_arms_plane_and_weighs_only_in_th
     assert_eq!(weights, (0.0, 4.0), "(phase 1, phase 2)");
 }
 
+#[test]
+fn over_grows_with_the_far_pads_offset_along_the_top_and_its_tilt_and_weighs_only_in_the_drag() {
+    // The box held in the air; the far pad 1 cm above its top, moved by `off` along it and
+    // facing along `normal`; the near pad 13 cm off the box's side, facing it.
+    let c = Vector3::new(0.0, 0.0, 0.92);
+    let over = |off: Vector3<f64>, normal: Vector3<f64>| {
+        let mut w = world();
+        let near = w.cost.near;
+        let side = if near == 0 { -1.0 } else { 1.0 };
+        let mut t = [
+            facing(0, c + Vector3::z() * 0.09 + off, normal),
+            facing(1, c + Vector3::z() * 0.09 + off, normal),
+        ];
+        t[near] = facing(near, c + Vector3::y() * (0.2 * side), -Vector3::y() * side);
+        pose_pads(&mut w, c, t);
+        w.cost.terms(&w.core.data).get("over")
+    };
+    let down = -Vector3::z();
+    let centred = over(Vector3::zeros(), down);
+    let off_x = over(Vector3::x() * 0.1, down);
+    let off_y = over(Vector3::y() * -0.05, down);
+    let tilted = over(
+        Vector3::zeros(),
+        Vector3::new(0.0, 60f64.to_radians().sin(), -60f64.to_radians().cos()),
+    );
+    assert!(centred < 0.05, "centred, facing down: {centred}");
+    assert!(
+        (off_x - 0.5).abs() < 0.08,
+        "10 cm off in x is 0.1 / 0.2: {off_x}"
+    );
+    assert!(
+        (off_y - 0.25).abs() < 0.08,
+        "5 cm off in y is 0.05 / 0.2: {off_y}"
+    );
+    assert!(
+        (tilted - 0.25).abs() < 0.08,
+        "tilted 60 degrees: (1 - cos 60) / 2: {tilted}"
+    );
+
+    let weights = weight_by_phase("over", |c| c.cost.shaping.over = 6.0);
+    assert_eq!(weights, (6.0, 0.0), "(phase 1, phase 2)");
+}
+
 /// The weight of term `name` in phase 1 and in phase 2 under the default config as `set`
 /// changes it: the weighted cost of a state whose only nonzero term is `name` at 1.
 fn weight_by_phase(name: &str, set: impl FnOnce(&mut Config)) -> (f64, f64) {

@@ -22,6 +22,7 @@
 //! | `press` | 1 − clamp(F / `press_force_n`, 0, 1), F the far pad's normal force on the focus box | [0, 1] | pressing on the box top, so that the pad drags it (phase 1) |
 //! | `grip` | 1 − clamp(min(F_l, F_r) / `grip_force_n`, 0, 1), F each pad's normal force on the focus box | [0, 1] | clamping the box harder than the model needs, a margin for a heavier box than it says (phase 2) |
 //! | `centre` | Σ over pads of min(1, \|x_pad − x_box\| / half the box edge), world x (across the arms' y-z plane) | [0, 2] | the box centred between the pads, so that its weight does not turn it out of the clamp (phase 2) |
+//! | `over` | ‖(p_far − p_box) along the box's top‖ / 0.2 + ½(1 + n_far·z_box), the offset in the box frame's x and y | ≥ 0 (distance-like) | the far pad over the centre of the box top, facing down (phase 1; the height is left to `reach`) |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
 //! the current phase).
@@ -33,8 +34,8 @@ use crate::sim::scene::SceneIndex;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
-/// Number of terms (nine of the paper, six of the shaping).
-pub const NTERMS: usize = 15;
+/// Number of terms (nine of the paper, seven of the shaping).
+pub const NTERMS: usize = 16;
 
 /// Names of the terms, in [`Terms::values`] order.
 pub const TERM_NAMES: [&str; NTERMS] = [
@@ -53,6 +54,7 @@ pub const TERM_NAMES: [&str; NTERMS] = [
     "press",
     "grip",
     "centre",
+    "over",
 ];
 
 /// Values of every term for one state.
@@ -116,6 +118,7 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
         if p2 { 0.0 } else { on * s.press },
         if p2 { on * s.phase2_grip } else { 0.0 },
         if p2 { on * s.phase2_centre } else { 0.0 },
+        if p2 { 0.0 } else { on * s.over },
     ]
 }
 
@@ -332,6 +335,8 @@ impl Cost {
                 .iter()
                 .map(|p| ((p.x - b.x).abs() / half).min(1.0))
                 .sum();
+            let along_top = bq.inverse() * (pads[far] - b);
+            v[15] = along_top.xy().norm() / 0.2 + 0.5 * (1.0 + normals[far].dot(&zb));
         }
         Terms { values: v }
     }
