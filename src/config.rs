@@ -281,6 +281,7 @@ pub struct ShapingConfig {
     pub grip_force_n: f64,
     pub phase2_centre: f64,
     pub over: f64,
+    pub phase2_over: f64,
 }
 
 /// `[cost]`.
@@ -838,6 +839,7 @@ fn validate_cost(c: &CostConfig) -> ConfigResult<()> {
         ("phase2_grip", sh.phase2_grip, 1e4),
         ("phase2_centre", sh.phase2_centre, 1e4),
         ("over", sh.over, 1e4),
+        ("phase2_over", sh.phase2_over, 1e4),
     ] {
         range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
     }

@@ -550,7 +550,7 @@ fn centre_grows_with_the_pads_offset_across_the_arms_plane_and_weighs_only_in_th
 }
 
 #[test]
-fn over_grows_with_the_far_pads_offset_along_the_top_and_its_tilt_and_weighs_only_in_the_drag() {
+fn over_grows_with_the_far_pads_offset_along_the_top_and_its_tilt_and_weighs_by_phase() {
     // The box held in the air; the far pad 1 cm above its top, moved by `off` along it and
     // facing along `normal`; the near pad 13 cm off the box's side, facing it.
     let c = Vector3::new(0.0, 0.0, 0.92);
@@ -590,6 +590,8 @@ fn over_grows_with_the_far_pads_offset_along_the_top_and_its_tilt_and_weighs_onl
 
     let weights = weight_by_phase("over", |c| c.cost.shaping.over = 6.0);
     assert_eq!(weights, (6.0, 0.0), "(phase 1, phase 2)");
+    let weights = weight_by_phase("over", |c| c.cost.shaping.phase2_over = 4.0);
+    assert_eq!(weights, (0.0, 4.0), "phase2_over: (phase 1, phase 2)");
 }
 
 /// The weight of term `name` in phase 1 and in phase 2 under the default config as `set`

@@ -22,7 +22,7 @@
 //! | `press` | 1 − clamp(F / `press_force_n`, 0, 1), F the far pad's normal force on the focus box | [0, 1] | pressing on the box top, so that the pad drags it (phase 1) |
 //! | `grip` | 1 − clamp(min(F_l, F_r) / `grip_force_n`, 0, 1), F each pad's normal force on the focus box | [0, 1] | clamping the box harder than the model needs, a margin for a heavier box than it says (phase 2) |
 //! | `centre` | Σ over pads of min(1, \|x_pad − x_box\| / half the box edge), world x (across the arms' y-z plane) | [0, 2] | the box centred between the pads, so that its weight does not turn it out of the clamp (phase 2) |
-//! | `over` | ‖(p_far − p_box) along the box's top‖ / 0.2 + ½(1 + n_far·z_box), the offset in the box frame's x and y | ≥ 0 (distance-like) | the far pad over the centre of the box top, facing down (phase 1; the height is left to `reach`) |
+//! | `over` | ‖(p_far − p_box) along the box's top‖ / 0.2 + ½(1 + n_far·z_box), the offset in the box frame's x and y | ≥ 0 (distance-like) | the far pad over the centre of the box top, facing down (weights `over`, `phase2_over`; the height is left to `reach`) |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
 //! the current phase).
@@ -118,7 +118,7 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
         if p2 { 0.0 } else { on * s.press },
         if p2 { on * s.phase2_grip } else { 0.0 },
         if p2 { on * s.phase2_centre } else { 0.0 },
-        if p2 { 0.0 } else { on * s.over },
+        on * if p2 { s.phase2_over } else { s.over },
     ]
 }
 
