@@ -13,6 +13,12 @@ pub type Sub =
 /// The daemons need the machine's cores (a 500 Hz plant and a rollout pool each): one at a time.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// Holds the machine for a test that runs `singulate` itself (a daemon or an episode) without
+/// [`Daemon`], so that it does not run beside another daemon test in this binary.
+pub fn exclusive() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 pub struct Daemon {
     _serial: std::sync::MutexGuard<'static, ()>,
     pub child: Child,
@@ -27,7 +33,7 @@ impl Daemon {
 
     /// A daemon listening on `endpoint` (e.g. `tls/localhost:PORT`), prefix by `port`.
     pub fn start_on(port: u16, endpoint: &str, extra: &[&str]) -> Daemon {
-        let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let serial = exclusive();
         let endpoint = endpoint.to_string();
         let prefix = format!("singulate/test{port}");
         let mut args = vec![

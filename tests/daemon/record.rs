@@ -88,6 +88,8 @@ fn record_a_run(path: &Path) {
 fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
     let path = tmp("run.mcap");
     record_a_run(&path);
+    // The replays take the machine too (after the daemon, which held it while it ran).
+    let _machine = crate::common::exclusive();
     let file = path.display().to_string();
 
     // The reference reader decodes every channel from the embedded schemas; every channel
@@ -177,6 +179,7 @@ fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
 
 #[test]
 fn a_lock_step_episode_recording_replays_bit_for_bit() {
+    let _machine = crate::common::exclusive();
     let dir = tmp("episodes");
     let out = Command::new(env!("CARGO_BIN_EXE_singulate"))
         .args([

@@ -46,6 +46,7 @@ fn a_foxglove_client_sees_the_scene_plots_and_parameters() {
 
 #[test]
 fn a_viewer_port_in_use_is_reported_and_the_daemon_runs_on() {
+    let _machine = crate::common::exclusive();
     let taken = std::net::TcpListener::bind("127.0.0.1:17488").unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_singulate"))
         .args(["run", "--duration-s", "3", "--viewer", "127.0.0.1:17488"])
