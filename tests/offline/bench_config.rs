@@ -141,4 +141,18 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
         d, stiff,
         "config/stiff.toml is the default but for its two gains"
     );
+    // The sampler alone: the default without proposals, the clamp written as four terms.
+    let alone = at("config/no_proposals.toml");
+    let mut d = default.clone();
+    d.planner.proposals = false;
+    d.cost.shaping.over = 10.0;
+    d.cost.shaping.press = 5.0;
+    d.cost.shaping.phase2_over = 10.0;
+    d.cost.shaping.phase2_grip = 10.0;
+    assert_eq!(
+        d, alone,
+        "config/no_proposals.toml is the default without proposals, with four terms on"
+    );
+    assert_eq!(default.cost.shaping.over, 0.0, "off in the default");
+    assert_eq!(default.cost.shaping.phase2_over, 0.0, "off in the default");
 }
