@@ -132,14 +132,9 @@ struct Contacts {
     pad_force: [f64; 2],
 }
 
-/// Distance from `p` to the surface of an axis-aligned-in-its-frame box (0 inside).
-fn box_distance(
-    p: &Vector3<f64>,
-    center: &Vector3<f64>,
-    rot: &nalgebra::UnitQuaternion<f64>,
-    half: f64,
-) -> f64 {
-    let local = rot.inverse() * (p - center);
+/// Distance to the surface of a cube of half edge `half` from `local`, a point in the cube's
+/// frame (0 inside).
+fn box_distance(local: &Vector3<f64>, half: f64) -> f64 {
     let clamped = local.map(|v| v.clamp(-half, half));
     (local - clamped).norm()
 }
@@ -286,8 +281,10 @@ impl Cost {
         let pads = [sim::pad_pos(data, idx, 0), sim::pad_pos(data, idx, 1)];
         let normals = [sim::pad_normal(data, idx, 0), sim::pad_normal(data, idx, 1)];
         let mut v = [0.0; NTERMS];
-        v[0] = box_distance(&pads[0], &b, &bq, half);
-        v[1] = box_distance(&pads[1], &b, &bq, half);
+        // Both pads in the focus box's frame (reach, and `over` for the far pad).
+        let local = pads.map(|p| bq.inverse() * (p - b));
+        v[0] = box_distance(&local[0], half);
+        v[1] = box_distance(&local[1], half);
         v[2] = (b - self.goal).norm();
 
         let Contacts {
@@ -335,8 +332,7 @@ impl Cost {
                 .iter()
                 .map(|p| ((p.x - b.x).abs() / half).min(1.0))
                 .sum();
-            let along_top = bq.inverse() * (pads[far] - b);
-            v[15] = along_top.xy().norm() / 0.2 + 0.5 * (1.0 + normals[far].dot(&zb));
+            v[15] = local[far].xy().norm() / 0.2 + 0.5 * (1.0 + normals[far].dot(&zb));
         }
         Terms { values: v }
     }
