@@ -135,6 +135,9 @@ pub struct PlannerConfig {
     /// Predictive Sampling keeps the nominal unless a candidate's cost is lower by this
     /// share of the nominal's (0: the plain argmax).
     pub ps_margin: f64,
+    /// Predictive Sampling only: apply `ps_margin` only while the focus box is held at the
+    /// goal (the task's hold hysteresis), and pick the plain argmax before.
+    pub ps_margin_hold_only: bool,
     pub proposals: bool,
     pub proposal_share: f64,
     pub eta_min: f64,
@@ -282,6 +285,7 @@ pub struct ShapingConfig {
     pub phase2_centre: f64,
     pub over: f64,
     pub phase2_over: f64,
+    pub phase2_support_centre: bool,
 }
 
 /// `[cost]`.

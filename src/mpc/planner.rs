@@ -242,6 +242,16 @@ impl SamplingPlanner {
         &self.wide
     }
 
+    /// Predictive Sampling's margin for this iteration: `planner.ps_margin`, or 0 before the
+    /// hold with `planner.ps_margin_hold_only`.
+    pub fn margin(&self) -> f64 {
+        if self.cfg.ps_margin_hold_only && !self.shape.holding {
+            0.0
+        } else {
+            self.cfg.ps_margin
+        }
+    }
+
     /// How many candidates are sampled around the proposals (`planner.proposal_share` of
     /// the noisy ones; 0 when proposals are injected noise-free or there are none).
     fn proposal_sample_count(&self) -> usize {
@@ -522,7 +532,7 @@ impl Planner for SamplingPlanner {
         self.log_ratio.fill(0.0);
         // Only PS picks one candidate; the other rules weigh them all.
         let pick = match self.cfg.kind {
-            PlannerKind::Ps => ps_choice(&self.costs, best, self.cfg.ps_margin),
+            PlannerKind::Ps => ps_choice(&self.costs, best, self.margin()),
             _ => best,
         };
         self.weigh(pick, &mut report);

@@ -30,6 +30,9 @@ pub struct SamplingShape {
     /// `Some(k)`: the two pads' position noise is drawn as one common move `c` and one
     /// differential `d`, left = c + k d and right = c − k d (both pads carry one object).
     pub coupled_pads: Option<f64>,
+    /// The focus box is held at the goal (the hold hysteresis): Predictive Sampling's margin
+    /// applies now even with `planner.ps_margin_hold_only`.
+    pub holding: bool,
 }
 
 impl Default for SamplingShape {
@@ -37,6 +40,7 @@ impl Default for SamplingShape {
         SamplingShape {
             sigma_scale: 1.0,
             coupled_pads: None,
+            holding: false,
         }
     }
 }

@@ -179,6 +179,50 @@ fn ps_margin_keeps_the_nominal_unless_a_candidate_is_clearly_better() {
 }
 
 #[test]
+fn ps_margin_hold_only_takes_the_argmax_until_the_box_is_held() {
+    // With `ps_margin_hold_only`, the margin applies only while the task says the box is
+    // held: before, the next nominal is always the last best (plain PS, bit for bit); while
+    // holding, the 5 % margin keeps the nominal over a cheaper candidate at least once.
+    let mut cfg = small_cfg(PlannerKind::Ps);
+    cfg.planner.ps_margin = 0.05;
+    cfg.planner.ps_margin_hold_only = true;
+    let run = |cfg: &Config, holding: bool| {
+        let mut s = setup(cfg, 2);
+        s.planner.set_sampling(SamplingShape {
+            holding,
+            ..SamplingShape::default()
+        });
+        let on = holding || !cfg.planner.ps_margin_hold_only;
+        assert_eq!(s.planner.margin(), if on { 0.05 } else { 0.0 });
+        let mut prev = s.planner.optimize().best_cost;
+        let mut kept = 0;
+        for _ in 0..15 {
+            let r = s.planner.optimize();
+            if r.nominal_cost.to_bits() != prev.to_bits() {
+                kept += 1;
+            }
+            prev = r.best_cost;
+        }
+        kept
+    };
+    assert_eq!(
+        run(&cfg, false),
+        0,
+        "before the hold PS took the plain argmax"
+    );
+    assert!(
+        run(&cfg, true) > 0,
+        "while holding the margin never kept the nominal"
+    );
+    // Without the flag the margin applies whatever the task says.
+    cfg.planner.ps_margin_hold_only = false;
+    assert!(
+        run(&cfg, false) > 0,
+        "the margin stopped applying without the flag"
+    );
+}
+
+#[test]
 fn ps_with_a_margin_moves_only_on_clear_improvements() {
     // From a fixed state, PS's next nominal cost is the cost of what it picked. With a 5 %
     // margin every change must improve the nominal by at least 5 %, and the plan then stops
@@ -592,6 +636,59 @@ fn over_grows_with_the_far_pads_offset_along_the_top_and_its_tilt_and_weighs_by_
     assert_eq!(weights, (6.0, 0.0), "(phase 1, phase 2)");
     let weights = weight_by_phase("over", |c| c.cost.shaping.phase2_over = 4.0);
     assert_eq!(weights, (0.0, 4.0), "phase2_over: (phase 1, phase 2)");
+}
+
+#[test]
+fn phase2_support_centre_puts_the_support_under_the_lifted_box() {
+    // Scenario 3 (outward +y, pallet edge at y 0.15): the support point clears the pallet at
+    // y 0.205; with `phase2_support_centre`, in phase 2, it moves under the box's centre once
+    // the box is lifted 5 cm, and stays by the edge while the box is barely lifted.
+    let support = |centre: bool, phase: u8, lift: f64| {
+        let mut w = world();
+        let mut c = w.cfg.cost.clone();
+        c.shaping.phase2_support_centre = centre;
+        w.cost.set_config(&c);
+        w.cost.set_phase(phase);
+        let b = Vector3::new(0.0705, 0.18, w.cost.rest_height() + lift);
+        let idx = w.core.scene.index.clone();
+        let t = current_targets(&w.core.data, &idx);
+        let held = [
+            PadTarget::from_slice(&t[..POSE_DIM]),
+            PadTarget::from_slice(&t[POSE_DIM..]),
+        ];
+        pose_pads(&mut w, b, held);
+        // Where the box is after the last step (gravity moved it for one step).
+        let at = sim::box_pos(&w.core.data, &idx, 3);
+        (w.cost.support_point(&w.core.data), at)
+    };
+    let (off, _) = support(false, 2, 0.10);
+    assert!((off.y - 0.205).abs() < 1e-6, "off: by the edge, {}", off.y);
+    let (on, b) = support(true, 2, 0.10);
+    assert!(
+        (on.y - b.y).abs() < 1e-6,
+        "lifted 10 cm: under the centre, {}",
+        on.y
+    );
+    assert!(
+        (on.z - (b.z - 0.07 - 0.005)).abs() < 1e-6,
+        "touching the bottom: {}",
+        on.z
+    );
+    let (low, _) = support(true, 2, 0.01);
+    assert!(
+        (low.y - 0.205).abs() < 1e-6,
+        "lifted 1 cm: by the edge, {}",
+        low.y
+    );
+    let (half, b) = support(true, 2, 0.035);
+    let mid = 0.5 * (0.205 + b.y);
+    assert!(
+        (half.y - mid).abs() < 1e-3,
+        "lifted 3.5 cm: halfway, {}",
+        half.y
+    );
+    let (p1, _) = support(true, 1, 0.10);
+    assert!((p1.y - 0.205).abs() < 1e-6, "phase 1 unchanged: {}", p1.y);
 }
 
 /// The weight of term `name` in phase 1 and in phase 2 under the default config as `set`

@@ -216,14 +216,21 @@ impl Cost {
     }
 
     /// The near pad's support point: below the overhanging bottom of the focus box,
-    /// shifted outward to clear the pallet; `cost.shaping.under_gap_m` below it while
+    /// shifted outward to clear the pallet (in phase 2 with
+    /// `cost.shaping.phase2_support_centre`, back under the centre once the box is lifted
+    /// 2–5 cm); `cost.shaping.under_gap_m` below it while
     /// dragging (phase 1), touching it while carrying (phase 2).
     pub fn support_point(&self, data: &Data) -> Vector3<f64> {
         let b = sim::box_pos(data, &self.index, self.focus);
         let q = sim::box_quat(data, &self.index, self.focus);
         let h = self.index.box_size_m / 2.0;
         let pad_half = 0.05;
-        let y = (self.pallet_edge + self.out_sign * (pad_half + 0.005)) - b.y;
+        let mut y = (self.pallet_edge + self.out_sign * (pad_half + 0.005)) - b.y;
+        if self.phase >= 2 && self.cfg.shaping.phase2_support_centre {
+            // Lifted clear of the pallet: blend towards under the centre (2 cm → 5 cm).
+            let lift = b.z - self.rest_height();
+            y *= 1.0 - ((lift - 0.02) / 0.03).clamp(0.0, 1.0);
+        }
         // In the box frame: below the bottom face, shifted outward in y to clear the pallet.
         // Below the bottom while dragging; touching it while carrying.
         let wait = if self.phase >= 2 {
