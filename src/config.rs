@@ -111,6 +111,19 @@ impl std::str::FromStr for PlannerKind {
     }
 }
 
+/// From which stage of the task Predictive Sampling's margin (`planner.ps_margin`) applies.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MarginFrom {
+    /// Always.
+    #[default]
+    Start,
+    /// From the carry on (shaping phase 2, and the hold).
+    Carry,
+    /// Only while the focus box is held at the goal.
+    Hold,
+}
+
 /// `[planner]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -135,9 +148,9 @@ pub struct PlannerConfig {
     /// Predictive Sampling keeps the nominal unless a candidate's cost is lower by this
     /// share of the nominal's (0: the plain argmax).
     pub ps_margin: f64,
-    /// Predictive Sampling only: apply `ps_margin` only while the focus box is held at the
-    /// goal (the task's hold hysteresis), and pick the plain argmax before.
-    pub ps_margin_hold_only: bool,
+    /// Predictive Sampling only: the task stage from which `ps_margin` applies (before it,
+    /// the plain argmax).
+    pub ps_margin_from: MarginFrom,
     pub proposals: bool,
     pub proposal_share: f64,
     pub eta_min: f64,

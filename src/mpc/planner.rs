@@ -6,7 +6,7 @@
 
 use super::noise::coord_sigma;
 use super::pool::RolloutPool;
-use crate::config::{ControllerConfig, PlannerConfig, PlannerKind};
+use crate::config::{ControllerConfig, MarginFrom, PlannerConfig, PlannerKind};
 use crate::plan::{Plan, KNOT_DIM, POSE_DIM};
 use crate::sim::snapshot::Snapshot;
 use crate::task::{RolloutCost, SamplingShape};
@@ -242,13 +242,19 @@ impl SamplingPlanner {
         &self.wide
     }
 
-    /// Predictive Sampling's margin for this iteration: `planner.ps_margin`, or 0 before the
-    /// hold with `planner.ps_margin_hold_only`.
+    /// Predictive Sampling's margin for this iteration: `planner.ps_margin` from the stage
+    /// `planner.ps_margin_from` on (as the task's sampling shape reports it), 0 before.
     pub fn margin(&self) -> f64 {
-        if self.cfg.ps_margin_hold_only && !self.shape.holding {
-            0.0
-        } else {
+        let s = self.shape;
+        let on = match self.cfg.ps_margin_from {
+            MarginFrom::Start => true,
+            MarginFrom::Carry => s.carrying || s.holding,
+            MarginFrom::Hold => s.holding,
+        };
+        if on {
             self.cfg.ps_margin
+        } else {
+            0.0
         }
     }
 

@@ -30,8 +30,10 @@ pub struct SamplingShape {
     /// `Some(k)`: the two pads' position noise is drawn as one common move `c` and one
     /// differential `d`, left = c + k d and right = c − k d (both pads carry one object).
     pub coupled_pads: Option<f64>,
-    /// The focus box is held at the goal (the hold hysteresis): Predictive Sampling's margin
-    /// applies now even with `planner.ps_margin_hold_only`.
+    /// The task carries the object (the singulation's phase 2): for
+    /// `planner.ps_margin_from`.
+    pub carrying: bool,
+    /// The focus box is held at the goal (the hold hysteresis): for `planner.ps_margin_from`.
     pub holding: bool,
 }
 
@@ -40,6 +42,7 @@ impl Default for SamplingShape {
         SamplingShape {
             sigma_scale: 1.0,
             coupled_pads: None,
+            carrying: false,
             holding: false,
         }
     }

@@ -2,7 +2,7 @@
 //! real scene with real MuJoCo rollouts.
 
 use nalgebra::Vector3;
-use singulate::config::{Config, PlannerKind};
+use singulate::config::{Config, MarginFrom, PlannerKind};
 use singulate::mpc::{
     adapt_temperature, mppi_weights, ps_choice, Bounds, Planner, RolloutPool, SamplingPlanner,
 };
@@ -179,21 +179,20 @@ fn ps_margin_keeps_the_nominal_unless_a_candidate_is_clearly_better() {
 }
 
 #[test]
-fn ps_margin_hold_only_takes_the_argmax_until_the_box_is_held() {
-    // With `ps_margin_hold_only`, the margin applies only while the task says the box is
-    // held: before, the next nominal is always the last best (plain PS, bit for bit); while
-    // holding, the 5 % margin keeps the nominal over a cheaper candidate at least once.
+fn ps_margin_from_takes_the_argmax_before_its_stage() {
+    // `planner.ps_margin_from`: before its stage PS takes the plain argmax (the next nominal
+    // is always the last best, bit for bit); from it on, the 5 % margin keeps the nominal
+    // over a cheaper candidate at least once.
     let mut cfg = small_cfg(PlannerKind::Ps);
     cfg.planner.ps_margin = 0.05;
-    cfg.planner.ps_margin_hold_only = true;
-    let run = |cfg: &Config, holding: bool| {
+    let kept = |cfg: &Config, carrying: bool, holding: bool| {
         let mut s = setup(cfg, 2);
         s.planner.set_sampling(SamplingShape {
+            carrying,
             holding,
             ..SamplingShape::default()
         });
-        let on = holding || !cfg.planner.ps_margin_hold_only;
-        assert_eq!(s.planner.margin(), if on { 0.05 } else { 0.0 });
+        let margin = s.planner.margin();
         let mut prev = s.planner.optimize().best_cost;
         let mut kept = 0;
         for _ in 0..15 {
@@ -203,23 +202,27 @@ fn ps_margin_hold_only_takes_the_argmax_until_the_box_is_held() {
             }
             prev = r.best_cost;
         }
-        kept
+        (margin, kept)
     };
-    assert_eq!(
-        run(&cfg, false),
-        0,
-        "before the hold PS took the plain argmax"
-    );
-    assert!(
-        run(&cfg, true) > 0,
-        "while holding the margin never kept the nominal"
-    );
-    // Without the flag the margin applies whatever the task says.
-    cfg.planner.ps_margin_hold_only = false;
-    assert!(
-        run(&cfg, false) > 0,
-        "the margin stopped applying without the flag"
-    );
+    // (from, carrying, holding) -> whether the margin applies.
+    let cases = [
+        (MarginFrom::Start, false, false, true),
+        (MarginFrom::Carry, false, false, false),
+        (MarginFrom::Carry, true, false, true),
+        (MarginFrom::Hold, true, false, false),
+        (MarginFrom::Hold, true, true, true),
+    ];
+    for (from, carrying, holding, on) in cases {
+        cfg.planner.ps_margin_from = from;
+        let (margin, k) = kept(&cfg, carrying, holding);
+        let case = format!("{from:?}, carrying {carrying}, holding {holding}");
+        assert_eq!(margin, if on { 0.05 } else { 0.0 }, "{case}");
+        if on {
+            assert!(k > 0, "{case}: the margin never kept the nominal");
+        } else {
+            assert_eq!(k, 0, "{case}: PS did not take the plain argmax");
+        }
+    }
 }
 
 #[test]

@@ -133,6 +133,7 @@ impl Task for SingulationTask {
             },
             coupled_pads: (self.cost.phase >= 2 && self.couple_carry)
                 .then_some(COUPLED_DIFFERENTIAL),
+            carrying: self.cost.phase >= 2,
             holding: self.holding,
         }
     }
