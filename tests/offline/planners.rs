@@ -209,6 +209,7 @@ fn ps_margin_from_takes_the_argmax_before_its_stage() {
         (MarginFrom::Start, false, false, true),
         (MarginFrom::Carry, false, false, false),
         (MarginFrom::Carry, true, false, true),
+        (MarginFrom::Carry, false, true, true),
         (MarginFrom::Hold, true, false, false),
         (MarginFrom::Hold, true, true, true),
     ];
