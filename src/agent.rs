@@ -26,13 +26,14 @@ impl<T: Task> TaskDriver<T> {
     }
 
     /// Runs the task's transition on the plant state in `data` (kinematics computed) and
-    /// sets the planner's cost (when it changed), sampling shape and proposals for the
-    /// next iteration.
+    /// sets the planner's cost (when it changed), sampling shape, effector anchor and
+    /// proposals for the next iteration.
     pub fn prepare(&mut self, planner: &mut SamplingPlanner, data: &Data) {
         if self.task.transition(data) {
             planner.set_cost(self.task.cost());
         }
         planner.set_sampling(self.task.sampling());
+        planner.set_anchor(self.task.effectors(data));
         self.proposals.clear();
         self.task.proposals(data, &mut self.proposals);
         planner.set_proposals(&self.proposals);

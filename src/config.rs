@@ -151,6 +151,18 @@ pub struct PlannerConfig {
     /// Predictive Sampling only: the task stage from which `ps_margin` applies (before it,
     /// the plain argmax).
     pub ps_margin_from: MarginFrom,
+    /// Predictive Sampling only: > 0 measures the margin against the candidates' spread
+    /// instead of the nominal's cost: the nominal stays unless the best candidate is cheaper
+    /// by this many robust standard deviations (1.4826 × the median absolute deviation) of
+    /// the iteration's finite costs. 0 (the default): `ps_margin` × |nominal cost|.
+    #[serde(default)]
+    pub ps_margin_spread: f64,
+    /// Warm-start anchor (m): > 0 translates each pad's knot positions of the shifted plan
+    /// so that its first knot lies at most this far from the pad's measured position (the
+    /// plan's anti-windup: a target the arm cannot reach stops drifting away from it). 0:
+    /// off.
+    #[serde(default)]
+    pub anchor_m: f64,
     pub proposals: bool,
     pub proposal_share: f64,
     pub eta_min: f64,
@@ -787,6 +799,8 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
     range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
     range("planner.ps_margin", p.ps_margin, 0.0, 0.5)?;
+    range("planner.ps_margin_spread", p.ps_margin_spread, 0.0, 10.0)?;
+    range("planner.anchor_m", p.anchor_m, 0.0, 1.0)?;
     range("planner.proposal_share", p.proposal_share, 0.0, 1.0)?;
     if p.proposal_share > 0.0 && p.alternate_arms {
         return Err(bad(

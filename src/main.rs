@@ -677,7 +677,7 @@ fn episode(
                         "pad_l": v3(singulate::sim::pad_pos(data, idx, 0)), "pad_r": v3(singulate::sim::pad_pos(data, idx, 1)),
                         "n_l": v3(singulate::sim::pad_normal(data, idx, 0)), "n_r": v3(singulate::sim::pad_normal(data, idx, 1)),
                         "box": v3(singulate::sim::box_pos(data, idx, scenario)),
-                        "plan0": p.plan_ends[0], "plan1": p.plan_ends[1], "best": p.report.best_cost, "nominal": p.report.nominal_cost, "lambda": p.report.lambda, "eta": p.report.eta,
+                        "plan0": p.plan_ends[0], "plan1": p.plan_ends[1], "best": p.report.best_cost, "nominal": p.report.nominal_cost, "spread": p.report.spread, "lambda": p.report.lambda, "eta": p.report.eta,
                     });
                     eprintln!("{line}");
                 }

@@ -8,8 +8,8 @@ pub mod planner;
 pub mod pool;
 
 pub use planner::{
-    adapt_temperature, biased_mppi_weights, mppi_weights, ps_choice, Bounds, IterationReport,
-    Planner, SamplingPlanner, MAX_PROPOSALS,
+    adapt_temperature, anchor_plan, biased_mppi_weights, cost_spread, mppi_weights, ps_choice,
+    Bounds, IterationReport, Planner, SamplingPlanner, MAX_PROPOSALS,
 };
 pub use pool::{rollout, RolloutPool, DIVERGED_COST};
 

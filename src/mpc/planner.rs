@@ -65,6 +65,9 @@ pub struct IterationReport {
     pub diverged: usize,
     /// Rollout physics steps.
     pub steps: u64,
+    /// Robust spread of the candidates' costs: 1.4826 × their median absolute deviation
+    /// (finite costs only; 0 with fewer than 2).
+    pub spread: f64,
 }
 
 /// The planner interface: build (constructor), reset, set state, optimize, current plan.
@@ -102,7 +105,11 @@ pub struct SamplingPlanner {
     proposal_samples: usize,
     log_ratio: Vec<f64>,
     delta: Vec<f64>,
+    /// Scratch for the costs' spread.
+    sorted: Vec<f64>,
     shape: SamplingShape,
+    /// The pads' measured positions for the warm-start anchor (`planner.anchor_m`).
+    anchor: Option<[[f64; 3]; 2]>,
     cost: Option<Arc<dyn RolloutCost>>,
     controller: Option<ControllerConfig>,
 }
@@ -136,7 +143,9 @@ impl SamplingPlanner {
             proposal_samples: 0,
             log_ratio: vec![0.0; n],
             delta: vec![0.0; dim],
+            sorted: Vec::with_capacity(n),
             shape: SamplingShape::default(),
+            anchor: None,
             cost: None,
             controller: None,
         };
@@ -184,6 +193,12 @@ impl SamplingPlanner {
     /// How the next iteration's noise is shaped (the task's wish; default: as configured).
     pub fn set_sampling(&mut self, shape: SamplingShape) {
         self.shape = shape;
+    }
+
+    /// Where the pads are now (plan position coordinates), for `planner.anchor_m`; `None`
+    /// leaves the warm start as shifted.
+    pub fn set_anchor(&mut self, pads: Option<[[f64; 3]; 2]>) {
+        self.anchor = pads;
     }
 
     /// Uses `cost` for the following rollouts (a new goal, stage or weights).
@@ -242,19 +257,28 @@ impl SamplingPlanner {
         &self.wide
     }
 
-    /// Predictive Sampling's margin for this iteration: `planner.ps_margin` from the stage
-    /// `planner.ps_margin_from` on (as the task's sampling shape reports it), 0 before.
-    pub fn margin(&self) -> f64 {
+    /// Predictive Sampling's margin for this iteration, as a share of the nominal's cost:
+    /// from the stage `planner.ps_margin_from` on (as the task's sampling shape reports
+    /// it), `planner.ps_margin`, or with `planner.ps_margin_spread` > 0 that many of the
+    /// costs' robust spreads (`spread`) over |nominal cost|; 0 before the stage.
+    pub fn margin(&self, spread: f64) -> f64 {
         let s = self.shape;
         let on = match self.cfg.ps_margin_from {
             MarginFrom::Start => true,
             MarginFrom::Carry => s.carrying || s.holding,
             MarginFrom::Hold => s.holding,
         };
-        if on {
-            self.cfg.ps_margin
-        } else {
+        let nominal = self.costs.first().copied().unwrap_or(0.0).abs();
+        if !on {
             0.0
+        } else if self.cfg.ps_margin_spread > 0.0 {
+            if nominal > 0.0 && nominal.is_finite() {
+                self.cfg.ps_margin_spread * spread / nominal
+            } else {
+                0.0
+            }
+        } else {
+            self.cfg.ps_margin
         }
     }
 
@@ -472,6 +496,56 @@ pub fn biased_mppi_weights(
     eta
 }
 
+/// The warm-start anchor: for each pad `a` whose first knot lies farther than `radius`
+/// from `pads[a]`, translates all of that pad's knot positions by the excess, so that the
+/// first knot lies at `radius` from it, towards the plan; the plan's shape and its
+/// rotations stay. Returns how many pads moved.
+pub fn anchor_plan(plan: &mut Plan, pads: &[[f64; 3]; 2], radius: f64) -> usize {
+    let mut moved = 0;
+    for (a, pad) in pads.iter().enumerate() {
+        let o = a * POSE_DIM;
+        let first = plan.knot(0);
+        let d: [f64; 3] = std::array::from_fn(|j| first[o + j] - pad[j]);
+        let dist = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !dist.is_finite() || dist <= radius {
+            continue;
+        }
+        let scale = 1.0 - radius / dist;
+        for k in 0..plan.knots() {
+            let v = plan.knot_mut(k);
+            for j in 0..3 {
+                v[o + j] -= d[j] * scale;
+            }
+        }
+        moved += 1;
+    }
+    moved
+}
+
+/// Robust spread of `costs`: 1.4826 × the median absolute deviation from their median,
+/// over the finite ones (0 with fewer than two); `scratch` is reused.
+pub fn cost_spread(costs: &[f64], scratch: &mut Vec<f64>) -> f64 {
+    fn median(v: &mut [f64]) -> f64 {
+        v.sort_unstable_by(f64::total_cmp);
+        let m = v.len() / 2;
+        if v.len() % 2 == 1 {
+            v[m]
+        } else {
+            0.5 * (v[m - 1] + v[m])
+        }
+    }
+    scratch.clear();
+    scratch.extend(costs.iter().copied().filter(|c| c.is_finite()));
+    if scratch.len() < 2 {
+        return 0.0;
+    }
+    let med = median(scratch);
+    for c in scratch.iter_mut() {
+        *c = (*c - med).abs();
+    }
+    1.4826 * median(scratch)
+}
+
 /// Predictive Sampling's pick: `best` (the lowest cost) unless it improves on the nominal
 /// (candidate 0) by less than `margin` × |nominal cost|; then the nominal stays. A
 /// non-finite nominal cost never stays.
@@ -514,6 +588,9 @@ impl Planner for SamplingPlanner {
         // Warm start: the previous plan shifted to the current time.
         self.nominal
             .shifted_into(self.state.time_s, &mut self.shifted);
+        if let (Some(pads), true) = (self.anchor, self.cfg.anchor_m > 0.0) {
+            anchor_plan(&mut self.shifted, &pads, self.cfg.anchor_m);
+        }
         let (iteration, shape) = (self.iteration, self.shape);
         super::noise::sample(
             &self.cfg,
@@ -534,11 +611,12 @@ impl Planner for SamplingPlanner {
             lambda: self.lambda,
             diverged,
             steps: (n * self.pool.variants() * self.pool.horizon_steps) as u64,
+            spread: cost_spread(&self.costs, &mut self.sorted),
         };
         self.log_ratio.fill(0.0);
         // Only PS picks one candidate; the other rules weigh them all.
         let pick = match self.cfg.kind {
-            PlannerKind::Ps => ps_choice(&self.costs, best, self.margin()),
+            PlannerKind::Ps => ps_choice(&self.costs, best, self.margin(report.spread)),
             _ => best,
         };
         self.weigh(pick, &mut report);

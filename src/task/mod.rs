@@ -68,6 +68,12 @@ pub trait Task: Send {
     /// Ancillary proposals for the next iteration (constant 12-D targets), appended to
     /// `out`; none by default.
     fn proposals(&self, _data: &Data, _out: &mut Vec<[f64; KNOT_DIM]>) {}
+    /// Where the plan's two effectors are now (the pad centres, in the plan's position
+    /// coordinates), for the planner's warm-start anchor (`planner.anchor_m`); `None`
+    /// when the task has no such notion (the default).
+    fn effectors(&self, _data: &Data) -> Option<[[f64; 3]; 2]> {
+        None
+    }
     /// The task's current stage (for progress lines and traces).
     fn stage(&self) -> u8 {
         0

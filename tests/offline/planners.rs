@@ -4,7 +4,8 @@
 use nalgebra::Vector3;
 use singulate::config::{Config, MarginFrom, PlannerKind};
 use singulate::mpc::{
-    adapt_temperature, mppi_weights, ps_choice, Bounds, Planner, RolloutPool, SamplingPlanner,
+    adapt_temperature, cost_spread, mppi_weights, ps_choice, Bounds, Planner, RolloutPool,
+    SamplingPlanner,
 };
 use singulate::mujoco::Data;
 use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
@@ -179,6 +180,67 @@ fn ps_margin_keeps_the_nominal_unless_a_candidate_is_clearly_better() {
 }
 
 #[test]
+fn cost_spread_is_the_scaled_median_absolute_deviation_of_the_finite_costs() {
+    let mut scratch = Vec::new();
+    // Median 3, absolute deviations [2, 1, 0, 1, 97]: their median is 1. The outlier and
+    // the diverged rollout do not move it.
+    let costs = [1.0, 2.0, 3.0, 4.0, 100.0, f64::INFINITY, f64::NAN];
+    assert!((cost_spread(&costs, &mut scratch) - 1.4826).abs() < 1e-12);
+    // An even count takes the mean of the middle two: median 2.5, deviations [1.5, 0.5,
+    // 0.5, 1.5], their median 1.
+    assert!((cost_spread(&[1.0, 2.0, 3.0, 4.0], &mut scratch) - 1.4826).abs() < 1e-12);
+    assert_eq!(cost_spread(&[5.0, f64::INFINITY], &mut scratch), 0.0);
+    assert_eq!(cost_spread(&[], &mut scratch), 0.0);
+}
+
+#[test]
+fn ps_margin_spread_ignores_a_constant_added_to_every_cost() {
+    // The share-of-nominal margin (0.5 %) lets a 1-unit step win at cost 100, and hides it
+    // once a constant 1000 is added to every candidate (as the saturated drag terms do).
+    // Measured in spreads, the pick is the same with and without the constant.
+    let base = [100.0, 99.0, 99.8, 100.3, 100.1, 99.9, 100.2];
+    let lifted: Vec<f64> = base.iter().map(|c| c + 1000.0).collect();
+    assert_eq!(ps_choice(&base, 1, 0.005), 1);
+    assert_eq!(
+        ps_choice(&lifted, 1, 0.005),
+        0,
+        "the constant hides the step"
+    );
+    let mut scratch = Vec::new();
+    let by_spread = |costs: &[f64], k: f64, scratch: &mut Vec<f64>| {
+        let margin = k * cost_spread(costs, scratch) / costs[0].abs();
+        ps_choice(costs, 1, margin)
+    };
+    // Spread 1.4826 × 0.2: one unit is ~3.4 spreads.
+    for k in [1.0, 3.0] {
+        assert_eq!(by_spread(&base, k, &mut scratch), 1, "k {k}");
+        assert_eq!(by_spread(&lifted, k, &mut scratch), 1, "k {k}");
+    }
+    for k in [4.0, 8.0] {
+        assert_eq!(by_spread(&base, k, &mut scratch), 0, "k {k}");
+        assert_eq!(by_spread(&lifted, k, &mut scratch), 0, "k {k}");
+    }
+
+    // The planner applies it: with ps_margin_spread k its margin is k × spread / |nominal|
+    // and ps_margin is unused; the report carries the spread it used.
+    let mut cfg = small_cfg(PlannerKind::Ps);
+    cfg.planner.ps_margin = 0.3;
+    cfg.planner.ps_margin_spread = 2.0;
+    let mut s = setup(&cfg, 2);
+    let r = s.planner.optimize();
+    assert!(
+        r.spread > 0.0 && r.spread.is_finite(),
+        "spread {}",
+        r.spread
+    );
+    let want = 2.0 * r.spread / r.nominal_cost.abs();
+    assert!((s.planner.margin(r.spread) - want).abs() < 1e-12 * want.max(1.0));
+    cfg.planner.ps_margin_spread = 0.0;
+    let s = setup(&cfg, 2);
+    assert_eq!(s.planner.margin(r.spread), 0.3);
+}
+
+#[test]
 fn ps_margin_from_takes_the_argmax_before_its_stage() {
     // `planner.ps_margin_from`: before its stage PS takes the plain argmax (the next nominal
     // is always the last best, bit for bit); from it on, the 5 % margin keeps the nominal
@@ -192,7 +254,7 @@ fn ps_margin_from_takes_the_argmax_before_its_stage() {
             holding,
             ..SamplingShape::default()
         });
-        let margin = s.planner.margin();
+        let margin = s.planner.margin(0.0);
         let mut prev = s.planner.optimize().best_cost;
         let mut kept = 0;
         for _ in 0..15 {
@@ -909,4 +971,100 @@ fn sampled_proposals_carry_the_importance_ratio_of_the_mixture() {
     // With alternate arms the density is degenerate: refused at load, naming the key.
     let e = Config::load(None, &["planner.proposal_share=0.5".into()]).unwrap_err();
     assert!(e.to_string().contains("planner.proposal_share"), "{e}");
+}
+
+#[test]
+fn anchor_plan_pulls_a_wound_up_pad_to_the_radius_and_keeps_the_plan_shape() {
+    use singulate::mpc::anchor_plan;
+    let cfg = small_cfg(PlannerKind::Ps);
+    let mut v = [0.0; KNOT_DIM];
+    v[3] = 0.4; // a rotation, which must stay
+    v[POSE_DIM] = 0.3;
+    v[POSE_DIM + 2] = 1.0;
+    let mut plan = Plan::constant(0.0, 0.6, 4, cfg.planner.interpolation, &v);
+    // The right pad's plan rises 1 cm per knot.
+    for k in 0..4 {
+        plan.knot_mut(k)[POSE_DIM + 2] += 0.01 * k as f64;
+    }
+    let before = plan.clone();
+    // Left pad on its plan; right pad 12 cm below it and 9 cm to the side (as in the
+    // stalled drag of scenario 1, seed 1008): 15 cm from its first knot.
+    let pads = [[0.0, 0.0, 0.0], [0.3, -0.09, 0.88]];
+    assert_eq!(anchor_plan(&mut plan, &pads, 0.05), 1);
+    let first = &plan.knot(0)[POSE_DIM..POSE_DIM + 3];
+    let dist =
+        ((first[0] - 0.3).powi(2) + (first[1] + 0.09).powi(2) + (first[2] - 0.88).powi(2)).sqrt();
+    assert!(
+        (dist - 0.05).abs() < 1e-12,
+        "first knot {dist} m from the pad"
+    );
+    for k in 0..4 {
+        let (a, b) = (before.knot(k), plan.knot(k));
+        // The left pad and every rotation are untouched.
+        assert_eq!(&a[..POSE_DIM], &b[..POSE_DIM], "knot {k}: left pad");
+        assert_eq!(
+            &a[POSE_DIM + 3..],
+            &b[POSE_DIM + 3..],
+            "knot {k}: right rotation"
+        );
+        // The right pad moves by one vector: 10 cm of the 15, towards the pad.
+        let shift: Vec<f64> = (0..3).map(|j| b[POSE_DIM + j] - a[POSE_DIM + j]).collect();
+        let want = [0.0, -0.09 * 2.0 / 3.0, -0.12 * 2.0 / 3.0];
+        for j in 0..3 {
+            assert!(
+                (shift[j] - want[j]).abs() < 1e-12,
+                "knot {k} axis {j}: {shift:?}"
+            );
+        }
+    }
+    // Within the radius nothing moves.
+    let again = plan.clone();
+    assert_eq!(anchor_plan(&mut plan, &pads, 0.05 + 1e-9), 0);
+    assert_eq!(plan.knot(3), again.knot(3));
+}
+
+#[test]
+fn the_planner_anchors_its_warm_start_only_when_asked() {
+    // The warm start's right pad wound up 40 cm above the measured pad: with the anchor
+    // the next plan starts near the pad, without it the plan stays up there; an anchor at
+    // the plan's own pads changes nothing, bit for bit.
+    let run = |anchor_m: f64, lift: f64, anchor_at_plan: bool| {
+        let mut cfg = small_cfg(PlannerKind::Ps);
+        cfg.planner.anchor_m = anchor_m;
+        let core = PlantCore::new(&cfg, 0).unwrap();
+        let mut s = setup(&cfg, 2);
+        let mut start = singulate::eval::lockstep::hold_current_plan(&cfg, &core);
+        for k in 0..start.knots() {
+            start.knot_mut(k)[POSE_DIM + 2] += lift;
+        }
+        s.planner.reset(&start);
+        let pad = sim::pad_pos(&core.data, &core.scene.index, 1);
+        let mut pads = [[0.0; 3], [pad.x, pad.y, pad.z]];
+        let l = sim::pad_pos(&core.data, &core.scene.index, 0);
+        pads[0] = [l.x, l.y, l.z];
+        if anchor_at_plan {
+            for (a, p) in pads.iter_mut().enumerate() {
+                p.copy_from_slice(&start.knot(0)[a * POSE_DIM..a * POSE_DIM + 3]);
+            }
+        }
+        s.planner.set_anchor(Some(pads));
+        let r = s.planner.optimize();
+        let k0 = s.planner.plan().knot(0);
+        let z_gap = k0[POSE_DIM + 2] - pad.z;
+        (z_gap, r.nominal_cost, s.planner.plan().clone())
+    };
+    let (free, _, _) = run(0.0, 0.4, false);
+    let (anchored, _, _) = run(0.05, 0.4, false);
+    assert!(
+        free > 0.3,
+        "without the anchor the plan stays wound up ({free} m)"
+    );
+    assert!(
+        anchored < free - 0.25,
+        "anchored {anchored} m against {free} m"
+    );
+    let (_, c_off, p_off) = run(0.0, 0.0, true);
+    let (_, c_on, p_on) = run(0.05, 0.0, true);
+    assert_eq!(c_off.to_bits(), c_on.to_bits());
+    assert_eq!(p_off.knot(2), p_on.knot(2));
 }

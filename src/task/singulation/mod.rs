@@ -144,6 +144,12 @@ impl Task for SingulationTask {
         }
     }
 
+    fn effectors(&self, data: &Data) -> Option<[[f64; 3]; 2]> {
+        let idx = self.cost.index();
+        let p = |a: usize| crate::sim::pad_pos(data, idx, a).into();
+        Some([p(0), p(1)])
+    }
+
     fn stage(&self) -> u8 {
         self.cost.phase
     }
