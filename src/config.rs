@@ -124,6 +124,10 @@ pub enum MarginFrom {
     Hold,
 }
 
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 /// `[planner]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -154,14 +158,16 @@ pub struct PlannerConfig {
     /// Predictive Sampling only: > 0 measures the margin against the candidates' spread
     /// instead of the nominal's cost: the nominal stays unless the best candidate is cheaper
     /// by this many robust standard deviations (1.4826 × the median absolute deviation) of
-    /// the iteration's finite costs. 0 (the default): `ps_margin` × |nominal cost|.
-    #[serde(default)]
+    /// the iteration's costs that did not diverge. 0 (the default): `ps_margin` × |nominal
+    /// cost|. `ps_margin_from` decides when either applies. (Not written when 0, so that
+    /// the configs' hashes stay those from before the key.)
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub ps_margin_spread: f64,
     /// Warm-start anchor (m): > 0 translates each pad's knot positions of the shifted plan
     /// so that its first knot lies at most this far from the pad's measured position (the
     /// plan's anti-windup: a target the arm cannot reach stops drifting away from it). 0:
-    /// off.
-    #[serde(default)]
+    /// off (and then not written, as `ps_margin_spread`).
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub anchor_m: f64,
     pub proposals: bool,
     pub proposal_share: f64,

@@ -5,7 +5,7 @@
 //! task: the cost, the sampling shape and the proposals come from outside.
 
 use super::noise::coord_sigma;
-use super::pool::RolloutPool;
+use super::pool::{RolloutPool, DIVERGED_COST};
 use crate::config::{ControllerConfig, MarginFrom, PlannerConfig, PlannerKind};
 use crate::plan::{Plan, KNOT_DIM, POSE_DIM};
 use crate::sim::snapshot::Snapshot;
@@ -66,7 +66,7 @@ pub struct IterationReport {
     /// Rollout physics steps.
     pub steps: u64,
     /// Robust spread of the candidates' costs: 1.4826 × their median absolute deviation
-    /// (finite costs only; 0 with fewer than 2).
+    /// (diverged rollouts left out; 0 with fewer than 2 others).
     pub spread: f64,
 }
 
@@ -272,7 +272,8 @@ impl SamplingPlanner {
         if !on {
             0.0
         } else if self.cfg.ps_margin_spread > 0.0 {
-            if nominal > 0.0 && nominal.is_finite() {
+            // A diverged nominal never stays.
+            if nominal > 0.0 && nominal < DIVERGED_COST {
                 self.cfg.ps_margin_spread * spread / nominal
             } else {
                 0.0
@@ -523,7 +524,8 @@ pub fn anchor_plan(plan: &mut Plan, pads: &[[f64; 3]; 2], radius: f64) -> usize 
 }
 
 /// Robust spread of `costs`: 1.4826 × the median absolute deviation from their median,
-/// over the finite ones (0 with fewer than two); `scratch` is reused.
+/// over the finite ones below [`DIVERGED_COST`] (0 with fewer than two); `scratch` is
+/// reused.
 pub fn cost_spread(costs: &[f64], scratch: &mut Vec<f64>) -> f64 {
     fn median(v: &mut [f64]) -> f64 {
         v.sort_unstable_by(f64::total_cmp);
@@ -535,7 +537,12 @@ pub fn cost_spread(costs: &[f64], scratch: &mut Vec<f64>) -> f64 {
         }
     }
     scratch.clear();
-    scratch.extend(costs.iter().copied().filter(|c| c.is_finite()));
+    scratch.extend(
+        costs
+            .iter()
+            .copied()
+            .filter(|c| c.is_finite() && *c < DIVERGED_COST),
+    );
     if scratch.len() < 2 {
         return 0.0;
     }

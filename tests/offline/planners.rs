@@ -182,14 +182,29 @@ fn ps_margin_keeps_the_nominal_unless_a_candidate_is_clearly_better() {
 #[test]
 fn cost_spread_is_the_scaled_median_absolute_deviation_of_the_finite_costs() {
     let mut scratch = Vec::new();
-    // Median 3, absolute deviations [2, 1, 0, 1, 97]: their median is 1. The outlier and
-    // the diverged rollout do not move it.
-    let costs = [1.0, 2.0, 3.0, 4.0, 100.0, f64::INFINITY, f64::NAN];
+    // Median 3, absolute deviations [2, 1, 0, 1, 97]: their median is 1. The outlier does
+    // not move it, and diverged rollouts (the pool's DIVERGED_COST) are left out.
+    let d = singulate::mpc::DIVERGED_COST;
+    let costs = [
+        1.0,
+        2.0,
+        3.0,
+        4.0,
+        100.0,
+        d,
+        d,
+        d,
+        d,
+        d,
+        f64::INFINITY,
+        f64::NAN,
+    ];
     assert!((cost_spread(&costs, &mut scratch) - 1.4826).abs() < 1e-12);
-    // An even count takes the mean of the middle two: median 2.5, deviations [1.5, 0.5,
-    // 0.5, 1.5], their median 1.
-    assert!((cost_spread(&[1.0, 2.0, 3.0, 4.0], &mut scratch) - 1.4826).abs() < 1e-12);
-    assert_eq!(cost_spread(&[5.0, f64::INFINITY], &mut scratch), 0.0);
+    // An even count takes the mean of the middle two: median 3, deviations [2, 1, 1, 7],
+    // their median 1.5 (the upper or lower middle would give 3 or 1).
+    let even = cost_spread(&[1.0, 2.0, 4.0, 10.0], &mut scratch);
+    assert!((even - 1.4826 * 1.5).abs() < 1e-12, "{even}");
+    assert_eq!(cost_spread(&[5.0, d], &mut scratch), 0.0);
     assert_eq!(cost_spread(&[], &mut scratch), 0.0);
 }
 
@@ -1025,7 +1040,7 @@ fn anchor_plan_pulls_a_wound_up_pad_to_the_radius_and_keeps_the_plan_shape() {
 
 #[test]
 fn the_planner_anchors_its_warm_start_only_when_asked() {
-    // The warm start's right pad wound up 40 cm above the measured pad: with the anchor
+    // The warm start's right pad wound up 70 cm above the measured pad: with the anchor
     // the next plan starts near the pad, without it the plan stays up there; an anchor at
     // the plan's own pads changes nothing, bit for bit.
     let run = |anchor_m: f64, lift: f64, anchor_at_plan: bool| {
