@@ -128,6 +128,14 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
+}
+
+fn one() -> f64 {
+    1.0
+}
+
 /// `[planner]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -149,6 +157,14 @@ pub struct PlannerConfig {
     pub alternate_arms: bool,
     pub couple_carry: bool,
     pub hold_sigma_scale: f64,
+    /// Stall mode (s): > 0 scales every noise std by `stall_sigma_scale`, and turns PS's
+    /// margin off, while the task reports no progress for this long (the singulation: the
+    /// focus box dragged less than 5 mm further outward in phase 1). 0: off (not written).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stall_s: f64,
+    /// Scale on every noise std in stall mode (1: unchanged; not written at 1).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub stall_sigma_scale: f64,
     /// Predictive Sampling keeps the nominal unless a candidate's cost is lower by this
     /// share of the nominal's (0: the plain argmax).
     pub ps_margin: f64,
@@ -804,6 +820,8 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
     range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
     range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
+    range("planner.stall_s", p.stall_s, 0.0, 600.0)?;
+    range("planner.stall_sigma_scale", p.stall_sigma_scale, 0.1, 10.0)?;
     range("planner.ps_margin", p.ps_margin, 0.0, 0.5)?;
     range("planner.ps_margin_spread", p.ps_margin_spread, 0.0, 10.0)?;
     range("planner.anchor_m", p.anchor_m, 0.0, 1.0)?;

@@ -260,7 +260,8 @@ impl SamplingPlanner {
     /// Predictive Sampling's margin for this iteration, as a share of the nominal's cost:
     /// from the stage `planner.ps_margin_from` on (as the task's sampling shape reports
     /// it), `planner.ps_margin`, or with `planner.ps_margin_spread` > 0 that many of the
-    /// costs' robust spreads (`spread`) over |nominal cost|; 0 before the stage.
+    /// costs' robust spreads (`spread`) over |nominal cost|; 0 before the stage and while
+    /// the task reports a stall (`planner.stall_s`).
     pub fn margin(&self, spread: f64) -> f64 {
         let s = self.shape;
         let on = match self.cfg.ps_margin_from {
@@ -269,7 +270,7 @@ impl SamplingPlanner {
             MarginFrom::Hold => s.holding,
         };
         let nominal = self.costs.first().copied().unwrap_or(0.0).abs();
-        if !on {
+        if !on || s.stalled {
             0.0
         } else if self.cfg.ps_margin_spread > 0.0 {
             // A diverged nominal never stays.

@@ -35,6 +35,8 @@ pub struct SamplingShape {
     pub carrying: bool,
     /// The focus box is held at the goal (the hold hysteresis): for `planner.ps_margin_from`.
     pub holding: bool,
+    /// The task makes no progress (`planner.stall_s`): PS takes the plain argmax.
+    pub stalled: bool,
 }
 
 impl Default for SamplingShape {
@@ -44,6 +46,7 @@ impl Default for SamplingShape {
             coupled_pads: None,
             carrying: false,
             holding: false,
+            stalled: false,
         }
     }
 }

@@ -262,11 +262,12 @@ fn ps_margin_from_takes_the_argmax_before_its_stage() {
     // over a cheaper candidate at least once.
     let mut cfg = small_cfg(PlannerKind::Ps);
     cfg.planner.ps_margin = 0.05;
-    let kept = |cfg: &Config, carrying: bool, holding: bool| {
+    let kept_with = |cfg: &Config, carrying: bool, holding: bool, stalled: bool| {
         let mut s = setup(cfg, 2);
         s.planner.set_sampling(SamplingShape {
             carrying,
             holding,
+            stalled,
             ..SamplingShape::default()
         });
         let margin = s.planner.margin(0.0);
@@ -281,6 +282,8 @@ fn ps_margin_from_takes_the_argmax_before_its_stage() {
         }
         (margin, kept)
     };
+    let kept =
+        |cfg: &Config, carrying: bool, holding: bool| kept_with(cfg, carrying, holding, false);
     // (from, carrying, holding) -> whether the margin applies.
     let cases = [
         (MarginFrom::Start, false, false, true),
@@ -301,6 +304,10 @@ fn ps_margin_from_takes_the_argmax_before_its_stage() {
             assert_eq!(k, 0, "{case}: PS did not take the plain argmax");
         }
     }
+    // A stall the task reports (`planner.stall_s`) turns the margin off at any stage.
+    cfg.planner.ps_margin_from = MarginFrom::Start;
+    let (margin, k) = kept_with(&cfg, true, true, true);
+    assert_eq!((margin, k), (0.0, 0), "stalled: the plain argmax");
 }
 
 #[test]

@@ -11,7 +11,7 @@ use singulate::sim::controller::current_targets;
 use singulate::sim::episode::{EpisodeResult, Outcome};
 use singulate::sim::PlantCore;
 use singulate::task::singulation::phases::{
-    hold_hysteresis, resting, should_return, switch_ready, SwitchState,
+    hold_hysteresis, resting, should_return, switch_ready, Stall, SwitchState,
 };
 use singulate::task::singulation::{proposals, SingulationTask};
 
@@ -332,4 +332,34 @@ fn modeled_compute_time_follows_the_reference_machine_not_the_host() {
     let four = 39.0 * h / (cfg.timing.steps_per_s * 4.0) + cfg.timing.overhead_s;
     assert!((modeled_compute_s(&cfg, 39) - four).abs() < 1e-15);
     assert!(modeled_compute_s(&cfg, 78) > modeled_compute_s(&cfg, 39));
+}
+
+#[test]
+fn the_stall_detector_fires_after_its_time_without_progress_and_clears_on_progress() {
+    let mut st = Stall::new(5.0);
+    // The clock starts at the first measure (plant time need not start at 0).
+    st.update(100.0, Some(0.0));
+    st.update(105.0, Some(0.004)); // 4 mm: not progress
+    assert!(!st.stalled, "exactly 5 s is not more than 5 s");
+    st.update(105.1, Some(0.004));
+    assert!(st.stalled, "5.1 s with less than 5 mm of drag");
+    st.update(105.2, Some(0.006)); // 6 mm past the best: progress
+    assert!(!st.stalled);
+    st.update(110.0, Some(0.010)); // 4 mm past that best
+    assert!(!st.stalled);
+    st.update(110.3, Some(0.010));
+    assert!(st.stalled);
+    // Out of phase 1 there is no measure: never stalled, and the clock starts again.
+    st.update(111.0, None);
+    assert!(!st.stalled);
+    st.update(112.0, Some(0.0));
+    st.update(116.9, Some(0.0));
+    assert!(!st.stalled);
+    st.update(117.1, Some(0.0));
+    assert!(st.stalled);
+    // after_s 0 never stalls.
+    let mut off = Stall::new(0.0);
+    off.update(0.0, Some(0.0));
+    off.update(1e4, Some(0.0));
+    assert!(!off.stalled);
 }

@@ -47,6 +47,8 @@ pub struct SingulationTask {
     couple_carry: bool,
     hold_sigma_scale: f64,
     goal_tolerance_m: f64,
+    stall: phases::Stall,
+    stall_sigma_scale: f64,
 }
 
 impl SingulationTask {
@@ -61,6 +63,8 @@ impl SingulationTask {
             couple_carry: false,
             hold_sigma_scale: 1.0,
             goal_tolerance_m: 0.0,
+            stall: phases::Stall::default(),
+            stall_sigma_scale: 1.0,
         };
         t.take_flags(cfg);
         t
@@ -71,6 +75,8 @@ impl SingulationTask {
         self.couple_carry = cfg.planner.couple_carry;
         self.hold_sigma_scale = cfg.planner.hold_sigma_scale;
         self.goal_tolerance_m = cfg.episode.goal_tolerance_m;
+        self.stall.after_s = cfg.planner.stall_s;
+        self.stall_sigma_scale = cfg.planner.stall_sigma_scale;
     }
 
     /// Whether the focus box counts as held at the goal (after the last transition).
@@ -87,6 +93,7 @@ impl Task for SingulationTask {
         self.holding = false;
         self.fresh = true;
         self.changed = true;
+        self.stall.restart();
     }
 
     fn configure(&mut self, cfg: &Config) {
@@ -114,6 +121,8 @@ impl Task for SingulationTask {
             );
             self.changed = true;
         }
+        let progress = (self.cost.phase == 1).then(|| self.cost.travel(data));
+        self.stall.update(data.time(), progress);
         let tol = self.goal_tolerance_m;
         self.holding = !self.fresh && phases::holding(&self.cost, data, self.holding, tol);
         self.fresh = false;
@@ -128,6 +137,8 @@ impl Task for SingulationTask {
         SamplingShape {
             sigma_scale: if self.holding {
                 self.hold_sigma_scale
+            } else if self.stall.stalled {
+                self.stall_sigma_scale
             } else {
                 1.0
             },
@@ -135,6 +146,7 @@ impl Task for SingulationTask {
                 .then_some(COUPLED_DIFFERENTIAL),
             carrying: self.cost.phase >= 2,
             holding: self.holding,
+            stalled: self.stall.stalled,
         }
     }
 

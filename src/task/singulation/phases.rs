@@ -85,3 +85,53 @@ pub fn holding(cost: &Cost, data: &Data, was: bool, tolerance_m: f64) -> bool {
 pub fn hold_hysteresis(dist_m: f64, was: bool, tolerance_m: f64) -> bool {
     dist_m <= tolerance_m || (was && dist_m <= 2.0 * tolerance_m)
 }
+
+/// Least progress (m of outward drag) that restarts the stall clock.
+pub const STALL_PROGRESS_M: f64 = 0.005;
+
+/// The stall detector (`planner.stall_s`): stalled while the progress measure (the focus
+/// box's outward travel in phase 1) has not grown by [`STALL_PROGRESS_M`] for `after_s`
+/// seconds of plant time. Outside phase 1 (no measure) it is never stalled, and the clock
+/// starts again when the measure comes back.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stall {
+    /// Seconds without progress before stalling (0: never).
+    pub after_s: f64,
+    /// Whether the last update found a stall.
+    pub stalled: bool,
+    best: Option<f64>,
+    since_s: f64,
+}
+
+impl Stall {
+    /// A detector that stalls after `after_s` seconds without progress (0: never).
+    pub fn new(after_s: f64) -> Self {
+        Stall {
+            after_s,
+            ..Stall::default()
+        }
+    }
+
+    /// Forgets the progress so far (a new episode).
+    pub fn restart(&mut self) {
+        self.best = None;
+        self.stalled = false;
+    }
+
+    /// Takes the progress measure at plant time `t_s` (`None`: not measured in this
+    /// stage).
+    pub fn update(&mut self, t_s: f64, progress: Option<f64>) {
+        let Some(p) = progress else {
+            self.restart();
+            return;
+        };
+        match self.best {
+            Some(b) if p < b + STALL_PROGRESS_M => {}
+            _ => {
+                self.best = Some(p);
+                self.since_s = t_s;
+            }
+        }
+        self.stalled = self.after_s > 0.0 && t_s - self.since_s > self.after_s;
+    }
+}
