@@ -165,6 +165,10 @@ pub struct PlannerConfig {
     /// Scale on every noise std in stall mode (1: unchanged; not written at 1).
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub stall_sigma_scale: f64,
+    /// The warm-start anchor's radius in stall mode (m; 0: `anchor_m` as always; not
+    /// written at 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stall_anchor_m: f64,
     /// Predictive Sampling keeps the nominal unless a candidate's cost is lower by this
     /// share of the nominal's (0: the plain argmax).
     pub ps_margin: f64,
@@ -822,6 +826,7 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
     range("planner.stall_s", p.stall_s, 0.0, 600.0)?;
     range("planner.stall_sigma_scale", p.stall_sigma_scale, 0.1, 10.0)?;
+    range("planner.stall_anchor_m", p.stall_anchor_m, 0.0, 1.0)?;
     range("planner.ps_margin", p.ps_margin, 0.0, 0.5)?;
     range("planner.ps_margin_spread", p.ps_margin_spread, 0.0, 10.0)?;
     range("planner.anchor_m", p.anchor_m, 0.0, 1.0)?;

@@ -596,8 +596,13 @@ impl Planner for SamplingPlanner {
         // Warm start: the previous plan shifted to the current time.
         self.nominal
             .shifted_into(self.state.time_s, &mut self.shifted);
-        if let (Some(pads), true) = (self.anchor, self.cfg.anchor_m > 0.0) {
-            anchor_plan(&mut self.shifted, &pads, self.cfg.anchor_m);
+        let radius = if self.shape.stalled && self.cfg.stall_anchor_m > 0.0 {
+            self.cfg.stall_anchor_m
+        } else {
+            self.cfg.anchor_m
+        };
+        if let (Some(pads), true) = (self.anchor, radius > 0.0) {
+            anchor_plan(&mut self.shifted, &pads, radius);
         }
         let (iteration, shape) = (self.iteration, self.shape);
         super::noise::sample(

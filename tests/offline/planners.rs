@@ -1045,48 +1045,74 @@ fn anchor_plan_pulls_a_wound_up_pad_to_the_radius_and_keeps_the_plan_shape() {
     assert_eq!(plan.knot(3), again.knot(3));
 }
 
+/// One PS iteration from the start state with the warm start's right pad wound up `lift`
+/// above the measured pad, the anchor given the measured pads (or, with `anchor_at_plan`,
+/// the plan's own first knot): the new plan's first-knot height over the pad, the nominal
+/// cost and the plan.
+fn anchored_iteration(
+    anchor_m: f64,
+    stall_anchor_m: f64,
+    stalled: bool,
+    lift: f64,
+    anchor_at_plan: bool,
+) -> (f64, f64, Plan) {
+    let mut cfg = small_cfg(PlannerKind::Ps);
+    cfg.planner.anchor_m = anchor_m;
+    cfg.planner.stall_anchor_m = stall_anchor_m;
+    let core = PlantCore::new(&cfg, 0).unwrap();
+    let mut s = setup(&cfg, 2);
+    let mut start = singulate::eval::lockstep::hold_current_plan(&cfg, &core);
+    for k in 0..start.knots() {
+        start.knot_mut(k)[POSE_DIM + 2] += lift;
+    }
+    s.planner.reset(&start);
+    s.planner.set_sampling(SamplingShape {
+        stalled,
+        ..SamplingShape::default()
+    });
+    let idx = &core.scene.index;
+    let (l, r) = (
+        sim::pad_pos(&core.data, idx, 0),
+        sim::pad_pos(&core.data, idx, 1),
+    );
+    let mut pads = [[l.x, l.y, l.z], [r.x, r.y, r.z]];
+    if anchor_at_plan {
+        for (a, p) in pads.iter_mut().enumerate() {
+            p.copy_from_slice(&start.knot(0)[a * POSE_DIM..a * POSE_DIM + 3]);
+        }
+    }
+    s.planner.set_anchor(Some(pads));
+    let rep = s.planner.optimize();
+    let z_gap = s.planner.plan().knot(0)[POSE_DIM + 2] - r.z;
+    (z_gap, rep.nominal_cost, s.planner.plan().clone())
+}
+
 #[test]
 fn the_planner_anchors_its_warm_start_only_when_asked() {
     // The warm start's right pad wound up 70 cm above the measured pad: with the anchor
     // the next plan starts near the pad, without it the plan stays up there; an anchor at
     // the plan's own pads changes nothing, bit for bit.
-    let run = |anchor_m: f64, lift: f64, anchor_at_plan: bool| {
-        let mut cfg = small_cfg(PlannerKind::Ps);
-        cfg.planner.anchor_m = anchor_m;
-        let core = PlantCore::new(&cfg, 0).unwrap();
-        let mut s = setup(&cfg, 2);
-        let mut start = singulate::eval::lockstep::hold_current_plan(&cfg, &core);
-        for k in 0..start.knots() {
-            start.knot_mut(k)[POSE_DIM + 2] += lift;
-        }
-        s.planner.reset(&start);
-        let pad = sim::pad_pos(&core.data, &core.scene.index, 1);
-        let mut pads = [[0.0; 3], [pad.x, pad.y, pad.z]];
-        let l = sim::pad_pos(&core.data, &core.scene.index, 0);
-        pads[0] = [l.x, l.y, l.z];
-        if anchor_at_plan {
-            for (a, p) in pads.iter_mut().enumerate() {
-                p.copy_from_slice(&start.knot(0)[a * POSE_DIM..a * POSE_DIM + 3]);
-            }
-        }
-        s.planner.set_anchor(Some(pads));
-        let r = s.planner.optimize();
-        let k0 = s.planner.plan().knot(0);
-        let z_gap = k0[POSE_DIM + 2] - pad.z;
-        (z_gap, r.nominal_cost, s.planner.plan().clone())
-    };
-    let (free, _, _) = run(0.0, 0.4, false);
-    let (anchored, _, _) = run(0.05, 0.4, false);
+    let (free, _, _) = anchored_iteration(0.0, 0.0, false, 0.7, false);
+    let (anchored, _, _) = anchored_iteration(0.05, 0.0, false, 0.7, false);
     assert!(
-        free > 0.3,
+        free > 0.4,
         "without the anchor the plan stays wound up ({free} m)"
     );
     assert!(
-        anchored < free - 0.25,
+        anchored < free - 0.4,
         "anchored {anchored} m against {free} m"
     );
-    let (_, c_off, p_off) = run(0.0, 0.0, true);
-    let (_, c_on, p_on) = run(0.05, 0.0, true);
+    let (_, c_off, p_off) = anchored_iteration(0.0, 0.0, false, 0.0, true);
+    let (_, c_on, p_on) = anchored_iteration(0.05, 0.0, false, 0.0, true);
     assert_eq!(c_off.to_bits(), c_on.to_bits());
     assert_eq!(p_off.knot(2), p_on.knot(2));
+    // `stall_anchor_m` anchors only while the task reports a stall.
+    let (unstalled, _, _) = anchored_iteration(0.0, 0.05, false, 0.7, false);
+    let (stalled, _, _) = anchored_iteration(0.0, 0.05, true, 0.7, false);
+    assert_eq!(
+        unstalled.to_bits(),
+        free.to_bits(),
+        "not stalled: no anchor"
+    );
+    assert!(stalled < free - 0.4, "stalled {stalled} m against {free} m");
 }
