@@ -253,6 +253,37 @@ fn ps_margin_spread_ignores_a_constant_added_to_every_cost() {
     cfg.planner.ps_margin_spread = 0.0;
     let s = setup(&cfg, 2);
     assert_eq!(s.planner.margin(r.spread), 0.3);
+
+    // And `optimize` picks with it: with ps_margin 0 (the plain argmax) a margin of 10
+    // spreads keeps the nominal over cheaper candidates; 0 spreads never does.
+    let kept = |k: f64| {
+        let mut cfg = small_cfg(PlannerKind::Ps);
+        cfg.planner.ps_margin = 0.0;
+        cfg.planner.ps_margin_spread = k;
+        nominal_kept(&cfg, SamplingShape::default()).1
+    };
+    assert!(kept(10.0) > 0, "10 spreads never kept the nominal");
+    assert_eq!(kept(0.0), 0, "0 spreads: the plain argmax");
+}
+
+/// From the fixed start state, 16 PS iterations with the task's sampling `shape`: the
+/// planner's margin before the first, and how many of the last 15 kept the nominal over the
+/// previous iteration's cheaper best (under the plain argmax the next nominal is always the
+/// last best, bit for bit).
+fn nominal_kept(cfg: &Config, shape: SamplingShape) -> (f64, usize) {
+    let mut s = setup(cfg, 2);
+    s.planner.set_sampling(shape);
+    let margin = s.planner.margin(0.0);
+    let mut prev = s.planner.optimize().best_cost;
+    let mut kept = 0;
+    for _ in 0..15 {
+        let r = s.planner.optimize();
+        if r.nominal_cost.to_bits() != prev.to_bits() {
+            kept += 1;
+        }
+        prev = r.best_cost;
+    }
+    (margin, kept)
 }
 
 #[test]
@@ -263,24 +294,13 @@ fn ps_margin_from_takes_the_argmax_before_its_stage() {
     let mut cfg = small_cfg(PlannerKind::Ps);
     cfg.planner.ps_margin = 0.05;
     let kept_with = |cfg: &Config, carrying: bool, holding: bool, stalled: bool| {
-        let mut s = setup(cfg, 2);
-        s.planner.set_sampling(SamplingShape {
+        let shape = SamplingShape {
             carrying,
             holding,
             stalled,
             ..SamplingShape::default()
-        });
-        let margin = s.planner.margin(0.0);
-        let mut prev = s.planner.optimize().best_cost;
-        let mut kept = 0;
-        for _ in 0..15 {
-            let r = s.planner.optimize();
-            if r.nominal_cost.to_bits() != prev.to_bits() {
-                kept += 1;
-            }
-            prev = r.best_cost;
-        }
-        (margin, kept)
+        };
+        nominal_kept(cfg, shape)
     };
     let kept =
         |cfg: &Config, carrying: bool, holding: bool| kept_with(cfg, carrying, holding, false);
