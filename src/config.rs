@@ -157,6 +157,13 @@ pub struct PlannerConfig {
     pub alternate_arms: bool,
     pub couple_carry: bool,
     pub hold_sigma_scale: f64,
+    /// While carrying (shaping phase 2, and the hold), every rotation noise std is scaled by
+    /// this (1: unchanged; not written at 1). The traces of the proposal-free drops show the
+    /// clamp turning: each candidate turns both pads independently by σ_rot, the argmax takes
+    /// whichever turn the short horizon does not see, and the pinch drifts from the box's top
+    /// and bottom to its sides, where the box rolls out.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub carry_rot_scale: f64,
     /// Stall mode (s): > 0 scales every noise std by `stall_sigma_scale`, and turns PS's
     /// margin off, while the task reports no progress for this long (the singulation: the
     /// focus box dragged less than 5 mm further outward in phase 1). 0: off (not written).
@@ -826,6 +833,7 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
     range("planner.stall_s", p.stall_s, 0.0, 600.0)?;
     range("planner.stall_sigma_scale", p.stall_sigma_scale, 0.1, 10.0)?;
+    range("planner.carry_rot_scale", p.carry_rot_scale, 0.01, 1.0)?;
     range("planner.stall_anchor_m", p.stall_anchor_m, 0.0, 1.0)?;
     range("planner.ps_margin", p.ps_margin, 0.0, 0.5)?;
     range("planner.ps_margin_spread", p.ps_margin_spread, 0.0, 10.0)?;

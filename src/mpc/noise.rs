@@ -23,6 +23,16 @@ pub fn coord_sigma(cfg: &PlannerConfig, j: usize, wide: bool) -> f64 {
     }
 }
 
+/// The task's scale on coordinate `j`'s std (0..12): `shape.sigma_scale`, and on rotations
+/// while carrying `planner.carry_rot_scale` as well.
+pub fn shape_scale(cfg: &PlannerConfig, shape: SamplingShape, j: usize) -> f64 {
+    if shape.carrying && j % POSE_DIM >= 3 {
+        shape.sigma_scale * cfg.carry_rot_scale
+    } else {
+        shape.sigma_scale
+    }
+}
+
 /// Draws iteration `iteration`'s noise for `wide.len()` candidates of `dim` coordinates into
 /// `noise` (shape `[candidates][dim]`) and marks in `wide` which used the wide Gaussian.
 /// Candidate 0 (the nominal) gets none. The draw depends only on `cfg.seed`, `iteration`,
@@ -37,7 +47,6 @@ pub fn sample(
 ) {
     let dim = sigma1.len();
     let mut rng = Rng::new(cfg.seed, iteration);
-    let scale = shape.sigma_scale;
     for i in 0..wide.len() {
         let w = i > 0 && rng.uniform() < cfg.p_explore;
         wide[i] = w;
@@ -53,6 +62,7 @@ pub fn sample(
             };
             let arm = (c % KNOT_DIM) / POSE_DIM;
             let on = i != 0 && arm_only.is_none_or(|a| a == arm);
+            let scale = shape_scale(cfg, shape, c % KNOT_DIM);
             noise[i * dim + c] = if on { z * s * scale } else { 0.0 };
         }
         if let Some(k) = shape.coupled_pads {
@@ -96,8 +106,9 @@ pub fn log_density(
                 (Some(k), true, _) => 0.5 * (d[j - POSE_DIM] - d[j]) / k,
                 _ => d[j],
             };
-            let s1 = sigma1[kn * KNOT_DIM + j] * shape.sigma_scale;
-            let s2 = coord_sigma(cfg, j, true) * shape.sigma_scale;
+            let scale = shape_scale(cfg, shape, j);
+            let s1 = sigma1[kn * KNOT_DIM + j] * scale;
+            let s2 = coord_sigma(cfg, j, true) * scale;
             if s1 <= 0.0 || s2 <= 0.0 {
                 return None;
             }

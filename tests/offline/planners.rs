@@ -975,6 +975,61 @@ fn the_noise_density_is_the_mixture_of_the_narrow_and_wide_gaussians() {
     assert!(mixed > narrow + 10.0);
 }
 
+/// `planner.carry_rot_scale`: while carrying, every rotation std is scaled (in the draw and
+/// in the density the Biased-MPPI ratios use), positions are not; outside the carry nothing
+/// changes.
+#[test]
+fn carry_rot_scale_narrows_only_the_rotations_of_a_carry() {
+    use singulate::mpc::noise::{log_density, sample};
+    let mut cfg = small_cfg(PlannerKind::Mppi);
+    cfg.planner.alternate_arms = false;
+    let sigma1: Vec<f64> = (0..2 * KNOT_DIM)
+        .map(|j| singulate::mpc::noise::coord_sigma(&cfg.planner, j % KNOT_DIM, false))
+        .collect();
+    let carry = SamplingShape {
+        carrying: true,
+        ..SamplingShape::default()
+    };
+    let draw = |cfg: &Config, shape: SamplingShape| {
+        let mut noise = vec![0.0; 5 * sigma1.len()];
+        let mut wide = vec![false; 5];
+        sample(&cfg.planner, 7, &sigma1, shape, &mut noise, &mut wide);
+        noise
+    };
+    let full = draw(&cfg, carry);
+    let free = draw(&cfg, SamplingShape::default());
+    cfg.planner.carry_rot_scale = 0.25;
+    let narrow = draw(&cfg, carry);
+    assert_eq!(
+        draw(&cfg, SamplingShape::default()),
+        free,
+        "not carrying: unchanged"
+    );
+    let mut turned = 0;
+    for (c, (a, b)) in full.iter().zip(&narrow).enumerate() {
+        if c % POSE_DIM >= 3 {
+            assert!((b - 0.25 * a).abs() < 1e-15, "rotation {c}: {a} -> {b}");
+            turned += (a.abs() > 0.0) as usize;
+        } else {
+            assert_eq!(a, b, "position {c}");
+        }
+    }
+    assert!(turned > 20, "the candidates drew rotations ({turned})");
+    // The density: a rotation delta of one narrow (scaled) std costs ½ below the origin's,
+    // and the origin gains ln 4 per rotation coordinate.
+    cfg.planner.p_explore = 0.0;
+    let mut d = vec![0.0; 2 * KNOT_DIM];
+    let at0 = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    cfg.planner.carry_rot_scale = 1.0;
+    let at0_full = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let rot_coords = (0..d.len()).filter(|c| c % POSE_DIM >= 3).count() as f64;
+    assert!((at0 - at0_full - rot_coords * 4f64.ln()).abs() < 1e-9);
+    cfg.planner.carry_rot_scale = 0.25;
+    d[4] = 0.25 * sigma1[4];
+    let one_std = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    assert!((at0 - one_std - 0.5).abs() < 1e-12, "{}", at0 - one_std);
+}
+
 /// Sampled proposals: a proposal at the nominal changes nothing (ratio 1); a far one gives
 /// its samples ratios below 1 and the nominal's samples 1/(1 − s), s = m/(N − 1).
 #[test]
