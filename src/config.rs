@@ -665,9 +665,16 @@ impl Config {
         Ok(c)
     }
 
-    /// This config as a TOML value tree.
+    /// This config as a TOML value tree, every key present. The keys that serde leaves out
+    /// at their off values (so that the configs' hashes stay those from before the key) come
+    /// back from the embedded defaults, which list them at those values; without them `get`,
+    /// `with`, the live parameter service and `singulate tune --param` would call such a key
+    /// unknown until it is set.
     pub fn to_value(&self) -> toml::Value {
-        toml::Value::try_from(self).expect("config serializes")
+        let own = toml::Value::try_from(self).expect("config serializes");
+        let mut v = default_value();
+        merge(&mut v, own, "").expect("a config's own keys are all in the defaults");
+        v
     }
 
     /// A value by dotted key (`None` if unknown).
@@ -1079,6 +1086,34 @@ mod tests {
         assert_eq!((c.planner.kind, c.planner.rollouts), (PlannerKind::Ps, 13));
         assert_eq!(c.planner.ps_margin, 0.005);
         assert_eq!(c.scene.layer_rows, 2);
+    }
+
+    /// The keys left out of the hash at their off values are still there for `get` and
+    /// `with` (the live parameter service, `tune --param`), and setting one to its off value
+    /// gives the same hash.
+    #[test]
+    fn keys_off_at_their_defaults_can_be_read_and_set() {
+        let c = Config::default();
+        for key in [
+            "planner.carry_rot_scale",
+            "planner.stall_s",
+            "planner.stall_sigma_scale",
+            "planner.anchor_m",
+            "planner.ps_margin_spread",
+        ] {
+            let v = c.get(key).unwrap_or_else(|| panic!("{key} unknown"));
+            let back = c.with(key, v).unwrap();
+            assert_eq!(back.hash_hex(), c.hash_hex(), "{key} at its off value");
+        }
+        let set = c
+            .with("planner.carry_rot_scale", toml::Value::Float(0.3))
+            .unwrap();
+        assert_eq!(set.planner.carry_rot_scale, 0.3);
+        assert_ne!(set.hash_hex(), c.hash_hex());
+        assert_eq!(
+            set.get("planner.carry_rot_scale"),
+            Some(toml::Value::Float(0.3))
+        );
     }
 
     #[test]

@@ -438,10 +438,15 @@ impl SamplingPlanner {
     }
 
     /// CEM: diagonal refit of Σ1 on the elites around the new mean, floored at sigma_min.
+    /// The elites were drawn with the task's scale on Σ1 (`noise::shape_scale`: the hold,
+    /// stall mode, the carry's rotations), which the next draw applies again, so the refit
+    /// divides it out: Σ1 stays the unscaled std, and a scale < 1 narrows each draw once
+    /// instead of shrinking Σ1 by that factor at every iteration it lasts.
     fn refit_sigma(&mut self) {
         let w = &self.weights;
         let ne = w.iter().filter(|x| **x > 0.0).count() as f64;
         for c in 0..self.sigma1.len() {
+            let scale = super::noise::shape_scale(&self.cfg, self.shape, c % KNOT_DIM);
             let mean = self.nominal.values[c];
             let mut var = 0.0;
             for i in 0..w.len() {
@@ -450,7 +455,7 @@ impl SamplingPlanner {
                     var += (v - mean).powi(2);
                 }
             }
-            self.sigma1[c] = (var / ne).sqrt().max(self.cfg.sigma_min);
+            self.sigma1[c] = ((var / ne).sqrt() / scale).max(self.cfg.sigma_min);
         }
     }
 }

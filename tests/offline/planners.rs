@@ -426,6 +426,34 @@ fn cem_variance_shrinks_and_stays_above_sigma_min() {
     assert!(mean < 0.6 * mean0, "σ1 {mean0} → {mean}");
 }
 
+/// The CEM refit divides out the task's scale on the draw (the hold's, stall mode's, the
+/// carry's rotations): under a scale of 0.3 for four iterations Σ1 stays about where it
+/// stays unscaled, instead of shrinking by 0.3 at every iteration (0.3⁴ ≈ 0.008).
+#[test]
+fn cem_refit_divides_out_the_task_scale() {
+    let mut cfg = small_cfg(PlannerKind::Cem);
+    cfg.planner.sigma_min = 1e-9;
+    cfg.planner.elite_frac = 0.25;
+    cfg.planner.p_explore = 0.0;
+    let mean_after = |scale: f64| {
+        let mut s = setup(&cfg, 2);
+        s.planner.set_sampling(SamplingShape {
+            sigma_scale: scale,
+            ..SamplingShape::default()
+        });
+        for _ in 0..4 {
+            s.planner.optimize();
+        }
+        s.planner.sigma1().iter().sum::<f64>() / s.planner.sigma1().len() as f64
+    };
+    let (free, scaled) = (mean_after(1.0), mean_after(0.3));
+    let ratio = scaled / free;
+    assert!(
+        (0.5..2.0).contains(&ratio),
+        "σ1 {free} unscaled, {scaled} at 0.3: {ratio}"
+    );
+}
+
 #[test]
 fn mixture_uses_the_wide_gaussian_for_about_p_explore_of_the_samples() {
     let mut cfg = small_cfg(PlannerKind::Mppi);
