@@ -111,7 +111,8 @@ impl std::str::FromStr for PlannerKind {
     }
 }
 
-/// From which stage of the task Predictive Sampling's margin (`planner.ps_margin`) applies.
+/// From which stage of the task Predictive Sampling's margin (`planner.ps_margin`) applies,
+/// and the warm-start anchor (`planner.anchor_from`).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum MarginFrom {
@@ -122,6 +123,10 @@ pub enum MarginFrom {
     Carry,
     /// Only while the focus box is held at the goal.
     Hold,
+}
+
+fn is_start(v: &MarginFrom) -> bool {
+    *v == MarginFrom::Start
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -196,6 +201,11 @@ pub struct PlannerConfig {
     /// off (and then not written, as `ps_margin_spread`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub anchor_m: f64,
+    /// The task stage from which `anchor_m` applies (start: always). The proposal-free
+    /// carries wind their plans up 10-44 cm past the pads (the traces of seed 201's drops),
+    /// where the drag needs its deep press. Not written at start.
+    #[serde(default, skip_serializing_if = "is_start")]
+    pub anchor_from: MarginFrom,
     pub proposals: bool,
     pub proposal_share: f64,
     pub eta_min: f64,

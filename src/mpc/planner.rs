@@ -264,11 +264,7 @@ impl SamplingPlanner {
     /// the task reports a stall (`planner.stall_s`).
     pub fn margin(&self, spread: f64) -> f64 {
         let s = self.shape;
-        let on = match self.cfg.ps_margin_from {
-            MarginFrom::Start => true,
-            MarginFrom::Carry => s.carrying || s.holding,
-            MarginFrom::Hold => s.holding,
-        };
+        let on = stage_reached(self.cfg.ps_margin_from, s);
         let nominal = self.costs.first().copied().unwrap_or(0.0).abs();
         if !on || s.stalled {
             0.0
@@ -460,6 +456,16 @@ impl SamplingPlanner {
     }
 }
 
+/// Whether the task, as its sampling shape reports it, has reached the stage `from`
+/// (`planner.ps_margin_from`, `planner.anchor_from`).
+pub fn stage_reached(from: MarginFrom, s: SamplingShape) -> bool {
+    match from {
+        MarginFrom::Start => true,
+        MarginFrom::Carry => s.carrying || s.holding,
+        MarginFrom::Hold => s.holding,
+    }
+}
+
 /// MPPI weights `wᵢ ∝ exp(−(Sᵢ − S_min)/λ)`, normalized; returns η (the sum before
 /// normalization).
 pub fn mppi_weights(costs: &[f64], lambda: f64, weights: &mut [f64]) -> f64 {
@@ -603,8 +609,10 @@ impl Planner for SamplingPlanner {
             .shifted_into(self.state.time_s, &mut self.shifted);
         let radius = if self.shape.stalled && self.cfg.stall_anchor_m > 0.0 {
             self.cfg.stall_anchor_m
-        } else {
+        } else if stage_reached(self.cfg.anchor_from, self.shape) {
             self.cfg.anchor_m
+        } else {
+            0.0
         };
         if let (Some(pads), true) = (self.anchor, radius > 0.0) {
             anchor_plan(&mut self.shifted, &pads, radius);

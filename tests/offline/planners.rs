@@ -1159,8 +1159,32 @@ fn anchored_iteration(
     lift: f64,
     anchor_at_plan: bool,
 ) -> (f64, f64, Plan) {
+    let shape = SamplingShape {
+        stalled,
+        ..SamplingShape::default()
+    };
+    anchored_iteration_in(
+        MarginFrom::Start,
+        shape,
+        anchor_m,
+        stall_anchor_m,
+        lift,
+        anchor_at_plan,
+    )
+}
+
+/// [`anchored_iteration`] with `planner.anchor_from` and the task's whole sampling shape.
+fn anchored_iteration_in(
+    anchor_from: MarginFrom,
+    shape: SamplingShape,
+    anchor_m: f64,
+    stall_anchor_m: f64,
+    lift: f64,
+    anchor_at_plan: bool,
+) -> (f64, f64, Plan) {
     let mut cfg = small_cfg(PlannerKind::Ps);
     cfg.planner.anchor_m = anchor_m;
+    cfg.planner.anchor_from = anchor_from;
     cfg.planner.stall_anchor_m = stall_anchor_m;
     let core = PlantCore::new(&cfg, 0).unwrap();
     let mut s = setup(&cfg, 2);
@@ -1169,10 +1193,7 @@ fn anchored_iteration(
         start.knot_mut(k)[POSE_DIM + 2] += lift;
     }
     s.planner.reset(&start);
-    s.planner.set_sampling(SamplingShape {
-        stalled,
-        ..SamplingShape::default()
-    });
+    s.planner.set_sampling(shape);
     let idx = &core.scene.index;
     let (l, r) = (
         sim::pad_pos(&core.data, idx, 0),
@@ -1218,4 +1239,27 @@ fn the_planner_anchors_its_warm_start_only_when_asked() {
         "not stalled: no anchor"
     );
     assert!(stalled < free - 0.4, "stalled {stalled} m against {free} m");
+    // `anchor_from = "carry"`: the anchor only from the carry on (phase 2 or the hold).
+    for (carrying, holding) in [(false, false), (true, false), (false, true)] {
+        let shape = SamplingShape {
+            carrying,
+            holding,
+            ..SamplingShape::default()
+        };
+        let (gap, _, _) = anchored_iteration_in(MarginFrom::Carry, shape, 0.05, 0.0, 0.7, false);
+        let (unanchored, _, _) =
+            anchored_iteration_in(MarginFrom::Start, shape, 0.0, 0.0, 0.7, false);
+        if carrying || holding {
+            assert!(
+                gap < unanchored - 0.4,
+                "carrying {carrying}, holding {holding}: {gap} m"
+            );
+        } else {
+            assert_eq!(
+                gap.to_bits(),
+                unanchored.to_bits(),
+                "before the carry: no anchor"
+            );
+        }
+    }
 }
