@@ -162,8 +162,9 @@ pub struct PlannerConfig {
     pub alternate_arms: bool,
     pub couple_carry: bool,
     pub hold_sigma_scale: f64,
-    /// While carrying (shaping phase 2, and the hold), every rotation noise std is scaled by
-    /// this (1: unchanged; not written at 1). The traces of the proposal-free drops show the
+    /// While the task reports carrying (`SamplingShape::carrying`: shaping phase 2, a hold
+    /// in it included; not a hold without the phase switch), every rotation noise std is
+    /// scaled by this (1: unchanged; not written at 1). The traces of the proposal-free drops show the
     /// clamp turning: each candidate turns both pads independently by σ_rot, the argmax takes
     /// whichever turn the short horizon does not see, and the pinch drifts from the box's top
     /// and bottom to its sides, where the box rolls out.
@@ -201,9 +202,10 @@ pub struct PlannerConfig {
     /// off (and then not written, as `ps_margin_spread`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub anchor_m: f64,
-    /// The task stage from which `anchor_m` applies (start: always). The proposal-free
-    /// carries wind their plans up 10-44 cm past the pads (the traces of seed 201's drops),
-    /// where the drag needs its deep press. Not written at start.
+    /// The task stage from which `anchor_m` applies (start: always; the stages as for
+    /// `ps_margin_from`). `anchor_m` in every phase caps the drag's deep press; the carry's
+    /// plans are wound up 10-44 cm past the pads (seed 201's traces), but anchoring them
+    /// from the carry on lost the holds (docs/results.md). Not written at start.
     #[serde(default, skip_serializing_if = "is_start")]
     pub anchor_from: MarginFrom,
     pub proposals: bool,
@@ -1109,6 +1111,8 @@ mod tests {
             "planner.stall_s",
             "planner.stall_sigma_scale",
             "planner.anchor_m",
+            "planner.anchor_from",
+            "planner.stall_anchor_m",
             "planner.ps_margin_spread",
         ] {
             let v = c.get(key).unwrap_or_else(|| panic!("{key} unknown"));
