@@ -129,6 +129,10 @@ fn is_start(v: &MarginFrom) -> bool {
     *v == MarginFrom::Start
 }
 
+fn is_false(v: &bool) -> bool {
+    !*v
+}
+
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
@@ -161,6 +165,12 @@ pub struct PlannerConfig {
     pub sigma_x_scale: f64,
     pub alternate_arms: bool,
     pub couple_carry: bool,
+    /// With `couple_carry`, the two pads' rotation noise is coupled the same way as their
+    /// positions while carrying (a common turn and a `COUPLED_DIFFERENTIAL` share of a
+    /// differential one), so the clamp's pads turn together instead of independently and
+    /// stay nearly anti-parallel. false: rotations stay independent (not written at false).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub couple_carry_rot: bool,
     pub hold_sigma_scale: f64,
     /// While the task reports carrying (`SamplingShape::carrying`: shaping phase 2, a hold
     /// in it included; not a hold without the phase switch), every rotation noise std is
@@ -1108,6 +1118,7 @@ mod tests {
         let c = Config::default();
         for key in [
             "planner.carry_rot_scale",
+            "planner.couple_carry_rot",
             "planner.stall_s",
             "planner.stall_sigma_scale",
             "planner.anchor_m",

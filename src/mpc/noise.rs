@@ -66,17 +66,28 @@ pub fn sample(
             noise[i * dim + c] = if on { z * s * scale } else { 0.0 };
         }
         if let Some(k) = shape.coupled_pads {
-            couple(&mut noise[i * dim..(i + 1) * dim], k);
+            couple(&mut noise[i * dim..(i + 1) * dim], k, coupled_coords(cfg));
         }
     }
 }
 
-/// Turns one candidate's position noise into a common move and a differential: the left
-/// pad's draw becomes the common move c and the right pad's the differential d; left =
-/// c + k d, right = c − k d (rotations stay independent).
-fn couple(noise: &mut [f64], k: f64) {
+/// How many of a pad's pose coordinates the carry couples: the 3 positions, and with
+/// `planner.couple_carry_rot` the 3 rotations as well.
+fn coupled_coords(cfg: &PlannerConfig) -> usize {
+    if cfg.couple_carry_rot {
+        POSE_DIM
+    } else {
+        3
+    }
+}
+
+/// Turns one candidate's noise on a pad's first `n` pose coordinates into a common move and
+/// a differential: the left pad's draw becomes the common move c and the right pad's the
+/// differential d; left = c + k d, right = c − k d (the coordinates past `n` stay
+/// independent).
+fn couple(noise: &mut [f64], k: f64, n: usize) {
     for knot in noise.chunks_exact_mut(KNOT_DIM) {
-        for j in 0..3 {
+        for j in 0..n {
             let (c, d) = (knot[j], knot[POSE_DIM + j]);
             knot[j] = c + k * d;
             knot[POSE_DIM + j] = c - k * d;
@@ -97,11 +108,12 @@ pub fn log_density(
     let mut narrow = 0.0;
     let mut wide = 0.0;
     let k = shape.coupled_pads;
+    let n = coupled_coords(cfg);
     for (kn, d) in delta.chunks_exact(KNOT_DIM).enumerate() {
         for j in 0..KNOT_DIM {
             // Back to the independent draw: the coupling is linear (left = c + k d, right
             // = c − k d); its Jacobian is the same for every centre and cancels in ratios.
-            let z = match (k, j % POSE_DIM < 3, j / POSE_DIM) {
+            let z = match (k, j % POSE_DIM < n, j / POSE_DIM) {
                 (Some(_), true, 0) => 0.5 * (d[j] + d[j + POSE_DIM]),
                 (Some(k), true, _) => 0.5 * (d[j - POSE_DIM] - d[j]) / k,
                 _ => d[j],

@@ -1058,6 +1058,72 @@ fn carry_rot_scale_narrows_only_the_rotations_of_a_carry() {
     assert!((at0 - one_std - 0.5).abs() < 1e-12, "{}", at0 - one_std);
 }
 
+/// `planner.couple_carry_rot`: while carrying with coupled pads, the two pads' rotation
+/// draws become a common turn and a small differential, like their positions: left − right
+/// is the differential share of what it is without the coupling, and the density of a
+/// coupled draw is the density of the draw it came from.
+#[test]
+fn couple_carry_rot_turns_the_pads_together() {
+    use singulate::mpc::noise::{log_density, sample};
+    let mut cfg = small_cfg(PlannerKind::Mppi);
+    cfg.planner.alternate_arms = false;
+    cfg.planner.p_explore = 0.0;
+    let sigma1: Vec<f64> = (0..2 * KNOT_DIM)
+        .map(|j| singulate::mpc::noise::coord_sigma(&cfg.planner, j % KNOT_DIM, false))
+        .collect();
+    let k = 0.35;
+    let carry = SamplingShape {
+        carrying: true,
+        coupled_pads: Some(k),
+        ..SamplingShape::default()
+    };
+    let draw = |cfg: &Config| {
+        let mut noise = vec![0.0; 6 * sigma1.len()];
+        let mut wide = vec![false; 6];
+        sample(&cfg.planner, 11, &sigma1, carry, &mut noise, &mut wide);
+        noise
+    };
+    let free = draw(&cfg);
+    cfg.planner.couple_carry_rot = true;
+    let coupled = draw(&cfg);
+    let mut gap_free = 0.0;
+    let mut gap_coupled = 0.0;
+    for (c, (a, b)) in free.iter().zip(&coupled).enumerate() {
+        let j = c % KNOT_DIM;
+        if j % POSE_DIM < 3 {
+            assert_eq!(a, b, "position {c}: coupled either way");
+        } else if j < POSE_DIM {
+            // Left pad's rotation: common + k d, from the same two draws as without it.
+            let (l, r) = (free[c], free[c + POSE_DIM]);
+            assert!((b - (l + k * r)).abs() < 1e-15, "left rotation {c}");
+            assert!((coupled[c + POSE_DIM] - (l - k * r)).abs() < 1e-15);
+            gap_free += (l - r).powi(2);
+            gap_coupled += (b - coupled[c + POSE_DIM]).powi(2);
+        }
+    }
+    assert!(gap_free > 0.0);
+    // The relative turn of the pads shrinks to about 2k / sqrt(2) of the independent one's.
+    let ratio = (gap_coupled / gap_free).sqrt();
+    assert!(ratio < 0.6, "relative turn ratio {ratio}");
+    // The density inverts the coupling: a coupled draw built from (c, d) has the density of
+    // the independent draw (c, d).
+    let dim = sigma1.len();
+    for i in 1..6 {
+        let on = |v: &[f64]| log_density(&cfg.planner, &sigma1, carry, v).unwrap();
+        let mut indep = cfg.clone();
+        indep.planner.couple_carry_rot = false;
+        let a = on(&coupled[i * dim..(i + 1) * dim]);
+        let b = log_density(
+            &indep.planner,
+            &sigma1,
+            carry,
+            &free[i * dim..(i + 1) * dim],
+        )
+        .unwrap();
+        assert!((a - b).abs() < 1e-9, "candidate {i}: {a} vs {b}");
+    }
+}
+
 /// Sampled proposals: a proposal at the nominal changes nothing (ratio 1); a far one gives
 /// its samples ratios below 1 and the nominal's samples 1/(1 − s), s = m/(N − 1).
 #[test]
