@@ -1,6 +1,7 @@
 //! The noise of the candidates: a mixture of two Gaussians (narrow σ1 and, with
 //! probability `p_explore`, wide σ2) per knot coordinate, shaped by what the task asks for
-//! (a scale, or the two pads' positions drawn as a common and a differential move).
+//! (a scale, or the two pads' positions, and optionally rotations, drawn as a common and a
+//! differential move).
 
 use crate::config::PlannerConfig;
 use crate::plan::{KNOT_DIM, POSE_DIM};

@@ -27,8 +27,9 @@ pub trait RolloutCost: Send + Sync {
 pub struct SamplingShape {
     /// Scale on every noise std (1 = as configured).
     pub sigma_scale: f64,
-    /// `Some(k)`: the two pads' position noise is drawn as one common move `c` and one
-    /// differential `d`, left = c + k d and right = c − k d (both pads carry one object).
+    /// `Some(k)`: the two pads' position noise (and with `planner.couple_carry_rot` their
+    /// rotation noise) is drawn as one common move `c` and one differential `d`, left =
+    /// c + k d and right = c − k d (both pads carry one object).
     pub coupled_pads: Option<f64>,
     /// The task carries the object (the singulation's phase 2): for
     /// `planner.ps_margin_from`.

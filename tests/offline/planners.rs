@@ -1059,9 +1059,9 @@ fn carry_rot_scale_narrows_only_the_rotations_of_a_carry() {
 }
 
 /// `planner.couple_carry_rot`: while carrying with coupled pads, the two pads' rotation
-/// draws become a common turn and a small differential, like their positions: left − right
-/// is the differential share of what it is without the coupling, and the density of a
-/// coupled draw is the density of the draw it came from.
+/// draws become a common turn c and a small differential d, like their positions: left −
+/// right becomes 2k d, about √2 k ≈ 0.5 of the independent l − r over many candidates, and
+/// the density of a coupled draw is the density of the draw it came from.
 #[test]
 fn couple_carry_rot_turns_the_pads_together() {
     use singulate::mpc::noise::{log_density, sample};
@@ -1077,9 +1077,10 @@ fn couple_carry_rot_turns_the_pads_together() {
         coupled_pads: Some(k),
         ..SamplingShape::default()
     };
+    let n = 401;
     let draw = |cfg: &Config| {
-        let mut noise = vec![0.0; 6 * sigma1.len()];
-        let mut wide = vec![false; 6];
+        let mut noise = vec![0.0; n * sigma1.len()];
+        let mut wide = vec![false; n];
         sample(&cfg.planner, 11, &sigma1, carry, &mut noise, &mut wide);
         noise
     };
@@ -1102,9 +1103,14 @@ fn couple_carry_rot_turns_the_pads_together() {
         }
     }
     assert!(gap_free > 0.0);
-    // The relative turn of the pads shrinks to about 2k / sqrt(2) of the independent one's.
+    // Over 400 candidates (2400 rotation pairs) the pads' relative turn is √2 k of the
+    // independent one's, to a few per cent.
     let ratio = (gap_coupled / gap_free).sqrt();
-    assert!(ratio < 0.6, "relative turn ratio {ratio}");
+    let expect = 2f64.sqrt() * k;
+    assert!(
+        (ratio - expect).abs() < 0.05,
+        "relative turn ratio {ratio}, expected {expect}"
+    );
     // The density inverts the coupling: a coupled draw built from (c, d) has the density of
     // the independent draw (c, d).
     let dim = sigma1.len();
