@@ -48,6 +48,7 @@ pub fn sample(
 ) {
     let dim = sigma1.len();
     let mut rng = Rng::new(cfg.seed, iteration);
+    let coupled = coupled_coords(cfg);
     for i in 0..wide.len() {
         let w = i > 0 && rng.uniform() < cfg.p_explore;
         wide[i] = w;
@@ -67,7 +68,7 @@ pub fn sample(
             noise[i * dim + c] = if on { z * s * scale } else { 0.0 };
         }
         if let Some(k) = shape.coupled_pads {
-            couple(&mut noise[i * dim..(i + 1) * dim], k, coupled_coords(cfg));
+            couple(&mut noise[i * dim..(i + 1) * dim], k, coupled);
         }
     }
 }

@@ -1114,18 +1114,12 @@ fn couple_carry_rot_turns_the_pads_together() {
     // The density inverts the coupling: a coupled draw built from (c, d) has the density of
     // the independent draw (c, d).
     let dim = sigma1.len();
+    let mut indep = cfg.clone();
+    indep.planner.couple_carry_rot = false;
+    let density = |cfg: &Config, v: &[f64]| log_density(&cfg.planner, &sigma1, carry, v).unwrap();
     for i in 1..6 {
-        let on = |v: &[f64]| log_density(&cfg.planner, &sigma1, carry, v).unwrap();
-        let mut indep = cfg.clone();
-        indep.planner.couple_carry_rot = false;
-        let a = on(&coupled[i * dim..(i + 1) * dim]);
-        let b = log_density(
-            &indep.planner,
-            &sigma1,
-            carry,
-            &free[i * dim..(i + 1) * dim],
-        )
-        .unwrap();
+        let a = density(&cfg, &coupled[i * dim..(i + 1) * dim]);
+        let b = density(&indep, &free[i * dim..(i + 1) * dim]);
         assert!((a - b).abs() < 1e-9, "candidate {i}: {a} vs {b}");
     }
 }
