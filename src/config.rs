@@ -235,6 +235,11 @@ pub struct PlannerConfig {
     pub lambda_increase: f64,
     pub elite_frac: f64,
     pub sigma_min: f64,
+    /// CEM: the share of the previous Σ1 kept at each refit, on the variance:
+    /// σ1² ← s σ1² + (1 − s) σ1_fit² (0: the paper's plain refit; not written at 0). With
+    /// few elites the plain refit narrows Σ1 fast; smoothing slows that, as iCEM and PETS do.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cem_smoothing: f64,
     pub workers: usize,
     /// Niceness (0–19) of the rollout threads: the 500 Hz plant thread (nice 0) preempts
     /// them when they share a core.
@@ -865,6 +870,7 @@ fn validate_planner(p: &PlannerConfig) -> ConfigResult<()> {
     range("planner.lambda_increase", p.lambda_increase, 1.001, 100.0)?;
     range("planner.elite_frac", p.elite_frac, 0.0, 1.0)?;
     range("planner.sigma_min", p.sigma_min, 0.0, 1.0)?;
+    range("planner.cem_smoothing", p.cem_smoothing, 0.0, 0.99)?;
     range("planner.hold_sigma_scale", p.hold_sigma_scale, 0.01, 1.0)?;
     range("planner.stall_s", p.stall_s, 0.0, 600.0)?;
     range("planner.stall_sigma_scale", p.stall_sigma_scale, 0.1, 10.0)?;
@@ -1126,6 +1132,7 @@ mod tests {
         for key in [
             "planner.carry_rot_scale",
             "planner.carry_x_scale",
+            "planner.cem_smoothing",
             "planner.couple_carry_rot",
             "planner.stall_s",
             "planner.stall_sigma_scale",

@@ -440,7 +440,8 @@ impl SamplingPlanner {
         }
     }
 
-    /// CEM: diagonal refit of Σ1 on the elites around the new mean, floored at sigma_min.
+    /// CEM: diagonal refit of Σ1 on the elites around the new mean, blended with the previous
+    /// Σ1 by `planner.cem_smoothing` (on the variance) and floored at sigma_min.
     /// Σ1 is the std of the independent draw that `noise::sample` scales and couples, so the
     /// refit undoes both before it measures the spread:
     /// - the task's scale (`noise::shape_scale`: the hold, stall mode, the carry's
@@ -477,9 +478,16 @@ impl SamplingPlanner {
                 }
             }
         }
+        let keep = cfg.cem_smoothing;
         for (c, s) in sigma1.iter_mut().enumerate() {
             let scale = super::noise::shape_scale(cfg, *shape, c % KNOT_DIM);
-            *s = ((refit_var[c] / ne).sqrt() / scale).max(cfg.sigma_min);
+            let fit = (refit_var[c] / ne).sqrt() / scale;
+            let fit = if keep > 0.0 {
+                (keep * *s * *s + (1.0 - keep) * fit * fit).sqrt()
+            } else {
+                fit
+            };
+            *s = fit.max(cfg.sigma_min);
         }
     }
 }

@@ -618,6 +618,45 @@ fn cem_refit_under_coupled_pads_recovers_the_draws_std() {
     }
 }
 
+/// `planner.cem_smoothing` s: the refit keeps s of the previous variance,
+/// σ1² ← s σ1² + (1 − s) σ_fit². Two planners on the same seed draw the same first iteration
+/// and pick the same elites, so the smoothed Σ1 must be that blend of the plain refit's.
+#[test]
+fn cem_smoothing_blends_the_refit_with_the_previous_sigma() {
+    let keep = 0.6;
+    let run = |smoothing: f64| {
+        let mut cfg = small_cfg(PlannerKind::Cem);
+        cfg.planner.rollouts = 40;
+        cfg.planner.elite_frac = 0.1;
+        cfg.planner.sigma_min = 1e-9;
+        cfg.planner.cem_smoothing = smoothing;
+        let mut s = setup(&cfg, 2);
+        let before = s.planner.sigma1().to_vec();
+        s.planner.optimize();
+        (before, s.planner.sigma1().to_vec())
+    };
+    let (before, plain) = run(0.0);
+    let (before_s, smoothed) = run(keep);
+    assert_eq!(before, before_s, "both start from the configured Σ1");
+    let mut narrowed = 0;
+    for (c, ((b, p), m)) in before.iter().zip(&plain).zip(&smoothed).enumerate() {
+        let expected = (keep * b * b + (1.0 - keep) * p * p).sqrt();
+        assert!(
+            (m - expected).abs() <= 1e-12 * expected.max(1e-9),
+            "coordinate {c}: smoothed {m}, expected {expected} (Σ1 {b}, plain refit {p})"
+        );
+        if p < &(0.9 * b) {
+            narrowed += 1;
+        }
+    }
+    // Four elites of 40 narrow most coordinates: the test compares a real change.
+    assert!(
+        narrowed > plain.len() / 2,
+        "the plain refit narrowed only {narrowed} of {} coordinates",
+        plain.len()
+    );
+}
+
 #[test]
 fn mixture_uses_the_wide_gaussian_for_about_p_explore_of_the_samples() {
     let mut cfg = small_cfg(PlannerKind::Mppi);
