@@ -141,17 +141,25 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
         d, stiff,
         "config/stiff.toml is the default but for its two gains"
     );
-    // The sampler alone: the default without proposals, the clamp written as four terms.
+    // The sampler alone: the default without proposals, the clamp written as four terms,
+    // planned 0.8 s ahead with N = 10 (the same rollout steps per replan as the default's).
     let alone = at("config/no_proposals.toml");
     let mut d = default.clone();
     d.planner.proposals = false;
+    d.planner.horizon_s = 0.8;
+    d.planner.rollouts = 10;
+    assert_eq!(
+        alone.planner.rollouts * alone.planner.horizon_steps(),
+        800,
+        "within 3 % of the default's 13 × 60 steps: the same replan rate"
+    );
     d.cost.shaping.over = 10.0;
     d.cost.shaping.press = 5.0;
     d.cost.shaping.phase2_over = 10.0;
     d.cost.shaping.phase2_grip = 10.0;
     assert_eq!(
         d, alone,
-        "config/no_proposals.toml is the default without proposals, with four terms on"
+        "config/no_proposals.toml is the default without proposals, with four terms on and its horizon"
     );
     assert_eq!(default.cost.shaping.over, 0.0, "off in the default");
     assert_eq!(default.cost.shaping.phase2_over, 0.0, "off in the default");
