@@ -142,12 +142,15 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
         "config/stiff.toml is the default but for its two gains"
     );
     // The sampler alone: the default without proposals, the clamp written as four terms,
-    // planned 0.8 s ahead with N = 10 (the same rollout steps per replan as the default's).
+    // planned 1.0 s ahead with N = 8 (the same rollout steps per replan as the default's), in
+    // stall mode.
     let alone = at("config/no_proposals.toml");
     let mut d = default.clone();
     d.planner.proposals = false;
-    d.planner.horizon_s = 0.8;
-    d.planner.rollouts = 10;
+    d.planner.horizon_s = 1.0;
+    d.planner.rollouts = 8;
+    d.planner.stall_s = 5.0;
+    d.planner.stall_sigma_scale = 2.0;
     assert_eq!(
         alone.planner.rollouts * alone.planner.horizon_steps(),
         800,
@@ -159,7 +162,7 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     d.cost.shaping.phase2_grip = 10.0;
     assert_eq!(
         d, alone,
-        "config/no_proposals.toml is the default without proposals, with four terms on and its horizon"
+        "config/no_proposals.toml is the default without proposals, with four terms on, its horizon and stall mode"
     );
     assert_eq!(default.cost.shaping.over, 0.0, "off in the default");
     assert_eq!(default.cost.shaping.phase2_over, 0.0, "off in the default");
