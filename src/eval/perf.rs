@@ -1,14 +1,13 @@
 //! `singulate perf`: bare `mj_step` and rollout throughput measured in the same run.
 
 use crate::config::Config;
-use crate::mpc::{Bounds, Planner, RolloutPool, SamplingPlanner};
+use crate::mpc::Planner;
 use crate::mujoco::{Data, MjResult};
 use crate::sim::controller::current_targets;
 use crate::sim::scene::Scene;
 use crate::sim::{PlantCore, Snapshot};
 use crate::task::singulation::Cost;
 use serde::Serialize;
-use std::sync::Arc;
 use std::time::Instant;
 
 /// The contract's perf object.
@@ -357,9 +356,9 @@ impl Recorded {
 
 impl SameStates {
     fn new(scene: &Scene, cfg: &Config, start: &Snapshot, probe: &PoolProbe) -> MjResult<Self> {
-        let n = probe.planner.rollouts();
+        let n = probe.agent.planner.rollouts();
         let plans: Vec<crate::plan::spline::Plan> = (0..n)
-            .map(|i| probe.planner.pool().with_candidate(i, |c| c.clone()))
+            .map(|i| probe.agent.planner.pool().with_candidate(i, |c| c.clone()))
             .collect();
         let rec = Recorded::from_plans(scene, cfg, start, &plans)?;
         let data = Data::new(&scene.model)?;
@@ -417,7 +416,7 @@ fn in_threads(threads: usize, f: impl Fn() -> MjResult<f64> + Sync) -> MjResult<
 
 /// A planner on a pool of `threads` lanes, timed in slices.
 struct PoolProbe {
-    planner: SamplingPlanner,
+    agent: crate::agent::Agent,
 }
 
 impl PoolProbe {
@@ -430,13 +429,13 @@ impl PoolProbe {
         seconds: f64,
     ) -> (f64, f64) {
         let n = plans.len();
-        let steps = self.planner.pool().horizon_steps;
+        let steps = self.agent.planner.pool().horizon_steps;
         let mut costs = vec![0.0; n];
-        let busy0 = self.planner.pool().busy_s();
+        let busy0 = self.agent.planner.pool().busy_s();
         let t0 = Instant::now();
         let mut count = 0u64;
         while t0.elapsed().as_secs_f64() < seconds || count == 0 {
-            self.planner.pool_mut().evaluate(
+            self.agent.planner.pool_mut().evaluate(
                 start,
                 n,
                 |c| {
@@ -451,19 +450,18 @@ impl PoolProbe {
             count += (n * steps) as u64;
         }
         let el = t0.elapsed().as_secs_f64();
-        let lanes = self.planner.pool().workers() as f64;
-        let busy = (self.planner.pool().busy_s() - busy0) / (el * lanes);
+        let lanes = self.agent.planner.pool().workers() as f64;
+        let busy = (self.agent.planner.pool().busy_s() - busy0) / (el * lanes);
         (count as f64 / el, busy)
     }
 
-    fn new(scene: &Scene, cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
-        let cost = Arc::new(task_cost(scene, cfg));
-        let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
+    fn new(cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
         let plan = crate::mpc::hold_plan(&cfg.planner, start.time_s, &start.filter);
-        let mut planner =
-            SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &plan);
-        planner.set_state(start);
-        Ok(PoolProbe { planner })
+        let goal = crate::sim::scene::goal_for(&cfg.scene, 0);
+        let cap = cfg.planner.rollouts;
+        let mut agent = crate::agent::Agent::new(cfg, 0, goal, threads, cap, &plan)?;
+        agent.planner.set_state(start);
+        Ok(PoolProbe { agent })
     }
 
     /// Rollout steps/s and iterations/s over at least `seconds` and 3 iterations. With
@@ -474,18 +472,18 @@ impl PoolProbe {
         seconds: f64,
         mut record: Option<&mut Vec<crate::plan::spline::Plan>>,
     ) -> (f64, f64) {
-        let n = self.planner.rollouts();
+        let n = self.agent.planner.rollouts();
         let mut copying = 0.0;
         let t0 = Instant::now();
         let mut steps = 0u64;
         let mut iters = 0u64;
         while t0.elapsed().as_secs_f64() - copying < seconds || iters < 3 {
-            steps += self.planner.optimize().steps;
+            steps += self.agent.planner.optimize().steps;
             iters += 1;
             if let Some(plans) = record.as_deref_mut() {
                 let c0 = Instant::now();
                 for i in 0..n {
-                    plans.push(self.planner.pool().with_candidate(i, |c| c.clone()));
+                    plans.push(self.agent.planner.pool().with_candidate(i, |c| c.clone()));
                 }
                 copying += c0.elapsed().as_secs_f64();
             }
@@ -541,8 +539,8 @@ fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfRep
     let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     let workers = cfg.planner.effective_workers();
     let slice = (seconds / rounds as f64).max(0.2);
-    let mut one = PoolProbe::new(&plan_scene, cfg, &start, 1)?;
-    let mut all = PoolProbe::new(&plan_scene, cfg, &start, workers)?;
+    let mut one = PoolProbe::new(cfg, &start, 1)?;
+    let mut all = PoolProbe::new(cfg, &start, workers)?;
     // The same-states figures replay the full pool's candidates after one warm-up slice.
     all.rate(slice, None);
     let mut same = SameStates::new(&plan_scene, cfg, &start, &all)?;
@@ -684,12 +682,12 @@ pub fn export(cfg: &Config, seconds: f64, dir: &std::path::Path) -> anyhow::Resu
     let start = start_snapshot(&core);
     let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
     let workers = cfg.planner.effective_workers();
-    let mut all = PoolProbe::new(&plan_scene, cfg, &start, workers)?;
+    let mut all = PoolProbe::new(cfg, &start, workers)?;
     all.rate(seconds.min(1.0), None); // warm up: the work of a planner in its stride
     let (_, ours) = all.rate(seconds, None);
     let mut worked = Vec::new();
     all.rate(0.0, Some(&mut worked));
-    let n = all.planner.rollouts();
+    let n = all.agent.planner.rollouts();
     let last = &worked[worked.len() - n..];
     let rec = Recorded::from_plans(&plan_scene, cfg, &start, last)?;
     std::fs::create_dir_all(dir)?;
@@ -728,7 +726,7 @@ mod tests {
         let cfg = Config::default();
         let start = start_snapshot(&PlantCore::new(&cfg, 0).unwrap());
         let scene = Scene::build(&cfg.scene, cfg.planner.dt_s).unwrap();
-        let mut probe = PoolProbe::new(&scene, &cfg, &start, 1).unwrap();
+        let mut probe = PoolProbe::new(&cfg, &start, 1).unwrap();
         let mut plans = Vec::new();
         probe.rate(0.0, Some(&mut plans));
         assert_eq!(

@@ -4,14 +4,15 @@
 //! live in [`super::commands`] and [`super::params`], the messages in [`super::publish`].
 
 use super::commands::{self, CommandQueue};
+use super::fanout::{Message, Topics};
 use super::params::Params;
 use super::planner::{self as planner_thread, PlanInfo, PlannerLinks, PlannerStats};
 use super::publish::Outbox;
 use super::record::{Record, Recorder};
 use super::viewer::{ParamOp, Viewer, Watch};
 use super::{codec, proto, zenoh_config, Keys};
+use crate::agent::hold_current_plan;
 use crate::config::{Config, TimingMode};
-use crate::eval::lockstep::hold_current_plan;
 use crate::mujoco::{Data, Model};
 use crate::sim::record::{plant_recorder, Dropped};
 use crate::sim::scene::SceneIndex;
@@ -237,8 +238,16 @@ async fn declare_outbox(
         let p = session.declare_publisher(k.clone()).encoding(enc.clone());
         pubs.push(p.await.map_err(zerr)?);
     }
-    let pubs: [_; 5] = pubs.try_into().map_err(|_| anyhow!("five publishers"))?;
-    Ok(Outbox::new(pubs, json))
+    let [state, plan, metrics, episode, errors]: [_; 5] =
+        pubs.try_into().map_err(|_| anyhow!("five publishers"))?;
+    Ok(Outbox::new(Topics {
+        state,
+        plan,
+        metrics,
+        episode,
+        errors,
+        json,
+    }))
 }
 
 /// The running daemon: its threads, its Zenoh ends and its live state.
@@ -273,9 +282,9 @@ impl Daemon {
         let watched = record.is_some() || viewer.is_some();
         let threads = start_threads(&cfg, timing, cmd_rx, param_rx, record, watched)?;
         let mut out = declare_outbox(session, &keys, cfg.zenoh.encoding == "json").await?;
-        out.record = threads.recorder.as_ref().map(Recorder::sender);
-        let (watch, view_err) = Watch::start(&threads.model, viewer, out.record.clone()).await;
-        out.view = watch.viewer.as_ref().map(Viewer::channels);
+        out.sinks.record = threads.recorder.as_ref().map(Recorder::sender);
+        let (watch, view_err) = Watch::start(&threads.model, viewer, record.is_some()).await;
+        out.sinks.view = watch.viewer.as_ref().map(Viewer::sink);
         if let Some(e) = view_err {
             out.error("viewer", e, 0).await;
         }
@@ -354,7 +363,9 @@ impl Daemon {
             self.scenario = s.scenario;
             let up_s = self.started.elapsed().as_secs_f64();
             self.out.state(&s, &t.index, &mut self.scratch, up_s).await;
-            self.watch.state(&self.scratch, s.goal);
+            if let Some(scene) = self.watch.scene(&self.scratch, s.goal) {
+                self.out.log(scene).await;
+            }
             t.state_link.recycle(s);
         }
         while let Ok(p) = t.plans.try_recv() {
@@ -388,15 +399,17 @@ impl Daemon {
     async fn on_command(&mut self, s: &Sample) {
         let key = s.key_expr().as_str().to_string();
         let msg = commands::Incoming::decode(s, &self.keys);
-        if let Some(r) = &self.out.record {
+        if self.out.sinks.record.is_some() {
             let unix_ns = crate::sim::unix_ns();
             let (id, json) = commands::as_received(&msg);
-            r.send(Record::Received {
-                key: key.clone(),
+            let key = key.clone();
+            let m = Message::Received {
+                key,
                 id,
                 json,
                 unix_ns,
-            });
+            };
+            self.out.log(m).await;
         }
         use commands::Incoming;
         let t = &self.threads;
@@ -420,7 +433,7 @@ impl Daemon {
         match q.encoding() {
             Some(e) if *e == Encoding::APPLICATION_JSON => true,
             Some(e) if *e == Encoding::APPLICATION_PROTOBUF => false,
-            _ => self.out.json,
+            _ => self.out.json(),
         }
     }
 
@@ -441,7 +454,8 @@ impl Daemon {
     fn answer_params(&mut self, req: Result<proto::ParamsRequest, String>) -> proto::ParamsReply {
         let set = req.as_ref().map(|r| r.set.clone()).unwrap_or_default();
         let reply = self.params.answer(req, &self.queue);
-        if let (Some(r), false) = (&self.out.record, set.is_empty()) {
+        if let (Some(r), false) = (&self.out.sinks.record, set.is_empty()) {
+            // Answered synchronously (the live view's handler too): the recording alone.
             r.send(Record::Param(proto::ParamChange {
                 header: None,
                 set,
@@ -511,8 +525,8 @@ impl Daemon {
         t.plant.stop.store(true, Ordering::Relaxed);
         let _ = t.planner.join();
         let _ = t.plant.handle.join();
-        self.out.record = None;
-        self.out.view = None;
+        self.out.sinks.record = None;
+        self.out.sinks.view = None;
         self.watch.stop();
         if let Some(r) = t.recorder {
             r.close();

@@ -1,11 +1,15 @@
 //! The Zenoh service: key expressions ([`Keys`]), messages ([`proto`]) and their
 //! validation ([`codec`]), the daemon (a short I/O loop in `daemon` dispatching to
-//! `commands`, `params` and `publish`, beside the [`planner`] thread) and the clients. tokio runs I/O only; the plant and the rollout workers are plain OS threads.
+//! `commands`, `params` and `publish`, beside the [`planner`] thread, which drives the
+//! [`crate::agent::Agent`]), one fan-out of every outgoing message to Zenoh, the live view
+//! and the recording (`fanout`), and the clients. tokio runs I/O only; the plant and the
+//! rollout workers are plain OS threads.
 
 pub mod client;
 pub mod codec;
 mod commands;
 mod daemon;
+mod fanout;
 mod params;
 pub mod planner;
 pub mod proto;

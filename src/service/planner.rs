@@ -1,18 +1,15 @@
 //! The daemon's planner thread: replans back to back from the newest plant snapshot on the
 //! rollout pool and publishes each plan to the plant's slot (and, in lock-step timing,
-//! answers with the replan's compute time). It drives the task through the same
-//! [`TaskDriver`] as the lock-step episodes.
+//! answers with the replan's compute time). It plans through the same
+//! [`crate::agent::Agent`] as the lock-step episodes.
 
 use super::record::{IterationRecord, Record};
-use crate::agent::TaskDriver;
+use crate::agent::Agent;
 use crate::config::{Config, TimingMode};
-use crate::mpc::{hold_plan, Bounds, Planner, RolloutPool, SamplingPlanner};
-use crate::mujoco::Data;
+use crate::mpc::{hold_plan, Planner};
 use crate::plan::Plan;
-use crate::sim::scene::{goal_for, Scene};
+use crate::sim::scene::goal_for;
 use crate::sim::{PlanSlot, Snapshot, SnapshotLink};
-use crate::task::singulation::{SingulationTask, TERM_NAMES};
-use crate::task::Task;
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -90,8 +87,6 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
     // rollouts (this thread included) run at `planner.nice`.
     crate::os::set_thread_nice(cfg.planner.nice);
     let mut lp = PlannerLoop::new(cfg, timing, links)?;
-    // The pose noise of `[estimate]`, fixed at start (the plant thread applies its delay).
-    let mut estimator = crate::sim::estimate::Estimator::new(&lp.cur, &lp.index);
     // A configuration that arrives while no snapshot does is kept for the next iteration.
     let mut changed = false;
     while !lp.links.stop.load(Ordering::Relaxed) {
@@ -99,15 +94,7 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
         let Some(snap) = lp.links.link.latest(Duration::from_millis(100)) else {
             continue;
         };
-        // A new episode (time going back, or a new scenario) gets a fresh estimator, seeded
-        // by the configuration in force, as in lock-step.
-        if estimator.is_some() && (snap.time_s < lp.last.0 || snap.scenario != lp.last.1) {
-            estimator = crate::sim::estimate::Estimator::new(&lp.cur, &lp.index);
-        }
-        let go_on = match &mut estimator {
-            None => lp.iterate(&snap, changed),
-            Some(e) => lp.iterate(e.observe(&snap), changed),
-        };
+        let go_on = lp.iterate(&snap, changed);
         changed = false;
         lp.links.link.recycle(snap);
         if !go_on {
@@ -156,7 +143,7 @@ impl OfflinePlanner {
 
     /// The planner's iteration counter (the next iteration's noise stream).
     pub fn iteration(&self) -> u64 {
-        self.lp.planner.as_ref().map_or(0, |p| p.iteration())
+        self.lp.agent.planner.iteration()
     }
 
     /// The seed the next iteration runs with (`cfg` if it brings a new configuration).
@@ -166,8 +153,7 @@ impl OfflinePlanner {
 
     /// nq, nv, na of the planning model (what an input snapshot must match).
     pub fn sizes(&self) -> (usize, usize, usize) {
-        let m = self.lp.scratch.model();
-        (m.nq(), m.nv(), m.na())
+        self.lp.agent.sizes()
     }
 
     /// One iteration from `snap`, with the configuration `cfg` if it changed before it;
@@ -185,16 +171,11 @@ impl OfflinePlanner {
 }
 
 struct PlannerLoop {
+    /// The configuration in force (the agent's is the one of the last iteration).
     cur: Config,
-    index: Arc<crate::sim::scene::SceneIndex>,
     links: PlannerLinks,
     timing: TimingMode,
-    scratch: Data,
-    probe: Data,
-    driver: TaskDriver<SingulationTask>,
-    /// The pool until the planner is built from the first snapshot.
-    pool: Option<RolloutPool>,
-    planner: Option<SamplingPlanner>,
+    agent: Agent,
     /// Time, scenario and goal of the last snapshot (a reset shows as time going back).
     last: (f64, usize, [f64; 3]),
     seq: u64,
@@ -203,23 +184,15 @@ struct PlannerLoop {
 
 impl PlannerLoop {
     fn new(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Result<PlannerLoop> {
-        let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
         let scenario = cfg.episode.scenario;
-        let task = SingulationTask::new(
-            &cfg,
-            scene.index.clone(),
-            scenario,
-            goal_for(&cfg.scene, scenario),
-        );
+        let goal = goal_for(&cfg.scene, scenario);
         let workers = cfg.planner.effective_workers();
-        let pool = RolloutPool::new(&scene, &cfg, workers, POOL_CAPACITY, task.cost())?;
+        // A placeholder plan: the first snapshot starts an episode, which restarts the plan
+        // from the plant's filter state.
+        let start = hold_plan(&cfg.planner, 0.0, &[0.0; crate::plan::KNOT_DIM]);
+        let agent = Agent::new(&cfg, scenario, goal, workers, POOL_CAPACITY, &start)?;
         Ok(PlannerLoop {
-            scratch: Data::new(&scene.model)?,
-            probe: Data::new(&scene.model)?,
-            index: scene.index.clone(),
-            driver: TaskDriver::new(task),
-            pool: Some(pool),
-            planner: None,
+            agent,
             last: (f64::INFINITY, usize::MAX, [f64::NAN; 3]),
             seq: 0,
             last_panics: 0,
@@ -242,21 +215,11 @@ impl PlannerLoop {
     /// One replan from `snap`; false when the lock-step plant has gone away.
     fn iterate(&mut self, snap: &Snapshot, changed: bool) -> bool {
         self.prepare(snap, changed);
-        let p = self.planner.as_mut().expect("built in prepare");
-        p.set_state(snap);
-        let iteration = p.iteration();
-        let t0 = Instant::now();
-        let rep = p.optimize();
-        self.inject_and_report_faults(rep.diverged);
+        let r = self.agent.replan(snap, None, self.timing);
+        self.inject_and_report_faults(r.report.diverged);
         self.stall();
-        let p = self.planner.as_ref().expect("built in prepare");
-        let compute_s = match self.timing {
-            // Modeled like `episode`/`bench`.
-            TimingMode::Modeled => {
-                crate::eval::lockstep::modeled_compute_s(&self.cur, p.rollouts())
-            }
-            TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
-        };
+        let (rep, compute_s) = (r.report, r.compute_s);
+        let p = &self.agent.planner;
         self.seq += 1;
         self.links
             .slot
@@ -272,93 +235,81 @@ impl PlannerLoop {
         if let Ok(mut l) = st.latency.lock() {
             l.push(compute_s);
         }
-        if let Some(r) = &self.links.record {
+        if let Some(rec) = &self.links.record {
             let config_toml = changed.then(|| toml::to_string(&self.cur).unwrap_or_default());
-            r.send(Record::Iteration(Box::new(IterationRecord {
+            rec.send(Record::Iteration(Box::new(IterationRecord {
                 seq: self.seq,
-                input: snap.clone(),
+                input: self.agent.seen().clone(),
                 plan: p.plan().clone(),
                 best_cost: rep.best_cost,
                 compute_s,
                 rollouts: p.rollouts(),
                 seed: self.cur.planner.seed,
-                iteration,
+                iteration: r.iteration,
                 config_toml,
             })));
         }
-        // The cost terms at the planner's state (contacts included) for the plots, on a
-        // Data of their own (the planner's scratch holds kinematics only, as it must).
-        let terms = match self.links.viewer {
-            true => {
-                snap.write_to(&mut self.probe);
-                match self.probe.forward() {
-                    Ok(()) => {
-                        let t = self.driver.task.cost.terms(&self.probe);
-                        TERM_NAMES.iter().copied().zip(t.values).collect()
-                    }
-                    Err(_) => Vec::new(),
-                }
-            }
+        self.publish(snap.time_s, rep, compute_s);
+        true
+    }
+
+    /// The iteration's plan for the `plan` topic, with the task's terms at the planner's
+    /// state and the best candidates when a live view is on.
+    fn publish(&mut self, start_s: f64, rep: crate::mpc::IterationReport, compute_s: f64) {
+        let viewer = self.links.viewer;
+        let terms = match viewer {
+            true => self.agent.telemetry(),
             false => Vec::new(),
         };
-        let candidates = match self.links.viewer {
+        let p = &self.agent.planner;
+        let candidates = match viewer {
             true => p.best_candidates(crate::service::viewer::CANDIDATES),
             false => Vec::new(),
         };
         let _ = self.links.out.try_send(PlanInfo {
             seq: self.seq,
-            start_s: snap.time_s,
+            start_s,
             plan: p.plan().clone(),
             best_cost: rep.best_cost,
             compute_s,
             rollouts: p.rollouts(),
             eta: rep.eta,
             lambda: rep.lambda,
-            stage: self.driver.task.stage(),
+            stage: self.agent.task.stage(),
             terms,
             candidates,
         });
-        true
     }
 
-    /// New settings, episode resets and goals go to the planner and the task; then the
-    /// task's transition on the plant state.
+    /// New settings, episode resets and goals go to the planner and the task, in that
+    /// order; the task's transition then runs in [`Agent::replan`].
     fn prepare(&mut self, snap: &Snapshot, changed: bool) {
         let cur = &self.cur;
-        let pool = &mut self.pool;
-        let p = self.planner.get_or_insert_with(|| {
-            let plan = hold_plan(&cur.planner, snap.time_s, &snap.filter);
-            let pool = pool.take().expect("pool");
-            SamplingPlanner::new(&cur.planner, pool, Bounds::for_scene(&cur.scene), &plan)
-        });
-        if changed {
-            p.set_config(&cur.planner);
-            p.set_controller(&cur.controller);
-        }
+        let agent = &mut self.agent;
         let (last_t, last_scenario, last_goal) = self.last;
         let reset = snap.time_s < last_t || snap.scenario != last_scenario;
-        snap.write_to(&mut self.scratch);
-        self.scratch.kinematics();
-        let task = &mut self.driver.task;
+        if changed {
+            agent.set_planner_config(cur);
+            agent.planner.set_controller(&cur.controller);
+        }
         if reset {
-            task.reset(snap.scenario, snap.goal, &snap.qpos);
+            agent.reset_task(snap.scenario, snap.goal, &snap.qpos);
         }
         if changed {
-            task.configure(cur);
+            agent.task.configure(cur);
         }
         if snap.goal != last_goal {
-            task.set_goal(snap.goal);
+            agent.task.set_goal(snap.goal);
         }
-        if reset || (changed && p.plan().knots() != cur.planner.knots) {
-            p.reset(&hold_plan(&cur.planner, snap.time_s, &snap.filter));
+        if reset || (changed && agent.planner.plan().knots() != cur.planner.knots) {
+            agent.restart_plan(&hold_plan(&cur.planner, snap.time_s, &snap.filter));
         }
         self.last = (snap.time_s, snap.scenario, snap.goal);
-        self.driver.prepare(p, &self.scratch);
     }
 
     /// `fault.panic_worker` (one-shot), and reports of caught rollout panics.
     fn inject_and_report_faults(&mut self, diverged: usize) {
-        let p = self.planner.as_ref().expect("built in prepare");
+        let p = &self.agent.planner;
         if self.cur.fault.panic_worker {
             self.cur.fault.panic_worker = false;
             p.pool().inject_panic();

@@ -1,7 +1,7 @@
-//! What the daemon publishes: `state`, `plan`, `metrics`, `episode` and `errors`, each
-//! encoded as the daemon's `zenoh.encoding` says, with its own sequence numbers.
+//! What the daemon publishes: `state`, `plan`, `metrics`, `episode` and `errors`, each with
+//! its own sequence numbers, through the one fan-out of [`super::fanout`].
 
-use super::codec;
+use super::fanout::{Message, Sinks, Topics};
 use super::planner::{PlanInfo, PlannerStats};
 use super::proto;
 use crate::mujoco::Data;
@@ -10,7 +10,6 @@ use crate::sim::scene::SceneIndex;
 use crate::sim::{PlantStats, Snapshot};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
-use zenoh::pubsub::Publisher;
 
 /// A message header stamped now.
 pub fn header(seq: u64, sim_time_s: f64) -> Option<proto::Header> {
@@ -22,20 +21,10 @@ pub fn header(seq: u64, sim_time_s: f64) -> Option<proto::Header> {
     })
 }
 
-/// The daemon's publishers and the counters they keep.
+/// The daemon's sinks and the counters its messages keep.
 pub struct Outbox {
-    /// `<prefix>/state`.
-    pub state: Publisher<'static>,
-    /// `<prefix>/plan`.
-    pub plan: Publisher<'static>,
-    /// `<prefix>/metrics`.
-    pub metrics: Publisher<'static>,
-    /// `<prefix>/episode`.
-    pub episode: Publisher<'static>,
-    /// `<prefix>/errors`.
-    pub errors: Publisher<'static>,
-    /// JSON instead of protobuf.
-    pub json: bool,
+    /// Where every message goes (Zenoh, the live view, the recording).
+    pub sinks: Sinks,
     seq_state: u64,
     seq_err: u64,
     seq_misc: u64,
@@ -43,33 +32,35 @@ pub struct Outbox {
     pub n_errors: u64,
     /// Episodes ended.
     pub n_episodes: u64,
-    /// Recording: metrics, episodes and errors also go there.
-    pub record: Option<super::record::RecordTx>,
-    /// The live view's `/events` and `/plots/plant` channels, when it is on.
-    pub view: Option<[std::sync::Arc<foxglove::RawChannel>; 2]>,
     last_replans: (Instant, u64, u64),
 }
 
 impl Outbox {
     /// The outbox over the five publishers.
-    pub fn new(pubs: [Publisher<'static>; 5], json: bool) -> Outbox {
-        let [state, plan, metrics, episode, errors] = pubs;
+    pub fn new(zenoh: Topics) -> Outbox {
         Outbox {
-            state,
-            plan,
-            metrics,
-            episode,
-            errors,
-            json,
+            sinks: Sinks {
+                zenoh,
+                view: None,
+                record: None,
+            },
             seq_state: 0,
             seq_err: 0,
             seq_misc: 0,
             n_errors: 0,
             n_episodes: 0,
-            record: None,
-            view: None,
             last_replans: (Instant::now(), 0, 0),
         }
+    }
+
+    /// JSON instead of protobuf (the daemon's `zenoh.encoding`).
+    pub fn json(&self) -> bool {
+        self.sinks.zenoh.json
+    }
+
+    /// Hands `m` to every sink (see [`Sinks::log`]).
+    pub async fn log(&self, m: Message<'_>) {
+        self.sinks.log(m).await;
     }
 
     /// Reports a rejected command or a fault on `<prefix>/errors` (and in the log).
@@ -83,14 +74,7 @@ impl Outbox {
             reason,
             cmd_id,
         };
-        let _ = self.errors.put(codec::encode(&m, self.json)).await;
-        if let Some([events, _]) = &self.view {
-            let v = serde_json::json!({"kind": "error", "key": m.key, "text": m.reason});
-            events.log(v.to_string().as_bytes());
-        }
-        if let Some(r) = &self.record {
-            r.send(super::record::Record::Error(m));
-        }
+        self.log(Message::Error(m)).await;
     }
 
     /// Publishes a plant snapshot; `scratch` computes the pad poses.
@@ -98,18 +82,12 @@ impl Outbox {
         self.seq_state += 1;
         let pads = pad_poses(scratch, idx, s);
         let m = state_msg(s, idx, self.seq_state, up_s, &pads);
-        let _ = self.state.put(codec::encode(&m, self.json)).await;
+        self.log(Message::State(m)).await;
     }
 
     /// Publishes a plan.
     pub async fn plan(&mut self, p: &PlanInfo) {
-        let m = proto::Plan {
-            best_cost: p.best_cost,
-            compute_s: p.compute_s,
-            rollouts: p.rollouts as u32,
-            ..super::record::plan_message(p.seq, p.start_s, &p.plan)
-        };
-        let _ = self.plan.put(codec::encode(&m, self.json)).await;
+        self.log(Message::Plan(p)).await;
     }
 
     /// Publishes an episode's result.
@@ -130,14 +108,7 @@ impl Outbox {
             outcome: outcome.into(),
             scenario: r.scenario as u32,
         };
-        let _ = self.episode.put(codec::encode(&m, self.json)).await;
-        if let Some([events, _]) = &self.view {
-            let v = serde_json::json!({"kind": "episode", "outcome": outcome, "text": m.json});
-            events.log(v.to_string().as_bytes());
-        }
-        if let Some(r) = &self.record {
-            r.send(super::record::Record::Episode(m));
-        }
+        self.log(Message::Episode(m)).await;
     }
 
     /// Publishes the metrics of the window since the last call.
@@ -166,15 +137,12 @@ impl Outbox {
             faults: plant.faults.load(Ordering::Relaxed),
         };
         self.last_replans = (now, replans, steps);
-        let _ = self.metrics.put(codec::encode(&m, self.json)).await;
-        if let Some([_, plots]) = &self.view {
-            let mut v = serde_json::to_value(&m).unwrap_or_default();
-            v["plan_age_s"] = serde_json::json!(s(&plant.plan_age_ns));
-            plots.log(v.to_string().as_bytes());
-        }
-        if let Some(r) = &self.record {
-            r.send(super::record::Record::Metrics(m));
-        }
+        let plan_age_s = s(&plant.plan_age_ns);
+        self.log(Message::Metrics {
+            metrics: m,
+            plan_age_s,
+        })
+        .await;
     }
 }
 

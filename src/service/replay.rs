@@ -7,8 +7,8 @@
 use super::proto;
 use super::record::{plan_of, snapshot_of};
 use crate::config::Config;
-use crate::eval::render;
 use crate::plan::Plan;
+use crate::sim::frames as render;
 use crate::sim::realtime::{follows, next_scenario};
 use crate::sim::{Command, PlantCore};
 use anyhow::{anyhow, bail, Context};
@@ -163,10 +163,7 @@ pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
         core.reset(rec.info.scenario as usize)?;
     }
     let mut plans: HashMap<u64, (f64, Plan)> = HashMap::new();
-    plans.insert(
-        0,
-        (0.0, crate::eval::lockstep::hold_current_plan(cfg, &core)),
-    );
+    plans.insert(0, (0.0, crate::agent::hold_current_plan(cfg, &core)));
     for it in &rec.iterations {
         let p = it
             .plan

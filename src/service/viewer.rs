@@ -11,6 +11,7 @@
 //!
 //! The same scene and plots are recorded when `--record` is on (channels of the same names).
 
+use super::fanout::Message;
 use super::planner::PlanInfo;
 use crate::mujoco::{Data, Model};
 use crate::plan::{Plan, KNOT_DIM};
@@ -243,7 +244,7 @@ pub struct Viewer {
     /// The SDK context the channels and the server live in (they close when it drops).
     _ctx: Arc<Context>,
     server: WebSocketServerHandle,
-    scene: foxglove::Channel<SceneUpdate>,
+    scene: Arc<foxglove::Channel<SceneUpdate>>,
     planner: Arc<RawChannel>,
     plant: Arc<RawChannel>,
     events: Arc<RawChannel>,
@@ -287,9 +288,11 @@ impl Viewer {
                 .map_err(|e| anyhow::anyhow!("viewer channel {topic}: {e}"))
         };
         let viewer = Viewer {
-            scene: foxglove::ChannelBuilder::new("/scene")
-                .context(&ctx)
-                .build(),
+            scene: Arc::new(
+                foxglove::ChannelBuilder::new("/scene")
+                    .context(&ctx)
+                    .build(),
+            ),
             planner: json("/plots/planner")?,
             plant: json("/plots/plant")?,
             events: json("/events")?,
@@ -305,19 +308,19 @@ impl Viewer {
         self.server.port()
     }
 
-    /// Sends a scene update.
-    pub fn scene(&self, s: &SceneUpdate) {
-        self.scene.log(s);
-    }
-
     /// Tells every client the current values of `params`.
     pub fn publish_parameters(&self, params: Vec<Parameter>) {
         self.server.publish_parameter_values(params);
     }
 
-    /// The `/events` and `/plots/plant` channels (for the daemon's outbox).
-    pub fn channels(&self) -> [Arc<RawChannel>; 2] {
-        [self.events.clone(), self.plant.clone()]
+    /// Its channels, as a sink of the daemon's fan-out.
+    pub fn sink(&self) -> super::fanout::ViewSink {
+        super::fanout::ViewSink {
+            scene: self.scene.clone(),
+            planner: self.planner.clone(),
+            plant: self.plant.clone(),
+            events: self.events.clone(),
+        }
     }
 
     /// Stops the server.
@@ -425,15 +428,16 @@ pub fn assignment(p: &Parameter) -> Result<String, String> {
     }
 }
 
-/// The daemon's side of watching: the live view if it is on, the scene for the live view and
-/// the recording, the newest plan to draw.
+/// The daemon's side of watching: the live view if it is on, and the scenes it and the
+/// recording are sent (through the fan-out), drawn with the newest plan.
 pub struct Watch {
     /// The live view.
     pub viewer: Option<Viewer>,
     params: Option<tokio::sync::mpsc::Receiver<ParamOp>>,
     builder: SceneBuilder,
     plan: Option<(Plan, Vec<Plan>)>,
-    record: Option<super::record::RecordTx>,
+    /// A recording is on.
+    recording: bool,
     last_scene: Instant,
     scenes: u64,
 }
@@ -444,7 +448,7 @@ impl Watch {
     pub async fn start(
         model: &Model,
         addr: Option<&str>,
-        record: Option<super::record::RecordTx>,
+        recording: bool,
     ) -> (Watch, Option<String>) {
         let (mut viewer, mut params, mut err) = (None, None, None);
         if let Some(a) = addr {
@@ -464,7 +468,7 @@ impl Watch {
             params,
             builder: SceneBuilder::new(model),
             plan: None,
-            record,
+            recording,
             last_scene: Instant::now() - SCENE_PERIOD,
             scenes: 0,
         };
@@ -473,49 +477,31 @@ impl Watch {
 
     /// Whether anything watches (the live view or a recording).
     pub fn active(&self) -> bool {
-        self.viewer.is_some() || self.record.is_some()
+        self.viewer.is_some() || self.recording
     }
 
     /// A published state, `data` holding its kinematics: a scene when one is due.
-    pub fn state(&mut self, data: &Data, goal: [f64; 3]) {
+    pub fn scene(&mut self, data: &Data, goal: [f64; 3]) -> Option<Message<'static>> {
         let due = self.last_scene.elapsed() >= SCENE_PERIOD;
         if !self.active() || !due {
-            return;
+            return None;
         }
         self.last_scene = Instant::now();
         let (plan, cands) = match &self.plan {
             Some((p, c)) => (Some(p), c.as_slice()),
             None => (None, &[][..]),
         };
-        let u = self.builder.update(data, goal, plan, cands);
+        let update = self.builder.update(data, goal, plan, cands);
         self.scenes += 1;
-        if let (Some(r), true) = (&self.record, self.scenes % RECORD_EVERY == 1) {
-            r.send(super::record::Record::Foxglove {
-                topic: "/scene",
-                bytes: prost::Message::encode_to_vec(&u),
-            });
-        }
-        if let Some(v) = &self.viewer {
-            v.scene(&u);
-        }
+        let record = self.scenes % RECORD_EVERY == 1;
+        Some(Message::Scene { update, record })
     }
 
-    /// A planner iteration: its plots, and its plan and candidates for the next scene.
+    /// A planner iteration: its plan and candidates for the next scene.
     pub fn plan(&mut self, p: &PlanInfo) {
-        if !self.active() {
-            return;
+        if self.active() {
+            self.plan = Some((p.plan.clone(), p.candidates.clone()));
         }
-        let plot = plot_of(p).to_string().into_bytes();
-        if let Some(v) = &self.viewer {
-            v.planner.log(&plot);
-        }
-        if let Some(r) = &self.record {
-            r.send(super::record::Record::Foxglove {
-                topic: "/plots/planner",
-                bytes: plot,
-            });
-        }
-        self.plan = Some((p.plan.clone(), p.candidates.clone()));
     }
 
     /// The next parameter request of a Foxglove client (never, without a live view).
@@ -534,7 +520,7 @@ impl Watch {
     /// Stops the live view.
     pub fn stop(&mut self) {
         self.params = None;
-        self.record = None;
+        self.recording = false;
         if let Some(v) = self.viewer.take() {
             v.stop();
         }

@@ -1,11 +1,12 @@
 //! The simulated cell: the scene generated from `[scene]` ([`scene`]), state accessors
 //! ([`state`]), the low-pass filter and Cartesian impedance controller ([`controller`]), the
 //! episode's referee ([`episode`]), and the 500 Hz plant ([`plant`], [`snapshot`],
-//! [`realtime`]) with its side of a recording ([`record`]).
+//! [`realtime`]) with its side of a recording ([`record`]), and its pictures ([`frames`]).
 
 pub mod controller;
 pub mod episode;
 pub mod estimate;
+pub mod frames;
 pub mod plant;
 pub mod realtime;
 pub mod record;

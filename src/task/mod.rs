@@ -6,11 +6,13 @@
 //!
 //! The one task today is [`singulation`]: the paper's box singulation from a pallet layer.
 
+pub mod push;
 pub mod singulation;
 
 use crate::config::Config;
 use crate::mujoco::Data;
 use crate::plan::KNOT_DIM;
+use crate::sim::scene::SceneIndex;
 use std::sync::Arc;
 
 /// Something a rollout is scored with: the cost of one simulation state.
@@ -82,4 +84,24 @@ pub trait Task: Send {
     fn stage(&self) -> u8 {
         0
     }
+    /// The task's telemetry terms (name, unweighted value) at the state in `data`
+    /// (contacts listed), for the live view's plots and traces; none by default.
+    fn telemetry(&self, _data: &Data) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
+    /// The task as [`std::any::Any`], for a front end that knows which task it runs.
+    fn as_any(&self) -> &dyn std::any::Any;
+}
+
+/// The task named by `episode.task` for `scenario` with `goal` on the planning scene's
+/// `index`: the one registry of tasks.
+pub fn build(
+    cfg: &Config,
+    index: Arc<SceneIndex>,
+    scenario: usize,
+    goal: [f64; 3],
+) -> Box<dyn Task> {
+    Box::new(singulation::SingulationTask::new(
+        cfg, index, scenario, goal,
+    ))
 }

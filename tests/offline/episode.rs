@@ -22,10 +22,16 @@ fn closed_loop_drags_and_lifts_the_focus_box_without_knocking_anything_over() {
     let scenario = 2;
     let mut agent = Agent::new(&cfg, scenario).unwrap();
     agent.reset(scenario, 2001).unwrap();
-    let start = agent.cost().terms(&agent.core.data);
+    let start = agent
+        .cost()
+        .expect("the singulation task")
+        .terms(&agent.core.data);
     let b0 = sim::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
     let r = agent.run_episode(TimingMode::Modeled, |_, _| {});
-    let end = agent.cost().terms(&agent.core.data);
+    let end = agent
+        .cost()
+        .expect("the singulation task")
+        .terms(&agent.core.data);
     let b1 = sim::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
     use singulate::sim::episode::Outcome;
     assert!(
@@ -51,7 +57,7 @@ fn closed_loop_drags_and_lifts_the_focus_box_without_knocking_anything_over() {
         end.get("reach_right")
     );
     // The box is dragged outward over the pallet edge and lifted.
-    let out = (b1.y - b0.y) * agent.cost().out_sign;
+    let out = (b1.y - b0.y) * agent.cost().expect("the singulation task").out_sign;
     assert!(out > 0.03, "dragged {out:.3} m outward");
     // Singulated: lifted more than its own height (14 cm), its bottom clear of the layer top.
     assert!(r.max_lift_m > 0.14, "lifted {:.3} m", r.max_lift_m);

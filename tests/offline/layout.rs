@@ -179,3 +179,19 @@ fn no_hand_written_function_is_longer_than_about_100_lines() {
         "functions longer than ~100 lines: {long:?}"
     );
 }
+
+#[test]
+fn the_service_drives_the_agent_and_never_the_evaluation_code() {
+    let mut bad = Vec::new();
+    for (p, text) in all() {
+        if top_module(&p) != "service" {
+            continue;
+        }
+        for (n, line) in code_lines(&text).iter().enumerate() {
+            if line.contains("crate::eval") {
+                bad.push(format!("{}:{}", p.display(), n + 1));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "src/service/ uses crate::eval: {bad:?}");
+}

@@ -20,7 +20,7 @@ fn the_plant_model_changes_the_plant_and_not_the_rollouts() {
     let c = cfg(&["plant.model.box_mass_kg=1.5", "episode.duration_s=0.5"]);
     let agent = Agent::new(&c, 0).unwrap();
     let plant = &agent.core.scene;
-    let rollouts = &agent.plan_scene;
+    let rollouts = agent.plan_scene();
     let b = plant.index.box_body[0];
     assert!((plant.model.body_mass(b) - 1.5).abs() < 1e-9);
     assert!(

@@ -165,4 +165,13 @@ impl Task for SingulationTask {
     fn stage(&self) -> u8 {
         self.cost.phase
     }
+
+    fn telemetry(&self, data: &Data) -> Vec<(&'static str, f64)> {
+        let t = self.cost.terms(data);
+        TERM_NAMES.iter().copied().zip(t.values).collect()
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
 }

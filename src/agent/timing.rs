@@ -1,0 +1,25 @@
+//! The timing model of a replan and the plan every episode starts from: what the lock-step
+//! episodes and the daemon's planner thread share so that `modeled` timing is the same
+//! everywhere and never depends on the host.
+
+use crate::config::Config;
+use crate::mpc::hold_plan;
+use crate::plan::Plan;
+use crate::sim::controller::current_targets;
+use crate::sim::PlantCore;
+
+/// The modeled compute time of one replan: rollouts × robust variants × horizon steps over
+/// `timing.steps_per_s` × `timing.modeled_workers`, plus the per-replan overhead. It never
+/// depends on the host's cores or on `planner.workers`.
+pub fn modeled_compute_s(cfg: &Config, rollouts: usize) -> f64 {
+    let per = cfg.planner.robust.per_candidate();
+    let steps = (rollouts * per * cfg.planner.horizon_steps()) as f64;
+    let workers = cfg.timing.modeled_workers.max(1) as f64;
+    steps / (cfg.timing.steps_per_s * workers) + cfg.timing.overhead_s
+}
+
+/// A plan that holds both effectors at their current poses.
+pub fn hold_current_plan(cfg: &Config, core: &PlantCore) -> Plan {
+    let target = current_targets(&core.data, &core.scene.index);
+    hold_plan(&cfg.planner, core.data.time(), &target)
+}
