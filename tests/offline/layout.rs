@@ -1,6 +1,7 @@
 //! The source tree keeps its layers: each top-level module uses only the layers before it
-//! (no import cycles; the binary, `src/main.rs` and `src/cli/`, above them all), `unsafe` lives only in `src/mujoco/` and `src/os.rs`, and no
-//! hand-written function runs past about 100 lines.
+//! (no import cycles; the binary, `src/main.rs` and `src/cli/`, above them all), `unsafe`
+//! lives only in `src/mujoco/` and `src/os.rs`, and no hand-written function runs past about
+//! 100 lines.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
