@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Installs the system packages singulate needs on Debian bookworm.
+# protobuf-compiler: `protoc`, which build.rs runs (prost-build) on proto/singulate.proto.
 # Used by the README's set-up command, by .ci/run and by docker/Dockerfile.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 export DEBIAN_FRONTEND=noninteractive
-PKGS=(libmujoco-dev libosmesa6-dev pkg-config python3 python3-pip openssl)
+PKGS=(libmujoco-dev libosmesa6-dev protobuf-compiler pkg-config python3 python3-pip openssl)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

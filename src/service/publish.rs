@@ -168,7 +168,7 @@ impl Outbox {
         self.last_replans = (now, replans, steps);
         let _ = self.metrics.put(codec::encode(&m, self.json)).await;
         if let Some([_, plots]) = &self.view {
-            let mut v = serde_json::to_value(&m).unwrap_or_default();
+            let mut v = serde_json::to_value(m).unwrap_or_default();
             v["plan_age_s"] = serde_json::json!(s(&plant.plan_age_ns));
             plots.log(v.to_string().as_bytes());
         }

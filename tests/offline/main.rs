@@ -13,3 +13,4 @@ mod robust;
 mod shard;
 mod task;
 mod tune;
+mod wire;
