@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
              #[serde(default, deny_unknown_fields)]",
         );
     let mut fds = config.load_fds(&[PROTO], &["proto"]).map_err(|e| {
-        format!("{e}\n(protoc is Debian's protobuf-compiler: scripts/setup-debian.sh installs it)")
+        format!("{e} (protoc is Debian's protobuf-compiler: scripts/setup-debian.sh installs it)")
     })?;
     config.compile_fds(fds.clone())?;
     write_if_changed(&out.join("fields.rs"), fields(&fds).as_bytes())?;
