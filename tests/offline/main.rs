@@ -3,6 +3,7 @@
 //! the tests that need a Zenoh daemon are in `tests/daemon`.
 
 mod bench_config;
+mod config_hash;
 mod episode;
 mod foundation;
 mod fuzz;
