@@ -1,0 +1,391 @@
+//! `[planner]` and `[planner.robust]`: the sampling planner's kind, noise, horizon, margins,
+//! anchor, stall mode and robust scoring, with their serde defaults and validation.
+
+use super::{bad, range, ConfigResult};
+use crate::plan::spline::Interpolation;
+use serde::{Deserialize, Serialize};
+
+/// Which sampling planner.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannerKind {
+    /// Predictive Sampling: the best candidate wins.
+    Ps,
+    /// MPPI with the evolutionary temperature rule.
+    Mppi,
+    /// MPPI with fixed temperature.
+    MppiFixed,
+    /// Cross-Entropy Method with diagonal refit.
+    Cem,
+}
+
+impl PlannerKind {
+    /// The CLI/config spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlannerKind::Ps => "ps",
+            PlannerKind::Mppi => "mppi",
+            PlannerKind::MppiFixed => "mppi-fixed",
+            PlannerKind::Cem => "cem",
+        }
+    }
+}
+
+impl std::str::FromStr for PlannerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "ps" => Ok(PlannerKind::Ps),
+            "mppi" => Ok(PlannerKind::Mppi),
+            "mppi-fixed" => Ok(PlannerKind::MppiFixed),
+            "cem" => Ok(PlannerKind::Cem),
+            _ => Err(format!("unknown planner `{s}` (ps|mppi|mppi-fixed|cem)")),
+        }
+    }
+}
+
+/// From which stage of the task Predictive Sampling's margin (`planner.ps_margin`) applies,
+/// and the warm-start anchor (`planner.anchor_from`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MarginFrom {
+    /// Always.
+    #[default]
+    Start,
+    /// From the carry on (shaping phase 2, and the hold).
+    Carry,
+    /// Only while the focus box is held at the goal.
+    Hold,
+}
+
+fn is_start(v: &MarginFrom) -> bool {
+    *v == MarginFrom::Start
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// `[planner]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PlannerConfig {
+    pub kind: PlannerKind,
+    pub rollouts: usize,
+    pub horizon_s: f64,
+    pub dt_s: f64,
+    pub knots: usize,
+    pub knot_span_frac: f64,
+    pub interpolation: Interpolation,
+    pub sigma1: f64,
+    pub sigma1_rot: f64,
+    pub sigma2: f64,
+    pub sigma2_rot: f64,
+    pub p_explore: f64,
+    pub sigma_x_scale: f64,
+    pub alternate_arms: bool,
+    pub couple_carry: bool,
+    /// With `couple_carry`, the two pads' rotation noise is coupled the same way as their
+    /// positions while carrying (a common turn and a `COUPLED_DIFFERENTIAL` share of a
+    /// differential one), so the clamp's pads turn together instead of independently and
+    /// stay nearly anti-parallel. false: rotations stay independent (not written at false).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub couple_carry_rot: bool,
+    pub hold_sigma_scale: f64,
+    /// While the task reports carrying (`SamplingShape::carrying`: shaping phase 2, a hold
+    /// in it included; not a hold without the phase switch), every rotation noise std is
+    /// scaled by this (1: unchanged; not written at 1). The traces of the proposal-free drops show the
+    /// clamp turning: each candidate turns both pads independently by σ_rot, the argmax takes
+    /// whichever turn the short horizon does not see, and the pinch drifts from the box's top
+    /// and bottom to its sides, where the box rolls out.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub carry_rot_scale: f64,
+    /// While the task reports carrying, the along-x position noise std of both pads (the
+    /// layer's depth, already `sigma_x_scale` of σ) is scaled by this as well (1: unchanged;
+    /// not written at 1). The traces of the proposal-free late drops show the clamp 4–9 cm
+    /// off the box's centre in x through the carry; x noise at 0.3 σ corrects it slowly.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub carry_x_scale: f64,
+    /// Stall mode (s): > 0 scales every noise std by `stall_sigma_scale`, and turns PS's
+    /// margin off, while the task reports no progress for this long (the singulation: the
+    /// focus box dragged less than 5 mm further outward in phase 1). 0: off (not written).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stall_s: f64,
+    /// Scale on every noise std in stall mode (1: unchanged; not written at 1).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub stall_sigma_scale: f64,
+    /// The warm-start anchor's radius in stall mode (m; 0: `anchor_m` as always; not
+    /// written at 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stall_anchor_m: f64,
+    /// Predictive Sampling keeps the nominal unless a candidate's cost is lower by this
+    /// share of the nominal's (0: the plain argmax).
+    pub ps_margin: f64,
+    /// Predictive Sampling only: the task stage from which `ps_margin` applies (before it,
+    /// the plain argmax).
+    pub ps_margin_from: MarginFrom,
+    /// Predictive Sampling only: > 0 measures the margin against the candidates' spread
+    /// instead of the nominal's cost: the nominal stays unless the best candidate is cheaper
+    /// by this many robust standard deviations (1.4826 × the median absolute deviation) of
+    /// the iteration's costs that did not diverge. 0 (the default): `ps_margin` × |nominal
+    /// cost|. `ps_margin_from` decides when either applies. (Not written when 0, so that
+    /// the configs' hashes stay those from before the key.)
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub ps_margin_spread: f64,
+    /// Warm-start anchor (m): > 0 translates each pad's knot positions of the shifted plan
+    /// so that its first knot lies at most this far from the pad's measured position (the
+    /// plan's anti-windup: a target the arm cannot reach stops drifting away from it). 0:
+    /// off (and then not written, as `ps_margin_spread`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub anchor_m: f64,
+    /// The task stage from which `anchor_m` applies (start: always; the stages as for
+    /// `ps_margin_from`). `anchor_m` in every phase caps the drag's deep press; the carry's
+    /// plans are wound up 10-44 cm past the pads (seed 201's traces), but anchoring them
+    /// from the carry on lost the holds (docs/results.md). Not written at start.
+    #[serde(default, skip_serializing_if = "is_start")]
+    pub anchor_from: MarginFrom,
+    pub proposals: bool,
+    pub proposal_share: f64,
+    pub eta_min: f64,
+    pub eta_max: f64,
+    pub lambda_init: f64,
+    pub lambda_min: f64,
+    pub lambda_max: f64,
+    pub lambda_decrease: f64,
+    pub lambda_increase: f64,
+    pub elite_frac: f64,
+    pub sigma_min: f64,
+    /// CEM: the share of the previous Σ1 kept at each refit, on the variance:
+    /// σ1² ← s σ1² + (1 − s) σ1_fit² (0: the paper's plain refit; not written at 0). With
+    /// few elites the plain refit narrows Σ1 fast; smoothing slows that, as iCEM and PETS do.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cem_smoothing: f64,
+    pub workers: usize,
+    /// Niceness (0–19) of the rollout threads: the 500 Hz plant thread (nice 0) preempts
+    /// them when they share a core.
+    pub nice: i32,
+    pub seed: u64,
+    /// `[planner.robust]`: candidates scored over model variants.
+    #[serde(default)]
+    pub robust: RobustConfig,
+}
+
+/// How `[planner.robust]` aggregates a candidate's costs over the model variants.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Risk {
+    /// The mean over the variants.
+    #[default]
+    Mean,
+    /// The worst variant.
+    Worst,
+    /// CVaR_α: the mean of the worst ⌈α K⌉ variants.
+    Cvar,
+}
+
+impl Risk {
+    /// The config spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Risk::Mean => "mean",
+            Risk::Worst => "worst",
+            Risk::Cvar => "cvar",
+        }
+    }
+}
+
+/// `[planner.robust]`: each candidate is rolled out on K model variants (the nominal model
+/// and K − 1 drawn from the ranges), and its cost is their mean, worst or CVaR_α.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct RobustConfig {
+    pub variants: usize,
+    pub risk: Risk,
+    pub alpha: f64,
+    pub mass_scale: [f64; 2],
+    pub friction_scale: [f64; 2],
+    pub size_scale: [f64; 2],
+    pub bank: usize,
+}
+
+impl Default for RobustConfig {
+    fn default() -> Self {
+        RobustConfig {
+            variants: 0,
+            risk: Risk::Mean,
+            alpha: 0.5,
+            mass_scale: [0.5, 2.0],
+            friction_scale: [0.7, 1.3],
+            size_scale: [1.0, 1.0],
+            bank: 4,
+        }
+    }
+}
+
+impl RobustConfig {
+    /// Rollouts per candidate (1 when off).
+    pub fn per_candidate(&self) -> usize {
+        self.variants.max(1)
+    }
+}
+
+impl PlannerConfig {
+    /// Worker threads actually used (0 → available cores).
+    pub fn effective_workers(&self) -> usize {
+        if self.workers == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            self.workers
+        }
+    }
+    /// Time spanned by the knots (s): `horizon_s × knot_span_frac`; the rollout then holds
+    /// the last knot for the rest of the horizon, so the last knot's effect is scored.
+    pub fn knot_span_s(&self) -> f64 {
+        self.horizon_s * self.knot_span_frac
+    }
+    /// Rollout steps per candidate.
+    pub fn horizon_steps(&self) -> usize {
+        ((self.horizon_s / self.dt_s).round() as usize).max(1)
+    }
+}
+
+impl PlannerConfig {
+    /// `[planner]`, then `[planner.robust]`.
+    pub(super) fn validate(&self) -> ConfigResult<()> {
+        range("planner.rollouts", self.rollouts as f64, 2.0, 4096.0)?;
+        range("planner.horizon_s", self.horizon_s, 0.01, 10.0)?;
+        range("planner.dt_s", self.dt_s, 1e-4, 0.05)?;
+        if self.dt_s > self.horizon_s {
+            return Err(bad(
+                "planner.dt_s",
+                self.dt_s,
+                "must not exceed planner.horizon_s",
+            ));
+        }
+        range("planner.knots", self.knots as f64, 2.0, 64.0)?;
+        range("planner.knot_span_frac", self.knot_span_frac, 0.1, 1.0)?;
+        range("planner.sigma1", self.sigma1, 0.0, 1.0)?;
+        range("planner.sigma1_rot", self.sigma1_rot, 0.0, 3.2)?;
+        range("planner.sigma2", self.sigma2, 0.0, 2.0)?;
+        range("planner.sigma2_rot", self.sigma2_rot, 0.0, 6.3)?;
+        if self.sigma2 < self.sigma1 {
+            return Err(bad(
+                "planner.sigma2",
+                self.sigma2,
+                "must be >= planner.sigma1",
+            ));
+        }
+        if self.sigma2_rot < self.sigma1_rot {
+            return Err(bad(
+                "planner.sigma2_rot",
+                self.sigma2_rot,
+                "must be >= planner.sigma1_rot",
+            ));
+        }
+        range("planner.p_explore", self.p_explore, 0.0, 1.0)?;
+        range("planner.sigma_x_scale", self.sigma_x_scale, 0.0, 10.0)?;
+        range("planner.eta_min", self.eta_min, 1.0, 1e6)?;
+        range("planner.eta_max", self.eta_max, 1.0, 1e6)?;
+        if self.eta_max < self.eta_min {
+            return Err(bad(
+                "planner.eta_max",
+                self.eta_max,
+                "must be >= planner.eta_min",
+            ));
+        }
+        range("planner.lambda_min", self.lambda_min, 1e-12, 1e12)?;
+        range("planner.lambda_max", self.lambda_max, 1e-12, 1e12)?;
+        if self.lambda_max < self.lambda_min {
+            return Err(bad(
+                "planner.lambda_max",
+                self.lambda_max,
+                "must be >= planner.lambda_min",
+            ));
+        }
+        range(
+            "planner.lambda_init",
+            self.lambda_init,
+            self.lambda_min,
+            self.lambda_max,
+        )?;
+        range("planner.lambda_decrease", self.lambda_decrease, 0.01, 0.999)?;
+        range(
+            "planner.lambda_increase",
+            self.lambda_increase,
+            1.001,
+            100.0,
+        )?;
+        range("planner.elite_frac", self.elite_frac, 0.0, 1.0)?;
+        range("planner.sigma_min", self.sigma_min, 0.0, 1.0)?;
+        range("planner.cem_smoothing", self.cem_smoothing, 0.0, 0.99)?;
+        range("planner.hold_sigma_scale", self.hold_sigma_scale, 0.01, 1.0)?;
+        range("planner.stall_s", self.stall_s, 0.0, 600.0)?;
+        range(
+            "planner.stall_sigma_scale",
+            self.stall_sigma_scale,
+            0.1,
+            10.0,
+        )?;
+        range("planner.carry_rot_scale", self.carry_rot_scale, 0.01, 1.0)?;
+        range("planner.carry_x_scale", self.carry_x_scale, 0.1, 10.0)?;
+        range("planner.stall_anchor_m", self.stall_anchor_m, 0.0, 1.0)?;
+        range("planner.ps_margin", self.ps_margin, 0.0, 0.5)?;
+        range("planner.ps_margin_spread", self.ps_margin_spread, 0.0, 10.0)?;
+        range("planner.anchor_m", self.anchor_m, 0.0, 1.0)?;
+        range("planner.proposal_share", self.proposal_share, 0.0, 1.0)?;
+        if self.proposal_share > 0.0 && self.alternate_arms {
+            return Err(bad(
+                "planner.proposal_share",
+                self.proposal_share,
+                "needs planner.alternate_arms = false (the importance weights need a \
+                 full-support sampling density)",
+            ));
+        }
+        range("planner.workers", self.workers as f64, 0.0, 256.0)?;
+        range("planner.nice", self.nice as f64, 0.0, 19.0)?;
+        self.robust.validate()
+    }
+}
+
+impl RobustConfig {
+    /// `[planner.robust]`.
+    fn validate(&self) -> ConfigResult<()> {
+        range("planner.robust.variants", self.variants as f64, 0.0, 16.0)?;
+        range("planner.robust.bank", self.bank as f64, 1.0, 16.0)?;
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return Err(bad("planner.robust.alpha", self.alpha, "must be in (0, 1]"));
+        }
+        for (key, [lo, hi], (min, max)) in [
+            ("planner.robust.mass_scale", self.mass_scale, (0.05, 20.0)),
+            (
+                "planner.robust.friction_scale",
+                self.friction_scale,
+                (0.05, 5.0),
+            ),
+            ("planner.robust.size_scale", self.size_scale, (0.5, 1.0)),
+        ] {
+            range(&format!("{key}[0]"), lo, min, max)?;
+            range(&format!("{key}[1]"), hi, min, max)?;
+            if hi < lo {
+                return Err(bad(&format!("{key}[1]"), hi, "must be >= the lower bound"));
+            }
+        }
+        Ok(())
+    }
+}
