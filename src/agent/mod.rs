@@ -12,13 +12,28 @@ pub use timing::{hold_current_plan, modeled_compute_s};
 
 use crate::config::{Config, TimingMode};
 use crate::mpc::{Bounds, IterationReport, Planner, RolloutPool, SamplingPlanner};
-use crate::mujoco::{Data, MjResult};
+use crate::mujoco::{Data, MjError};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::estimate::Estimator;
 use crate::sim::scene::Scene;
 use crate::sim::Snapshot;
-use crate::task::Task;
+use crate::task::{Task, UnknownTask};
 use std::time::Instant;
+
+/// Why an agent could not be built.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum AgentError {
+    /// The planning scene or a rollout's `mjData`.
+    #[error(transparent)]
+    Mujoco(#[from] MjError),
+    /// `episode.task` names no registered task.
+    #[error(transparent)]
+    Task(#[from] UnknownTask),
+}
+
+/// Result alias of the agent layer.
+pub type AgentResult<T> = Result<T, AgentError>;
 
 /// What one planning iteration did.
 #[derive(Debug, Clone, Copy)]
@@ -63,9 +78,9 @@ impl Agent {
         threads: usize,
         capacity: usize,
         start: &Plan,
-    ) -> MjResult<Agent> {
+    ) -> AgentResult<Agent> {
         let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
-        let task = crate::task::build(cfg, scene.index.clone(), scenario, goal);
+        let task = crate::task::build(cfg, scene.index.clone(), scenario, goal)?;
         let pool = RolloutPool::new(&scene, cfg, threads, capacity, task.cost())?;
         let planner =
             SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), start);

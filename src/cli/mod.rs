@@ -90,6 +90,14 @@ pub fn load_config(c: &Common) -> Result<Config, ConfigError> {
         });
     };
     let mut cfg = Config::load(path, &c.set)?;
+    // The task registry sits above the config's layer: its names are checked here, at load.
+    if let Err(e) = singulate::task::builder(&cfg) {
+        return Err(ConfigError::Invalid {
+            key: "episode.task".into(),
+            value: format!("\"{}\"", e.name),
+            reason: format!("no such task (known: {})", e.known),
+        });
+    }
     if let Some(s) = c.seed {
         cfg.planner.seed = s;
     }

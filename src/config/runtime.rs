@@ -63,6 +63,18 @@ pub struct EpisodeConfig {
     pub fall_height_m: f64,
     pub auto_reset: bool,
     pub scenario: usize,
+    /// The task the agent plans, by its name in `crate::task::TASKS`: `singulation` (the
+    /// paper's) or `push`. Left out of the hash at `singulation`.
+    #[serde(default = "singulation", skip_serializing_if = "is_singulation")]
+    pub task: String,
+}
+
+fn singulation() -> String {
+    "singulation".into()
+}
+
+fn is_singulation(v: &String) -> bool {
+    v == "singulation"
 }
 
 /// `[viewer]`: the live Foxglove view of `singulate run`.
@@ -127,6 +139,14 @@ impl EpisodeConfig {
             1.0,
         )?;
         range("episode.fall_height_m", self.fall_height_m, -10.0, 10.0)?;
+        let name_ok = |c: char| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_';
+        if self.task.is_empty() || !self.task.chars().all(name_ok) {
+            return Err(bad(
+                "episode.task",
+                &self.task,
+                "must be a task's name (lower case, digits and _)",
+            ));
+        }
         if self.scenario >= nbox {
             return Err(bad(
                 "episode.scenario",

@@ -3,7 +3,7 @@
 //! plant then advances by the replan's compute time (measured, or modeled
 //! deterministically) on the previous plan, and only then switches to the new one.
 
-use crate::agent::Agent as Planning;
+use crate::agent::{Agent as Planning, AgentResult};
 use crate::config::{Config, TimingMode};
 use crate::mpc::{IterationReport, Planner};
 use crate::mujoco::{Data, MjResult};
@@ -58,13 +58,13 @@ pub type Agent = LockStep;
 
 impl LockStep {
     /// Builds plant, rollout pool and planner for `scenario`.
-    pub fn new(cfg: &Config, scenario: usize) -> MjResult<LockStep> {
+    pub fn new(cfg: &Config, scenario: usize) -> AgentResult<LockStep> {
         LockStep::with_threads(cfg, scenario, cfg.planner.effective_workers())
     }
 
     /// Like [`LockStep::new`] with `threads` rollout threads; plans do not depend on the
     /// thread count, nor does the modeled compute time.
-    pub fn with_threads(cfg: &Config, scenario: usize, threads: usize) -> MjResult<LockStep> {
+    pub fn with_threads(cfg: &Config, scenario: usize, threads: usize) -> AgentResult<LockStep> {
         let core = PlantCore::new(cfg, scenario)?;
         let goal = core.tracker.goal;
         let start = hold_current_plan(cfg, &core);
@@ -217,7 +217,7 @@ pub fn run_episode(
     seed: u64,
     mode: TimingMode,
     progress: impl FnMut(&Progress, &mut Data),
-) -> MjResult<EpisodeResult> {
+) -> AgentResult<EpisodeResult> {
     run_episode_threads(
         cfg,
         scenario,
@@ -236,7 +236,7 @@ pub fn run_episode_threads(
     mode: TimingMode,
     threads: usize,
     progress: impl FnMut(&Progress, &mut Data),
-) -> MjResult<EpisodeResult> {
+) -> AgentResult<EpisodeResult> {
     run_episode_observed(cfg, scenario, seed, mode, threads, None, progress)
 }
 
@@ -254,7 +254,7 @@ pub fn run_episode_observed(
     threads: usize,
     observer: Option<Box<dyn EpisodeObserver>>,
     progress: impl FnMut(&Progress, &mut Data),
-) -> MjResult<EpisodeResult> {
+) -> AgentResult<EpisodeResult> {
     let mut c = cfg.clone();
     c.planner.seed = seed;
     let mut agent = LockStep::with_threads(&c, scenario, threads)?;

@@ -455,7 +455,7 @@ impl PoolProbe {
         (count as f64 / el, busy)
     }
 
-    fn new(cfg: &Config, start: &Snapshot, threads: usize) -> MjResult<PoolProbe> {
+    fn new(cfg: &Config, start: &Snapshot, threads: usize) -> crate::agent::AgentResult<PoolProbe> {
         let plan = crate::mpc::hold_plan(&cfg.planner, start.time_s, &start.filter);
         let goal = crate::sim::scene::goal_for(&cfg.scene, 0);
         let cap = cfg.planner.rollouts;
@@ -517,7 +517,7 @@ fn start_snapshot(core: &PlantCore) -> Snapshot {
 }
 
 /// Measures everything in one run, about `seconds` per figure.
-pub fn measure(cfg: &Config, seconds: f64) -> MjResult<PerfReport> {
+pub fn measure(cfg: &Config, seconds: f64) -> crate::agent::AgentResult<PerfReport> {
     measure_rounds(&nominal_only(cfg), seconds, ROUNDS)
 }
 
@@ -533,7 +533,11 @@ fn nominal_only(cfg: &Config) -> Config {
 }
 
 /// [`measure`] in `rounds` interleaved rounds.
-fn measure_rounds(cfg: &Config, seconds: f64, rounds: usize) -> MjResult<PerfReport> {
+fn measure_rounds(
+    cfg: &Config,
+    seconds: f64,
+    rounds: usize,
+) -> crate::agent::AgentResult<PerfReport> {
     let core = PlantCore::new(cfg, 0)?;
     let start = start_snapshot(&core);
     let plan_scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;

@@ -93,15 +93,48 @@ pub trait Task: Send {
     fn as_any(&self) -> &dyn std::any::Any;
 }
 
-/// The task named by `episode.task` for `scenario` with `goal` on the planning scene's
-/// `index`: the one registry of tasks.
+/// Builds a task for `scenario` with `goal` on the planning scene's `index`.
+pub type Builder = fn(&Config, Arc<SceneIndex>, usize, [f64; 3]) -> Box<dyn Task>;
+
+/// Every task by its `episode.task` name: a new task is a folder and one line here.
+pub const TASKS: &[(&str, Builder)] = &[
+    ("singulation", |c, i, s, g| {
+        Box::new(singulation::SingulationTask::new(c, i, s, g))
+    }),
+    ("push", |c, i, s, g| {
+        Box::new(push::PushTask::new(c, i, s, g))
+    }),
+];
+
+/// `episode.task` names no registered task.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("episode.task = \"{name}\": no such task (known: {known})")]
+pub struct UnknownTask {
+    /// The name given.
+    pub name: String,
+    /// The registered names, comma-separated.
+    pub known: String,
+}
+
+/// The builder of the task `cfg.episode.task` names.
+pub fn builder(cfg: &Config) -> Result<Builder, UnknownTask> {
+    let name = cfg.episode.task.as_str();
+    match TASKS.iter().find(|(n, _)| *n == name) {
+        Some((_, b)) => Ok(*b),
+        None => Err(UnknownTask {
+            name: name.to_string(),
+            known: TASKS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+        }),
+    }
+}
+
+/// The task `cfg.episode.task` names, for `scenario` with `goal` on the planning scene's
+/// `index`.
 pub fn build(
     cfg: &Config,
     index: Arc<SceneIndex>,
     scenario: usize,
     goal: [f64; 3],
-) -> Box<dyn Task> {
-    Box::new(singulation::SingulationTask::new(
-        cfg, index, scenario, goal,
-    ))
+) -> Result<Box<dyn Task>, UnknownTask> {
+    Ok(builder(cfg)?(cfg, index, scenario, goal))
 }

@@ -11,5 +11,6 @@ mod goal;
 mod record;
 mod service;
 mod strict;
+mod task;
 mod tls;
 mod viewer;

@@ -10,6 +10,7 @@ mod fuzz;
 mod layout;
 mod pinned;
 mod planners;
+mod push;
 mod robust;
 mod shard;
 mod task;
