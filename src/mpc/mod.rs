@@ -1,17 +1,22 @@
 //! Sampling-based MPC over spline plans, generic over the task: the noise mixture
-//! ([`noise`]), Predictive Sampling, MPPI and CEM ([`planner`]) and the parallel rollout
-//! pool ([`pool`]). A task enters only as a [`crate::task::RolloutCost`], a
-//! [`crate::task::SamplingShape`] and proposals.
+//! ([`noise`]), the shared sampling core ([`sampling`]), one file per update rule —
+//! Predictive Sampling ([`ps`]), MPPI ([`mppi`]), CEM ([`cem`]) — the planner that holds them
+//! ([`planner`]) and the parallel rollout pool ([`pool`]). A task enters only as a
+//! [`crate::task::RolloutCost`], a [`crate::task::SamplingShape`] and proposals.
 
+pub mod cem;
+pub mod mppi;
 pub mod noise;
 pub mod planner;
 pub mod pool;
+pub mod ps;
+pub mod sampling;
 
-pub use planner::{
-    adapt_temperature, anchor_plan, biased_mppi_weights, cost_spread, mppi_weights, ps_choice,
-    Bounds, IterationReport, Planner, SamplingPlanner, MAX_PROPOSALS,
-};
+pub use mppi::{adapt_temperature, biased_mppi_weights, mppi_weights};
+pub use planner::{Batch, IterationReport, Next, Planner, SamplingPlanner, UpdateRule};
 pub use pool::{rollout, RolloutPool, DIVERGED_COST};
+pub use ps::ps_choice;
+pub use sampling::{anchor_plan, cost_spread, Bounds, MAX_PROPOSALS};
 
 use crate::config::PlannerConfig;
 use crate::plan::{Plan, KNOT_DIM};

@@ -359,6 +359,12 @@ impl RolloutPool {
         self.shared.diverged.load(Ordering::Acquire)
     }
 
+    /// Reads the first `n` candidates of the last batch at once.
+    pub fn with_candidates<R>(&self, n: usize, f: impl FnOnce(&[Plan]) -> R) -> R {
+        let job = self.shared.job.read().unwrap_or_else(|e| e.into_inner());
+        f(&job.candidates[..n])
+    }
+
     /// Reads candidate `i` of the last batch.
     pub fn with_candidate<R>(&self, i: usize, f: impl FnOnce(&Plan) -> R) -> R {
         let job = self.shared.job.read().unwrap_or_else(|e| e.into_inner());
