@@ -3,13 +3,13 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use singulate::config::Config;
-use singulate::mpc::{rollout, Bounds, Planner, RolloutPool, SamplingPlanner};
+use singulate::mpc::{rollout, Planner, RolloutPool, SamplingPlanner};
 use singulate::mujoco::Data;
 use singulate::plan::pose::KNOT_DIM;
 use singulate::sim::controller::Pipeline;
 use singulate::sim::scene::Scene;
 use singulate::sim::{PlantCore, Snapshot};
-use singulate::task::singulation::Cost;
+use singulate::task::singulation::{workspace_bounds, Cost};
 use std::hint::black_box;
 use std::sync::Arc;
 
@@ -71,7 +71,7 @@ fn benches(c: &mut Criterion) {
             Arc::new(cost.clone()),
         )
         .unwrap();
-        let mut p = SamplingPlanner::new(&pc.planner, pool, Bounds::for_scene(&pc.scene), &plan);
+        let mut p = SamplingPlanner::new(&pc.planner, pool, workspace_bounds(&pc.scene), &plan);
         p.set_state(&snap);
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| black_box(p.optimize()))

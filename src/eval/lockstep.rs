@@ -5,7 +5,7 @@
 
 use crate::agent::TaskDriver;
 use crate::config::{Config, TimingMode};
-use crate::mpc::{hold_plan, Bounds, IterationReport, Planner, RolloutPool, SamplingPlanner};
+use crate::mpc::{hold_plan, IterationReport, Planner, RolloutPool, SamplingPlanner};
 use crate::mujoco::{Data, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::current_targets;
@@ -89,7 +89,7 @@ impl Agent {
         let capacity = cfg.planner.rollouts.max(2);
         let pool = RolloutPool::new(&plan_scene, cfg, threads, capacity, task.cost())?;
         let start = hold_current_plan(cfg, &core);
-        let bounds = Bounds::for_scene(&cfg.scene);
+        let bounds = task.bounds();
         let planner = SamplingPlanner::new(&cfg.planner, pool, bounds, &start);
         let mut snap = Snapshot::default();
         snap.fill(&core, 0);

@@ -1,12 +1,12 @@
 //! `singulate perf`: bare `mj_step` and rollout throughput measured in the same run.
 
 use crate::config::Config;
-use crate::mpc::{Bounds, Planner, RolloutPool, SamplingPlanner};
+use crate::mpc::{Planner, RolloutPool, SamplingPlanner};
 use crate::mujoco::{Data, MjResult};
 use crate::sim::controller::current_targets;
 use crate::sim::scene::Scene;
 use crate::sim::{PlantCore, Snapshot};
-use crate::task::singulation::Cost;
+use crate::task::singulation::{workspace_bounds, Cost};
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -461,7 +461,7 @@ impl PoolProbe {
         let pool = RolloutPool::new(scene, cfg, threads, cfg.planner.rollouts, cost)?;
         let plan = crate::mpc::hold_plan(&cfg.planner, start.time_s, &start.filter);
         let mut planner =
-            SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &plan);
+            SamplingPlanner::new(&cfg.planner, pool, workspace_bounds(&cfg.scene), &plan);
         planner.set_state(start);
         Ok(PoolProbe { planner })
     }

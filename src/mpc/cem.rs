@@ -88,14 +88,14 @@ impl Cem {
             }
             for (kn, d) in delta.chunks_exact(KNOT_DIM).enumerate() {
                 for j in 0..KNOT_DIM {
-                    let z = super::noise::independent_coord(cfg, shape, d, j);
+                    let z = super::noise::independent_coord(shape, d, j);
                     refit_var[kn * KNOT_DIM + j] += z * z;
                 }
             }
         }
         let keep = cfg.cem_smoothing;
         for (c, s) in sigma1.iter_mut().enumerate() {
-            let scale = super::noise::shape_scale(cfg, shape, c % KNOT_DIM);
+            let scale = super::noise::shape_scale(shape, c % KNOT_DIM);
             let fit = (refit_var[c] / ne).sqrt() / scale;
             let fit = if keep > 0.0 {
                 (keep * *s * *s + (1.0 - keep) * fit * fit).sqrt()

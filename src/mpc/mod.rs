@@ -1,8 +1,9 @@
 //! Sampling-based MPC over spline plans, generic over the task: the noise mixture
 //! ([`noise`]), the shared sampling core ([`sampling`]), one file per update rule —
 //! Predictive Sampling ([`ps`]), MPPI ([`mppi`]), CEM ([`cem`]) — the planner that holds them
-//! ([`planner`]) and the parallel rollout pool ([`pool`]). A task enters only as a
-//! [`crate::task::RolloutCost`], a [`crate::task::SamplingShape`] and proposals.
+//! ([`planner`]) and the parallel rollout pool ([`pool`]). A task enters only as numbers
+//! and interfaces: a [`crate::task::RolloutCost`], a [`crate::task::SamplingShape`],
+//! [`Bounds`], a [`crate::task::RolloutModel`] and proposals.
 
 pub mod cem;
 pub mod mppi;
@@ -12,11 +13,12 @@ pub mod pool;
 pub mod ps;
 pub mod sampling;
 
+pub use crate::task::Bounds;
 pub use mppi::{adapt_temperature, biased_mppi_weights, mppi_weights};
 pub use planner::{Batch, IterationReport, Next, Planner, SamplingPlanner, UpdateRule};
 pub use pool::{rollout, RolloutPool, DIVERGED_COST};
 pub use ps::ps_choice;
-pub use sampling::{anchor_plan, cost_spread, Bounds, MAX_PROPOSALS};
+pub use sampling::{anchor_plan, cost_spread, MAX_PROPOSALS};
 
 use crate::config::PlannerConfig;
 use crate::plan::{Plan, KNOT_DIM};

@@ -1,7 +1,7 @@
 //! The noise of the candidates: a mixture of two Gaussians (narrow σ1 and, with
 //! probability `p_explore`, wide σ2) per knot coordinate, shaped by what the task asks for
-//! (a scale, or the two pads' positions, and optionally rotations, drawn as a common and a
-//! differential move).
+//! (a scale per coordinate, and optionally the two effectors' first pose coordinates drawn
+//! as a common and a differential move).
 
 use crate::config::PlannerConfig;
 use crate::plan::{KNOT_DIM, POSE_DIM};
@@ -24,14 +24,9 @@ pub fn coord_sigma(cfg: &PlannerConfig, j: usize, wide: bool) -> f64 {
     }
 }
 
-/// The task's scale on coordinate `j`'s std (0..12): `shape.sigma_scale`, and while
-/// carrying `planner.carry_rot_scale` on rotations and `planner.carry_x_scale` on x as well.
-pub fn shape_scale(cfg: &PlannerConfig, shape: SamplingShape, j: usize) -> f64 {
-    match (shape.carrying, j % POSE_DIM) {
-        (true, 3..) => shape.sigma_scale * cfg.carry_rot_scale,
-        (true, 0) => shape.sigma_scale * cfg.carry_x_scale,
-        _ => shape.sigma_scale,
-    }
+/// The task's scale on knot coordinate `j`'s std (0..12): `shape.sigma_scale[j]`.
+pub fn shape_scale(shape: SamplingShape, j: usize) -> f64 {
+    shape.sigma_scale[j % KNOT_DIM]
 }
 
 /// Draws iteration `iteration`'s noise for `wide.len()` candidates of `dim` coordinates into
@@ -48,13 +43,12 @@ pub fn sample(
 ) {
     let dim = sigma1.len();
     let mut rng = Rng::new(cfg.seed, iteration);
-    let coupled = coupled_coords(cfg);
     for i in 0..wide.len() {
         let w = i > 0 && rng.uniform() < cfg.p_explore;
         wide[i] = w;
         // With `alternate_arms`, candidate i perturbs only arm i % 2, so each sample's cost
         // difference is credited to one arm (better credit assignment).
-        let arm_only = (cfg.alternate_arms && shape.coupled_pads.is_none()).then_some(i % 2);
+        let arm_only = (cfg.alternate_arms && shape.coupling.is_none()).then_some(i % 2);
         for c in 0..dim {
             let z = rng.normal();
             let s = if w {
@@ -64,29 +58,19 @@ pub fn sample(
             };
             let arm = (c % KNOT_DIM) / POSE_DIM;
             let on = i != 0 && arm_only.is_none_or(|a| a == arm);
-            let scale = shape_scale(cfg, shape, c % KNOT_DIM);
+            let scale = shape_scale(shape, c % KNOT_DIM);
             noise[i * dim + c] = if on { z * s * scale } else { 0.0 };
         }
-        if let Some(k) = shape.coupled_pads {
-            couple(&mut noise[i * dim..(i + 1) * dim], k, coupled);
+        if let Some(c) = shape.coupling {
+            couple(&mut noise[i * dim..(i + 1) * dim], c.k, c.coords);
         }
     }
 }
 
-/// How many of a pad's pose coordinates the carry couples: the 3 positions, and with
-/// `planner.couple_carry_rot` the 3 rotations as well.
-fn coupled_coords(cfg: &PlannerConfig) -> usize {
-    if cfg.couple_carry_rot {
-        POSE_DIM
-    } else {
-        3
-    }
-}
-
-/// Turns one candidate's noise on a pad's first `n` pose coordinates into a common move and
-/// a differential: the left pad's draw becomes the common move c and the right pad's the
-/// differential d; left = c + k d, right = c − k d (the coordinates past `n` stay
-/// independent).
+/// Turns one candidate's noise on an effector's first `n` pose coordinates into a common
+/// move and a differential: the first effector's draw becomes the common move c and the
+/// second's the differential d; first = c + k d, second = c − k d (the coordinates past `n`
+/// stay independent).
 fn couple(noise: &mut [f64], k: f64, n: usize) {
     for knot in noise.chunks_exact_mut(KNOT_DIM) {
         for j in 0..n {
@@ -98,17 +82,14 @@ fn couple(noise: &mut [f64], k: f64, n: usize) {
 }
 
 /// Coordinate `j` (0..12) of the independent draw behind one knot's noise `d` (shape
-/// `[KNOT_DIM]`), the inverse of [`couple`]: on the coupled coordinates the left pad's is the
-/// common move c = (l + r)/2 and the right pad's the differential d = (l − r)/(2k); every
-/// other coordinate is its own draw.
-pub fn independent_coord(cfg: &PlannerConfig, shape: SamplingShape, d: &[f64], j: usize) -> f64 {
-    match (
-        shape.coupled_pads,
-        j % POSE_DIM < coupled_coords(cfg),
-        j / POSE_DIM,
-    ) {
+/// `[KNOT_DIM]`), the inverse of [`couple`]: on the coupled coordinates the first
+/// effector's is the common move c = (l + r)/2 and the second's the differential
+/// d = (l − r)/(2k); every other coordinate is its own draw.
+pub fn independent_coord(shape: SamplingShape, d: &[f64], j: usize) -> f64 {
+    let coords = shape.coupling.map_or(0, |c| c.coords);
+    match (shape.coupling, j % POSE_DIM < coords, j / POSE_DIM) {
         (Some(_), true, 0) => 0.5 * (d[j] + d[j + POSE_DIM]),
-        (Some(k), true, _) => 0.5 * (d[j - POSE_DIM] - d[j]) / k,
+        (Some(c), true, _) => 0.5 * (d[j - POSE_DIM] - d[j]) / c.k,
         _ => d[j],
     }
 }
@@ -129,8 +110,8 @@ pub fn log_density(
         for j in 0..KNOT_DIM {
             // Back to the independent draw: the coupling is linear, so its Jacobian is the
             // same for every centre and cancels in ratios.
-            let z = independent_coord(cfg, shape, d, j);
-            let scale = shape_scale(cfg, shape, j);
+            let z = independent_coord(shape, d, j);
+            let scale = shape_scale(shape, j);
             let s1 = sigma1[kn * KNOT_DIM + j] * scale;
             let s2 = coord_sigma(cfg, j, true) * scale;
             if s1 <= 0.0 || s2 <= 0.0 {

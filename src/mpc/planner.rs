@@ -9,11 +9,11 @@ use super::cem::Cem;
 use super::mppi::Mppi;
 use super::pool::RolloutPool;
 use super::ps::Ps;
-use super::sampling::{Bounds, Sampler, MAX_PROPOSALS};
+use super::sampling::{Sampler, MAX_PROPOSALS};
 use crate::config::{ControllerConfig, PlannerConfig, PlannerKind};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::snapshot::Snapshot;
-use crate::task::{RolloutCost, SamplingShape};
+use crate::task::{Bounds, RolloutCost, SamplingShape};
 use std::sync::Arc;
 
 /// What one optimization iteration did.

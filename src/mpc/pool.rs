@@ -6,9 +6,8 @@ use crate::config::{Config, ControllerConfig};
 use crate::mujoco::{Data, MjError, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::Pipeline;
-use crate::sim::scene::Scene;
 use crate::sim::snapshot::Snapshot;
-use crate::task::RolloutCost;
+use crate::task::{RolloutCost, RolloutModel};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, RwLock};
 
@@ -158,9 +157,10 @@ pub fn aggregate(risk: crate::config::Risk, alpha: f64, costs: &mut [f64]) -> f6
 
 impl RolloutPool {
     /// Starts a pool of `workers` lanes (`workers − 1` threads) for up to
-    /// `max_candidates` candidates.
+    /// `max_candidates` candidates, on `source`'s model and, with robust sampling, on the
+    /// variants it builds for the bank's draws.
     pub fn new(
-        scene: &Scene,
+        source: &impl RolloutModel,
         cfg: &Config,
         workers: usize,
         max_candidates: usize,
@@ -168,7 +168,7 @@ impl RolloutPool {
     ) -> MjResult<RolloutPool> {
         let pc = &cfg.planner;
         let steps = pc.horizon_steps();
-        let d0 = Data::new(&scene.model)?;
+        let d0 = Data::new(source.model())?;
         let template = Snapshot {
             qpos: d0.qpos().to_vec(),
             qvel: d0.qvel().to_vec(),
@@ -176,16 +176,18 @@ impl RolloutPool {
             qacc_warmstart: d0.qacc_warmstart().to_vec(),
             ..Default::default()
         };
-        let plan = super::hold_plan(pc, 0.0, &[0.0; KNOT_DIM]);
+        let plan = Plan::constant(
+            0.0,
+            pc.knot_span_s(),
+            pc.knots,
+            pc.interpolation,
+            &[0.0; KNOT_DIM],
+        );
         let robust = pc.robust.clone();
         let bank = variant_bank(&robust, pc.seed);
-        let mut models = vec![scene.model.clone()];
-        for [m, f, sz] in &bank {
-            let mut sc = cfg.scene.clone();
-            sc.box_mass_kg *= m;
-            sc.box_friction *= f;
-            sc.box_size_m *= sz;
-            models.push(Scene::build(&sc, pc.dt_s)?.model);
+        let mut models = vec![source.model().clone()];
+        for scales in &bank {
+            models.push(source.variant(cfg, *scales)?);
         }
         let k = robust.per_candidate();
         let shared = Arc::new(Shared {
@@ -208,12 +210,7 @@ impl RolloutPool {
         let lane = || -> MjResult<Lane> {
             Ok(Lane {
                 data: models.iter().map(Data::new).collect::<MjResult<Vec<_>>>()?,
-                pipe: Pipeline::new(
-                    &cfg.controller,
-                    scene.index.clone(),
-                    scene.model.nv(),
-                    pc.dt_s,
-                ),
+                pipe: source.pipeline(&cfg.controller, pc.dt_s),
                 dt: pc.dt_s,
             })
         };

@@ -4,7 +4,6 @@
 
 use super::planner::{Batch, Next, UpdateRule};
 use super::pool::DIVERGED_COST;
-use super::sampling::stage_reached;
 use crate::config::PlannerConfig;
 use crate::task::SamplingShape;
 
@@ -34,14 +33,12 @@ impl UpdateRule for Ps {
 }
 
 /// Predictive Sampling's margin for this iteration, as a share of the nominal's cost
-/// (`costs[0]`): from the stage `planner.ps_margin_from` on (as the task's sampling shape
-/// reports it), `planner.ps_margin`, or with `planner.ps_margin_spread` > 0 that many of
-/// the costs' robust spreads (`spread`) over |nominal cost|; 0 before the stage and while
-/// the task reports a stall (`planner.stall_s`).
+/// (`costs[0]`): where the task's sampling shape lets it apply (`shape.ps_margin`),
+/// `planner.ps_margin`, or with `planner.ps_margin_spread` > 0 that many of the costs'
+/// robust spreads (`spread`) over |nominal cost|; 0 where the shape does not.
 pub fn margin(cfg: &PlannerConfig, shape: SamplingShape, costs: &[f64], spread: f64) -> f64 {
-    let on = stage_reached(cfg.ps_margin_from, shape);
     let nominal = costs.first().copied().unwrap_or(0.0).abs();
-    if !on || shape.stalled {
+    if !shape.ps_margin {
         0.0
     } else if cfg.ps_margin_spread > 0.0 {
         // A diverged nominal never stays.

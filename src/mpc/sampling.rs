@@ -6,49 +6,14 @@
 
 use super::noise::coord_sigma;
 use super::pool::{RolloutPool, DIVERGED_COST};
-use crate::config::{ControllerConfig, MarginFrom, PlannerConfig};
+use crate::config::{ControllerConfig, PlannerConfig};
 use crate::plan::{Plan, KNOT_DIM, POSE_DIM};
 use crate::sim::snapshot::Snapshot;
-use crate::task::{RolloutCost, SamplingShape};
+use crate::task::{Bounds, RolloutCost, SamplingShape};
 use std::sync::Arc;
 
 /// Most proposals per iteration.
 pub const MAX_PROPOSALS: usize = 4;
-
-/// Workspace bounds of pad positions `[min, max]` per axis (m) and of rotation vector
-/// components (rad): knots are clamped to them.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Bounds {
-    /// Position lower bounds.
-    pub lo: [f64; 3],
-    /// Position upper bounds.
-    pub hi: [f64; 3],
-    /// Rotation-vector component bound.
-    pub rot: f64,
-}
-
-impl Bounds {
-    /// Bounds around the pallet from the scene config.
-    pub fn for_scene(s: &crate::config::SceneConfig) -> Bounds {
-        let c = s.pallet_pos_m;
-        Bounds {
-            lo: [c[0] - 0.45, c[1] - 0.6, c[2] + 0.02],
-            hi: [c[0] + 0.45, c[1] + 0.6, c[2] + 0.9],
-            rot: std::f64::consts::PI,
-        }
-    }
-    /// Clamps one knot (12 values) in place.
-    pub fn clamp(&self, knot: &mut [f64]) {
-        for a in 0..2 {
-            for i in 0..3 {
-                let v = &mut knot[a * POSE_DIM + i];
-                *v = v.clamp(self.lo[i], self.hi[i]);
-                let r = &mut knot[a * POSE_DIM + 3 + i];
-                *r = r.clamp(-self.rot, self.rot);
-            }
-        }
-    }
-}
 
 /// The sampling core's state: the plans, the noise, the candidates' costs and what the
 /// task asked for this iteration. The update rules read it through [`super::planner::Batch`].
@@ -77,7 +42,7 @@ pub struct Sampler {
     /// Scratch for the costs' spread.
     sorted: Vec<f64>,
     pub(super) shape: SamplingShape,
-    /// The effectors' measured positions for the warm-start anchor (`planner.anchor_m`).
+    /// The effectors' measured positions for the warm-start anchor.
     pub(super) anchor: Option<[[f64; 3]; 2]>,
     pub(super) cost: Option<Arc<dyn RolloutCost>>,
     pub(super) controller: Option<ControllerConfig>,
@@ -136,17 +101,11 @@ impl Sampler {
     }
 
     /// The warm start: the previous plan shifted to the state's time, then anchored to the
-    /// effectors' measured positions when the task's shape asks for it.
+    /// effectors' measured positions at the radius the task's shape asks for (if any).
     pub(super) fn warm_start(&mut self) {
         self.nominal
             .shifted_into(self.state.time_s, &mut self.shifted);
-        let radius = if self.shape.stalled && self.cfg.stall_anchor_m > 0.0 {
-            self.cfg.stall_anchor_m
-        } else if stage_reached(self.cfg.anchor_from, self.shape) {
-            self.cfg.anchor_m
-        } else {
-            0.0
-        };
+        let radius = self.shape.anchor_m;
         if let (Some(points), true) = (self.anchor, radius > 0.0) {
             anchor_plan(&mut self.shifted, &points, radius);
         }
@@ -289,16 +248,6 @@ pub fn weighted_mean(weights: &[f64], candidates: &[Plan], base: &Plan, out: &mu
         for (o, v) in out.values.iter_mut().zip(&c.values) {
             *o += w * v;
         }
-    }
-}
-
-/// Whether the task, as its sampling shape reports it, has reached the stage `from`
-/// (`planner.ps_margin_from`, `planner.anchor_from`).
-pub fn stage_reached(from: MarginFrom, s: SamplingShape) -> bool {
-    match from {
-        MarginFrom::Start => true,
-        MarginFrom::Carry => s.carrying || s.holding,
-        MarginFrom::Hold => s.holding,
     }
 }
 

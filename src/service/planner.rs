@@ -6,7 +6,7 @@
 use super::record::{IterationRecord, Record};
 use crate::agent::TaskDriver;
 use crate::config::{Config, TimingMode};
-use crate::mpc::{hold_plan, Bounds, Planner, RolloutPool, SamplingPlanner};
+use crate::mpc::{hold_plan, Planner, RolloutPool, SamplingPlanner};
 use crate::mujoco::Data;
 use crate::plan::Plan;
 use crate::sim::scene::{goal_for, Scene};
@@ -329,7 +329,7 @@ impl PlannerLoop {
         let p = self.planner.get_or_insert_with(|| {
             let plan = hold_plan(&cur.planner, snap.time_s, &snap.filter);
             let pool = pool.take().expect("pool");
-            SamplingPlanner::new(&cur.planner, pool, Bounds::for_scene(&cur.scene), &plan)
+            SamplingPlanner::new(&cur.planner, pool, self.driver.task.bounds(), &plan)
         });
         if changed {
             p.set_config(&cur.planner);

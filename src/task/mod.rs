@@ -1,16 +1,19 @@
 //! The task interface between the plant and the planner, after MuJoCo MPC's `Task`: what
 //! the rollouts score ([`RolloutCost`]), what changes between planning iterations on the
-//! plant's state ([`Task::transition`]: stages, targets), and how the task wants this
-//! iteration's candidates drawn ([`SamplingShape`], [`Task::proposals`]). The planners in
-//! `crate::mpc` know nothing of any task; `crate::agent` glues the two together.
+//! plant's state ([`Task::transition`]: stages, targets), how the task wants this
+//! iteration's candidates drawn ([`SamplingShape`], [`Task::proposals`]), the workspace the
+//! plans stay in ([`Bounds`]) and the model the rollouts run on ([`RolloutModel`]). All of
+//! it is numbers: the planners in `crate::mpc` know nothing of any task; `crate::agent`
+//! glues the two together.
 //!
 //! The one task today is [`singulation`]: the paper's box singulation from a pallet layer.
 
 pub mod singulation;
 
-use crate::config::Config;
-use crate::mujoco::Data;
-use crate::plan::KNOT_DIM;
+use crate::config::{Config, ControllerConfig};
+use crate::mujoco::{Data, MjResult, Model};
+use crate::plan::{KNOT_DIM, POSE_DIM};
+use crate::sim::controller::Pipeline;
 use std::sync::Arc;
 
 /// Something a rollout is scored with: the cost of one simulation state.
@@ -21,35 +24,80 @@ pub trait RolloutCost: Send + Sync {
     fn terminal_scale(&self) -> f64;
 }
 
-/// How the task wants the next iteration's candidates sampled. The planner applies it to
-/// its noise mixture; the default leaves the configured noise unchanged.
+/// How the task wants the next iteration's candidates sampled, in the planner's numbers.
+/// The planner applies it to its noise mixture and warm start; the default leaves the
+/// configured noise unchanged, applies Predictive Sampling's margin and anchors nothing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SamplingShape {
-    /// Scale on every noise std (1 = as configured).
-    pub sigma_scale: f64,
-    /// `Some(k)`: the two pads' position noise (and with `planner.couple_carry_rot` their
-    /// rotation noise) is drawn as one common move `c` and one differential `d`, left =
-    /// c + k d and right = c − k d (both pads carry one object).
-    pub coupled_pads: Option<f64>,
-    /// The task carries the object (the singulation's phase 2): for
-    /// `planner.ps_margin_from`.
-    pub carrying: bool,
-    /// The focus box is held at the goal (the hold hysteresis): for `planner.ps_margin_from`.
-    pub holding: bool,
-    /// The task makes no progress (`planner.stall_s`): PS takes the plain argmax.
-    pub stalled: bool,
+    /// Scale on each knot coordinate's noise std (1 = as configured).
+    pub sigma_scale: [f64; KNOT_DIM],
+    /// Some: the two effectors' first [`Coupling::coords`] pose coordinates are drawn as
+    /// one common move and one differential.
+    pub coupling: Option<Coupling>,
+    /// Whether Predictive Sampling's margin (`planner.ps_margin`) applies.
+    pub ps_margin: bool,
+    /// The warm-start anchor's radius (m; 0: no anchor).
+    pub anchor_m: f64,
 }
 
 impl Default for SamplingShape {
     fn default() -> Self {
         SamplingShape {
-            sigma_scale: 1.0,
-            coupled_pads: None,
-            carrying: false,
-            holding: false,
-            stalled: false,
+            sigma_scale: [1.0; KNOT_DIM],
+            coupling: None,
+            ps_margin: true,
+            anchor_m: 0.0,
         }
     }
+}
+
+/// Two effectors' noise drawn as a common move `c` and a differential `d` on their first
+/// `coords` pose coordinates: the first effector's = c + k d, the second's = c − k d.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coupling {
+    /// The differential's share k.
+    pub k: f64,
+    /// How many of each effector's pose coordinates (from the first) are coupled.
+    pub coords: usize,
+}
+
+/// Workspace bounds of effector positions `[min, max]` per axis (m) and of rotation vector
+/// components (rad): the planner clamps knots to them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Position lower bounds.
+    pub lo: [f64; 3],
+    /// Position upper bounds.
+    pub hi: [f64; 3],
+    /// Rotation-vector component bound.
+    pub rot: f64,
+}
+
+impl Bounds {
+    /// Clamps one knot (12 values) in place.
+    pub fn clamp(&self, knot: &mut [f64]) {
+        for a in 0..2 {
+            for i in 0..3 {
+                let v = &mut knot[a * POSE_DIM + i];
+                *v = v.clamp(self.lo[i], self.hi[i]);
+                let r = &mut knot[a * POSE_DIM + 3 + i];
+                *r = r.clamp(-self.rot, self.rot);
+            }
+        }
+    }
+}
+
+/// The model the rollouts run on, as the task builds it: the compiled model, the controller
+/// pipeline that tracks plans on it, and the model variants of robust sampling
+/// (`planner.robust`).
+pub trait RolloutModel {
+    /// The nominal model.
+    fn model(&self) -> &Arc<Model>;
+    /// A controller pipeline on this model with gains `cfg`, stepping every `dt_s`.
+    fn pipeline(&self, cfg: &ControllerConfig, dt_s: f64) -> Pipeline;
+    /// The model with one robust-sampling draw applied: `scales` = the (mass, friction,
+    /// size) scales of `planner.robust.*_scale`, on whatever the task says they scale.
+    fn variant(&self, cfg: &Config, scales: [f64; 3]) -> MjResult<Arc<Model>>;
 }
 
 /// A task: its cost, its transition between planning iterations, and the sampling it
@@ -69,6 +117,8 @@ pub trait Task: Send {
     fn cost(&self) -> Arc<dyn RolloutCost>;
     /// How the next iteration's candidates should be drawn.
     fn sampling(&self) -> SamplingShape;
+    /// The workspace the plans are clamped to.
+    fn bounds(&self) -> Bounds;
     /// Ancillary proposals for the next iteration (constant 12-D targets), appended to
     /// `out`; none by default.
     fn proposals(&self, _data: &Data, _out: &mut Vec<[f64; KNOT_DIM]>) {}

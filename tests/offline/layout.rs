@@ -179,3 +179,93 @@ fn no_hand_written_function_is_longer_than_about_100_lines() {
         "functions longer than ~100 lines: {long:?}"
     );
 }
+
+/// The singulation's words, which the generic planner (`src/mpc/`) must not name in code:
+/// the task hands it numbers instead (`crate::task::SamplingShape`, `Bounds`,
+/// `RolloutModel`), as MuJoCo MPC's planners know nothing of any task.
+const TASK_WORDS: &[&str] = &[
+    "box", "pad", "pallet", "carry", "hold", "stall", "focus", "scene", "phase",
+];
+
+/// Identifiers allowed despite a task word in them: `hold_plan` is a plan that holds a
+/// constant value (the start of every planner), not the task's hold at the goal.
+const TASK_WORDS_ALLOWED: &[&str] = &["hold_plan"];
+
+/// The lowercase parts of an identifier: split at `_` and at CamelCase humps
+/// (`SamplingShape` → sampling, shape; `HTTPServer` → http, server).
+fn identifier_parts(ident: &str) -> Vec<String> {
+    let mut parts = Vec::new();
+    for piece in ident.split('_').filter(|p| !p.is_empty()) {
+        let cs: Vec<char> = piece.chars().collect();
+        let mut cur = String::new();
+        for (i, &c) in cs.iter().enumerate() {
+            let hump = c.is_uppercase()
+                && i > 0
+                && (cs[i - 1].is_lowercase()
+                    || cs[i - 1].is_ascii_digit()
+                    || cs.get(i + 1).is_some_and(|n| n.is_lowercase()));
+            if hump && !cur.is_empty() {
+                parts.push(std::mem::take(&mut cur));
+            }
+            cur.extend(c.to_lowercase());
+        }
+        if !cur.is_empty() {
+            parts.push(cur);
+        }
+    }
+    parts
+}
+
+/// Whether `part` is `word` or one of its inflections (plural, -ing, -ed).
+fn is_form_of(part: &str, word: &str) -> bool {
+    let stem = word.strip_suffix('y').map(|s| format!("{s}i"));
+    let mut forms = vec![
+        word.to_string(),
+        format!("{word}s"),
+        format!("{word}es"),
+        format!("{word}ing"),
+        format!("{word}ed"),
+    ];
+    if let Some(s) = stem {
+        forms.extend([format!("{s}es"), format!("{s}ed")]);
+    }
+    forms.iter().any(|f| f == part)
+}
+
+#[test]
+fn the_planners_name_no_task_words_in_code() {
+    assert_eq!(identifier_parts("SamplingShape"), ["sampling", "shape"]);
+    assert_eq!(
+        identifier_parts("couple_carry_rot"),
+        ["couple", "carry", "rot"]
+    );
+    assert_eq!(identifier_parts("HTTPServer2x"), ["http", "server2x"]);
+    assert!(is_form_of("pads", "pad") && is_form_of("carried", "carry"));
+    assert!(is_form_of("carrying", "carry") && !is_form_of("padding", "pad"));
+    let mut bad = Vec::new();
+    for (p, text) in all() {
+        if top_module(&p) != "mpc" {
+            continue;
+        }
+        for (n, line) in code_lines(&text).iter().enumerate() {
+            let idents = line
+                .split(|c: char| !c.is_alphanumeric() && c != '_')
+                .filter(|w| w.chars().next().is_some_and(|c| !c.is_ascii_digit()))
+                .filter(|w| !TASK_WORDS_ALLOWED.contains(w));
+            for ident in idents {
+                let parts = identifier_parts(ident);
+                if let Some(w) = TASK_WORDS
+                    .iter()
+                    .find(|w| parts.iter().any(|part| is_form_of(part, w)))
+                {
+                    bad.push(format!("{}:{}: `{ident}` ({w})", p.display(), n + 1));
+                }
+            }
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "task words in the generic planner's code:\n{}",
+        bad.join("\n")
+    );
+}

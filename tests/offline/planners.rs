@@ -4,8 +4,7 @@
 use nalgebra::Vector3;
 use singulate::config::{Config, MarginFrom, PlannerKind};
 use singulate::mpc::{
-    adapt_temperature, cost_spread, mppi_weights, ps_choice, Bounds, Planner, RolloutPool,
-    SamplingPlanner,
+    adapt_temperature, cost_spread, mppi_weights, ps_choice, Planner, RolloutPool, SamplingPlanner,
 };
 use singulate::mujoco::Data;
 use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
@@ -14,7 +13,7 @@ use singulate::sim;
 use singulate::sim::controller::{current_targets, Pipeline};
 use singulate::sim::scene::Scene;
 use singulate::sim::{PlantCore, Snapshot};
-use singulate::task::singulation::SingulationTask;
+use singulate::task::singulation::{workspace_bounds, SamplingState, SingulationTask};
 use singulate::task::singulation::{Cost, Terms, TERM_NAMES};
 use singulate::task::{RolloutCost, SamplingShape, Task};
 use std::sync::Arc;
@@ -61,7 +60,7 @@ fn draw_noise(
     cfg: &Config,
     iteration: u64,
     sigma1: &[f64],
-    shape: SamplingShape,
+    shape: SamplingState,
     candidates: usize,
 ) -> Vec<f64> {
     let mut noise = vec![0.0; candidates * sigma1.len()];
@@ -70,7 +69,7 @@ fn draw_noise(
         &cfg.planner,
         iteration,
         sigma1,
-        shape,
+        shape.shape(&cfg.planner),
         &mut noise,
         &mut wide,
     );
@@ -97,8 +96,7 @@ fn setup(cfg: &Config, threads: usize) -> Setup {
     });
     let pool = RolloutPool::new(&scene, cfg, threads, cfg.planner.rollouts, cost).unwrap();
     let hold = singulate::eval::lockstep::hold_current_plan(cfg, &core);
-    let mut planner =
-        SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), &hold);
+    let mut planner = SamplingPlanner::new(&cfg.planner, pool, workspace_bounds(&cfg.scene), &hold);
     planner.set_state(&state);
     Setup {
         planner,
@@ -289,7 +287,7 @@ fn ps_margin_spread_ignores_a_constant_added_to_every_cost() {
         let mut cfg = small_cfg(PlannerKind::Ps);
         cfg.planner.ps_margin = 0.0;
         cfg.planner.ps_margin_spread = k;
-        nominal_kept(&cfg, SamplingShape::default()).1
+        nominal_kept(&cfg, SamplingState::default()).1
     };
     assert!(kept(10.0) > 0, "10 spreads never kept the nominal");
     assert_eq!(kept(0.0), 0, "0 spreads: the plain argmax");
@@ -299,9 +297,9 @@ fn ps_margin_spread_ignores_a_constant_added_to_every_cost() {
 /// planner's margin before the first, and how many of the last 15 kept the nominal over the
 /// previous iteration's cheaper best (under the plain argmax the next nominal is always the
 /// last best, bit for bit).
-fn nominal_kept(cfg: &Config, shape: SamplingShape) -> (f64, usize) {
+fn nominal_kept(cfg: &Config, shape: SamplingState) -> (f64, usize) {
     let mut s = setup(cfg, 2);
-    s.planner.set_sampling(shape);
+    s.planner.set_sampling(shape.shape(&cfg.planner));
     let margin = s.planner.margin(0.0);
     let mut prev = s.planner.optimize().best_cost;
     let mut kept = 0;
@@ -323,11 +321,11 @@ fn ps_margin_from_takes_the_argmax_before_its_stage() {
     let mut cfg = small_cfg(PlannerKind::Ps);
     cfg.planner.ps_margin = 0.05;
     let kept_with = |cfg: &Config, carrying: bool, holding: bool, stalled: bool| {
-        let shape = SamplingShape {
+        let shape = SamplingState {
             carrying,
             holding,
             stalled,
-            ..SamplingShape::default()
+            ..SamplingState::default()
         };
         nominal_kept(cfg, shape)
     };
@@ -466,10 +464,13 @@ fn cem_refit_divides_out_the_task_scale() {
     cfg.planner.p_explore = 0.0;
     let mean_after = |scale: f64| {
         let mut s = setup(&cfg, 2);
-        s.planner.set_sampling(SamplingShape {
-            sigma_scale: scale,
-            ..SamplingShape::default()
-        });
+        s.planner.set_sampling(
+            SamplingState {
+                sigma_scale: scale,
+                ..SamplingState::default()
+            }
+            .shape(&cfg.planner),
+        );
         for _ in 0..4 {
             s.planner.optimize();
         }
@@ -498,12 +499,12 @@ fn independent_coord_gives_back_the_draw_before_coupling() {
         let sigma1: Vec<f64> = (0..3 * KNOT_DIM)
             .map(|c| 0.01 * (1.0 + (c % KNOT_DIM) as f64))
             .collect();
-        let free = SamplingShape {
+        let free = SamplingState {
             carrying: true,
             sigma_scale: 0.7,
-            ..SamplingShape::default()
+            ..SamplingState::default()
         };
-        let coupled = SamplingShape {
+        let coupled = SamplingState {
             coupled_pads: Some(2.0),
             ..free
         };
@@ -518,7 +519,7 @@ fn independent_coord_gives_back_the_draw_before_coupling() {
             .enumerate()
         {
             for j in 0..KNOT_DIM {
-                let back = independent_coord(&cfg.planner, coupled, knot, j);
+                let back = independent_coord(coupled.shape(&cfg.planner), knot, j);
                 assert!(
                     (back - knot_raw[j]).abs() < 1e-15,
                     "rot {rot}, knot {at}, coordinate {j}: {} -> {back}",
@@ -556,12 +557,13 @@ fn cem_refit_under_coupled_pads_recovers_the_draws_std() {
         cfg.planner.carry_rot_scale = 0.5;
         cfg.planner.couple_carry_rot = rot;
         let mut s = setup(&cfg, 2);
-        let shape = SamplingShape {
+        let shape = SamplingState {
             carrying: true,
             sigma_scale: 0.7,
             coupled_pads: Some(k),
-            ..SamplingShape::default()
-        };
+            ..SamplingState::default()
+        }
+        .shape(&cfg.planner);
         s.planner.set_sampling(shape);
         let before = s.planner.sigma1().to_vec();
         s.planner.optimize();
@@ -583,7 +585,7 @@ fn cem_refit_under_coupled_pads_recovers_the_draws_std() {
             if bucket < 2 {
                 // The spread of the pad's own move on this coordinate, around the new mean,
                 // without the scale the draw applied.
-                let scale = singulate::mpc::noise::shape_scale(&cfg.planner, shape, j);
+                let scale = singulate::mpc::noise::shape_scale(shape, j);
                 let mut var = 0.0;
                 for i in 0..s.planner.rollouts() {
                     let v = s.planner.pool().with_candidate(i, |p| p.values[c]);
@@ -1166,6 +1168,7 @@ fn the_noise_density_is_the_mixture_of_the_narrow_and_wide_gaussians() {
     let s1 = cfg.planner.sigma1;
     let sigma1 = vec![s1; KNOT_DIM];
     let shape = SamplingShape::default();
+    let words = SamplingState::default();
     let mut d = vec![0.0; KNOT_DIM];
     let l0 = log_density(&cfg.planner, &sigma1, shape, &d).unwrap();
     d[1] = 2.0 * s1;
@@ -1176,19 +1179,21 @@ fn the_noise_density_is_the_mixture_of_the_narrow_and_wide_gaussians() {
         l1 - l0
     );
     // Halving the scale of every std: the density at 0 rises by ln 2 per coordinate.
-    let half = SamplingShape {
+    let half = SamplingState {
         sigma_scale: 0.5,
-        ..shape
-    };
+        ..words
+    }
+    .shape(&cfg.planner);
     d[1] = 0.0;
     let lh = log_density(&cfg.planner, &sigma1, half, &d).unwrap();
     assert!((lh - l0 - KNOT_DIM as f64 * 2f64.ln()).abs() < 1e-9);
     // Coupled pads: a common move of both pads by c costs what a left draw of c costs.
     let k = 0.35;
-    let coupled = SamplingShape {
+    let coupled = SamplingState {
         coupled_pads: Some(k),
-        ..shape
-    };
+        ..words
+    }
+    .shape(&cfg.planner);
     let mut common = vec![0.0; KNOT_DIM];
     common[2] = 0.01;
     common[POSE_DIM + 2] = 0.01;
@@ -1215,17 +1220,17 @@ fn carry_rot_scale_narrows_only_the_rotations_of_a_carry() {
     let mut cfg = small_cfg(PlannerKind::Mppi);
     cfg.planner.alternate_arms = false;
     let sigma1 = configured_sigma1(&cfg, 2);
-    let carry = SamplingShape {
+    let carry = SamplingState {
         carrying: true,
-        ..SamplingShape::default()
+        ..SamplingState::default()
     };
-    let draw = |cfg: &Config, shape: SamplingShape| draw_noise(cfg, 7, &sigma1, shape, 5);
+    let draw = |cfg: &Config, shape: SamplingState| draw_noise(cfg, 7, &sigma1, shape, 5);
     let full = draw(&cfg, carry);
-    let free = draw(&cfg, SamplingShape::default());
+    let free = draw(&cfg, SamplingState::default());
     cfg.planner.carry_rot_scale = 0.25;
     let narrow = draw(&cfg, carry);
     assert_eq!(
-        draw(&cfg, SamplingShape::default()),
+        draw(&cfg, SamplingState::default()),
         free,
         "not carrying: unchanged"
     );
@@ -1243,14 +1248,14 @@ fn carry_rot_scale_narrows_only_the_rotations_of_a_carry() {
     // and the origin gains ln 4 per rotation coordinate.
     cfg.planner.p_explore = 0.0;
     let mut d = vec![0.0; 2 * KNOT_DIM];
-    let at0 = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let at0 = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     cfg.planner.carry_rot_scale = 1.0;
-    let at0_full = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let at0_full = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     let rot_coords = (0..d.len()).filter(|c| c % POSE_DIM >= 3).count() as f64;
     assert!((at0 - at0_full - rot_coords * 4f64.ln()).abs() < 1e-9);
     cfg.planner.carry_rot_scale = 0.25;
     d[4] = 0.25 * sigma1[4];
-    let one_std = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let one_std = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     assert!((at0 - one_std - 0.5).abs() < 1e-12, "{}", at0 - one_std);
 }
 
@@ -1264,16 +1269,16 @@ fn carry_x_scale_widens_only_x_of_a_carry() {
     cfg.planner.alternate_arms = false;
     let sigma1 = configured_sigma1(&cfg, 2);
     let k = 0.35;
-    let carry = SamplingShape {
+    let carry = SamplingState {
         carrying: true,
         coupled_pads: Some(k),
-        ..SamplingShape::default()
+        ..SamplingState::default()
     };
-    let draw = |cfg: &Config, shape: SamplingShape| draw_noise(cfg, 7, &sigma1, shape, 5);
-    let free = draw(&cfg, SamplingShape::default());
+    let draw = |cfg: &Config, shape: SamplingState| draw_noise(cfg, 7, &sigma1, shape, 5);
+    let free = draw(&cfg, SamplingState::default());
     for shape in [
         carry,
-        SamplingShape {
+        SamplingState {
             coupled_pads: None,
             ..carry
         },
@@ -1282,7 +1287,7 @@ fn carry_x_scale_widens_only_x_of_a_carry() {
         let full = draw(&cfg, shape);
         cfg.planner.carry_x_scale = 3.0;
         let wider = draw(&cfg, shape);
-        assert_eq!(draw(&cfg, SamplingShape::default()), free, "not carrying");
+        assert_eq!(draw(&cfg, SamplingState::default()), free, "not carrying");
         for (c, (a, b)) in full.iter().zip(&wider).enumerate() {
             if c % POSE_DIM == 0 {
                 assert!((b - 3.0 * a).abs() < 1e-15, "{shape:?}: x {c}: {a} -> {b}");
@@ -1296,19 +1301,19 @@ fn carry_x_scale_widens_only_x_of_a_carry() {
     // whose differential (l − r)/(2k) is one such std.
     cfg.planner.p_explore = 0.0;
     let mut d = vec![0.0; 2 * KNOT_DIM];
-    let at0 = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let at0 = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     cfg.planner.carry_x_scale = 1.0;
-    let at0_full = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let at0_full = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     let x_coords = (0..d.len()).filter(|c| c % POSE_DIM == 0).count() as f64;
     assert!((at0_full - at0 - x_coords * 3f64.ln()).abs() < 1e-9);
     cfg.planner.carry_x_scale = 3.0;
     d[0] = 3.0 * sigma1[0];
     d[POSE_DIM] = 3.0 * sigma1[0];
-    let one_std = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let one_std = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     assert!((at0 - one_std - 0.5).abs() < 1e-12, "{}", at0 - one_std);
     d[0] = 3.0 * k * sigma1[POSE_DIM];
     d[POSE_DIM] = -3.0 * k * sigma1[POSE_DIM];
-    let one_std = log_density(&cfg.planner, &sigma1, carry, &d).unwrap();
+    let one_std = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     assert!((at0 - one_std - 0.5).abs() < 1e-12, "{}", at0 - one_std);
 }
 
@@ -1324,10 +1329,10 @@ fn couple_carry_rot_turns_the_pads_together() {
     cfg.planner.p_explore = 0.0;
     let sigma1 = configured_sigma1(&cfg, 2);
     let k = 0.35;
-    let carry = SamplingShape {
+    let carry = SamplingState {
         carrying: true,
         coupled_pads: Some(k),
-        ..SamplingShape::default()
+        ..SamplingState::default()
     };
     let draw = |cfg: &Config| draw_noise(cfg, 11, &sigma1, carry, 401);
     let free = draw(&cfg);
@@ -1362,7 +1367,9 @@ fn couple_carry_rot_turns_the_pads_together() {
     let dim = sigma1.len();
     let mut indep = cfg.clone();
     indep.planner.couple_carry_rot = false;
-    let density = |cfg: &Config, v: &[f64]| log_density(&cfg.planner, &sigma1, carry, v).unwrap();
+    let density = |cfg: &Config, v: &[f64]| {
+        log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), v).unwrap()
+    };
     for i in 1..6 {
         let a = density(&cfg, &coupled[i * dim..(i + 1) * dim]);
         let b = density(&indep, &free[i * dim..(i + 1) * dim]);
@@ -1471,9 +1478,9 @@ fn anchored_iteration(
     lift: f64,
     anchor_at_plan: bool,
 ) -> (f64, f64, Plan) {
-    let shape = SamplingShape {
+    let shape = SamplingState {
         stalled,
-        ..SamplingShape::default()
+        ..SamplingState::default()
     };
     anchored_iteration_in(
         MarginFrom::Start,
@@ -1488,7 +1495,7 @@ fn anchored_iteration(
 /// [`anchored_iteration`] with `planner.anchor_from` and the task's whole sampling shape.
 fn anchored_iteration_in(
     anchor_from: MarginFrom,
-    shape: SamplingShape,
+    shape: SamplingState,
     anchor_m: f64,
     stall_anchor_m: f64,
     lift: f64,
@@ -1505,7 +1512,7 @@ fn anchored_iteration_in(
         start.knot_mut(k)[POSE_DIM + 2] += lift;
     }
     s.planner.reset(&start);
-    s.planner.set_sampling(shape);
+    s.planner.set_sampling(shape.shape(&cfg.planner));
     let idx = &core.scene.index;
     let (l, r) = (
         sim::pad_pos(&core.data, idx, 0),
@@ -1553,10 +1560,10 @@ fn the_planner_anchors_its_warm_start_only_when_asked() {
     assert!(stalled < free - 0.4, "stalled {stalled} m against {free} m");
     // `anchor_from = "carry"`: the anchor only from the carry on (phase 2 or the hold).
     for (carrying, holding) in [(false, false), (true, false), (false, true)] {
-        let shape = SamplingShape {
+        let shape = SamplingState {
             carrying,
             holding,
-            ..SamplingShape::default()
+            ..SamplingState::default()
         };
         let (gap, _, _) = anchored_iteration_in(MarginFrom::Carry, shape, 0.05, 0.0, 0.7, false);
         let (unanchored, _, _) =

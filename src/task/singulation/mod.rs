@@ -3,27 +3,31 @@
 //! - [`terms`]: the nine cost terms of the paper and our switchable shaping terms;
 //! - [`phases`]: the phase switch (drag and get under → carry) and the hold hysteresis;
 //! - [`proposals`]: the ancillary proposals computed from the plant's state;
-//! - [`SingulationTask`]: all three behind [`crate::task::Task`], with the sampling shape
+//! - [`planning`]: the numbers the generic planner gets from the task's state (the sampling
+//!   shape, the workspace bounds, the robust model variants);
+//! - [`SingulationTask`]: all of them behind [`crate::task::Task`], with the sampling shape
 //!   the task asks for (coupled pads while carrying, smaller noise while holding).
 //!
 //! The episode's referee (success, falls, AR, AH) is `crate::sim::episode`: the plant ends
 //! episodes on its own clock, whatever the planner thinks.
 
 pub mod phases;
+pub mod planning;
 pub mod proposals;
 pub mod terms;
 
+pub use planning::{workspace_bounds, SamplingState};
 pub use terms::{Cost, Terms, NTERMS, TERM_NAMES};
 
-use super::{RolloutCost, SamplingShape, Task};
-use crate::config::Config;
+use super::{Bounds, RolloutCost, SamplingShape, Task};
+use crate::config::{Config, PlannerConfig};
 use crate::mujoco::Data;
 use crate::plan::KNOT_DIM;
 use crate::sim::scene::SceneIndex;
 use std::sync::Arc;
 
 /// Share of the differential (squeeze) noise while carrying (see
-/// [`SamplingShape::coupled_pads`]).
+/// [`SamplingState::coupled_pads`]).
 pub const COUPLED_DIFFERENTIAL: f64 = 0.35;
 
 impl RolloutCost for Cost {
@@ -49,6 +53,9 @@ pub struct SingulationTask {
     goal_tolerance_m: f64,
     stall: phases::Stall,
     stall_sigma_scale: f64,
+    /// The `planner.*` keys [`SamplingState::shape`] reads.
+    planner: PlannerConfig,
+    bounds: Bounds,
 }
 
 impl SingulationTask {
@@ -65,6 +72,8 @@ impl SingulationTask {
             goal_tolerance_m: 0.0,
             stall: phases::Stall::default(),
             stall_sigma_scale: 1.0,
+            planner: cfg.planner.clone(),
+            bounds: workspace_bounds(&cfg.scene),
         };
         t.take_flags(cfg);
         t
@@ -77,6 +86,26 @@ impl SingulationTask {
         self.goal_tolerance_m = cfg.episode.goal_tolerance_m;
         self.stall.after_s = cfg.planner.stall_s;
         self.stall_sigma_scale = cfg.planner.stall_sigma_scale;
+        self.planner = cfg.planner.clone();
+        self.bounds = workspace_bounds(&cfg.scene);
+    }
+
+    /// The sampling state after the last transition, in the task's words.
+    pub fn sampling_state(&self) -> SamplingState {
+        SamplingState {
+            sigma_scale: if self.holding {
+                self.hold_sigma_scale
+            } else if self.stall.stalled {
+                self.stall_sigma_scale
+            } else {
+                1.0
+            },
+            coupled_pads: (self.cost.phase >= 2 && self.couple_carry)
+                .then_some(COUPLED_DIFFERENTIAL),
+            carrying: self.cost.phase >= 2,
+            holding: self.holding,
+            stalled: self.stall.stalled,
+        }
     }
 
     /// Whether the focus box counts as held at the goal (after the last transition).
@@ -134,20 +163,11 @@ impl Task for SingulationTask {
     }
 
     fn sampling(&self) -> SamplingShape {
-        SamplingShape {
-            sigma_scale: if self.holding {
-                self.hold_sigma_scale
-            } else if self.stall.stalled {
-                self.stall_sigma_scale
-            } else {
-                1.0
-            },
-            coupled_pads: (self.cost.phase >= 2 && self.couple_carry)
-                .then_some(COUPLED_DIFFERENTIAL),
-            carrying: self.cost.phase >= 2,
-            holding: self.holding,
-            stalled: self.stall.stalled,
-        }
+        self.sampling_state().shape(&self.planner)
+    }
+
+    fn bounds(&self) -> Bounds {
+        self.bounds
     }
 
     fn proposals(&self, data: &Data, out: &mut Vec<[f64; KNOT_DIM]>) {
