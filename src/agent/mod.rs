@@ -11,7 +11,7 @@ pub mod timing;
 pub use timing::{hold_current_plan, modeled_compute_s};
 
 use crate::config::{Config, TimingMode};
-use crate::mpc::{Bounds, IterationReport, Planner, RolloutPool, SamplingPlanner};
+use crate::mpc::{IterationReport, Planner, RolloutPool, SamplingPlanner};
 use crate::mujoco::{Data, MjError};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::estimate::Estimator;
@@ -82,8 +82,7 @@ impl Agent {
         let scene = Scene::build(&cfg.scene, cfg.planner.dt_s)?;
         let task = crate::task::build(cfg, scene.index.clone(), scenario, goal)?;
         let pool = RolloutPool::new(&scene, cfg, threads, capacity, task.cost())?;
-        let planner =
-            SamplingPlanner::new(&cfg.planner, pool, Bounds::for_scene(&cfg.scene), start);
+        let planner = SamplingPlanner::new(&cfg.planner, pool, task.bounds(), start);
         Ok(Agent {
             estimator: Estimator::new(cfg, &scene.index),
             seen: Snapshot::default(),

@@ -5,7 +5,7 @@
 //! and daemon path as the singulation, and needs nothing of the planners but this folder
 //! and one line in [`crate::task::build`]. Its weights are fixed here (it has no keys).
 
-use super::{RolloutCost, SamplingShape, Task};
+use super::{Bounds, RolloutCost, SamplingShape, Task};
 use crate::config::Config;
 use crate::mujoco::Data;
 use crate::sim::scene::SceneIndex;
@@ -72,6 +72,7 @@ impl RolloutCost for PushCost {
 pub struct PushTask {
     /// The cost terms.
     pub cost: PushCost,
+    bounds: Bounds,
     changed: bool,
     /// No transition since the last reset (the pads' start positions are still to take).
     fresh: bool,
@@ -79,8 +80,16 @@ pub struct PushTask {
 
 impl PushTask {
     /// The task for `scenario` with `goal`; the rest poses come with [`Task::reset`].
-    pub fn new(_cfg: &Config, index: Arc<SceneIndex>, scenario: usize, goal: [f64; 3]) -> Self {
+    pub fn new(cfg: &Config, index: Arc<SceneIndex>, scenario: usize, goal: [f64; 3]) -> Self {
         let nbox = index.box_body.len();
+        // The pads stay within 45 cm of the pallet's centre line in x, 60 cm in y, and
+        // between 2 and 40 cm above its bottom (the pushing happens on the layer's top).
+        let c = cfg.scene.pallet_pos_m;
+        let bounds = Bounds {
+            lo: [c[0] - 0.45, c[1] - 0.6, c[2] + 0.02],
+            hi: [c[0] + 0.45, c[1] + 0.6, c[2] + 0.4],
+            rot: std::f64::consts::PI,
+        };
         let mut t = PushTask {
             cost: PushCost {
                 index,
@@ -90,6 +99,7 @@ impl PushTask {
                 rest: vec![Vector3::zeros(); nbox],
                 pad_rest: [Vector3::zeros(); 2],
             },
+            bounds,
             changed: true,
             fresh: true,
         };
@@ -146,6 +156,10 @@ impl Task for PushTask {
 
     fn sampling(&self) -> SamplingShape {
         SamplingShape::default()
+    }
+
+    fn bounds(&self) -> Bounds {
+        self.bounds
     }
 
     fn effectors(&self, data: &Data) -> Option<[[f64; 3]; 2]> {
