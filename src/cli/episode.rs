@@ -48,6 +48,13 @@ fn episode(
     record: Option<PathBuf>,
 ) -> anyhow::Result<()> {
     let seed = cfg.planner.seed;
+    if trace && cfg.episode.task != "singulation" {
+        anyhow::bail!(
+            "--trace prints the singulation's cost terms; episode.task = \"{}\" has its own \
+             (the live view plots them: singulate run --viewer)",
+            cfg.episode.task
+        );
+    }
     let observer: Option<Box<dyn singulate::sim::record::EpisodeObserver>> = match &record {
         Some(dir) => Some(Box::new(
             singulate::service::record::EpisodeRecording::create(

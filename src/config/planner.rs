@@ -105,7 +105,7 @@ pub struct PlannerConfig {
     #[serde(default, skip_serializing_if = "is_false")]
     pub couple_carry_rot: bool,
     pub hold_sigma_scale: f64,
-    /// While the task reports carrying (`SamplingShape::carrying`: shaping phase 2, a hold
+    /// While the singulation carries (`SamplingState::carrying`: shaping phase 2, a hold
     /// in it included; not a hold without the phase switch), every rotation noise std is
     /// scaled by this (1: unchanged; not written at 1). The traces of the proposal-free drops show the
     /// clamp turning: each candidate turns both pads independently by σ_rot, the argmax takes
