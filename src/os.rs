@@ -114,8 +114,8 @@ mod tests {
 
     /// A thread that inherits SCHED_FIFO from its creator leaves it when it asks for the
     /// normal scheduler, as the planner and rollout threads do under the daemon's service
-    /// threads. Where SCHED_FIFO is refused (no privilege) the creator stays normal and the
-    /// child must too.
+    /// threads. Where SCHED_FIFO is refused (no privilege) there is nothing to test: the
+    /// test says it skipped.
     #[cfg(target_os = "linux")]
     #[test]
     fn a_thread_created_under_fifo_returns_to_the_normal_scheduler() {
@@ -133,6 +133,11 @@ mod tests {
         })
         .join()
         .unwrap();
+        if parent != libc::SCHED_FIFO {
+            // Nothing to test without the privilege: say so rather than pass silently.
+            eprintln!("skipped: SCHED_FIFO refused (no privilege)");
+            return;
+        }
         assert_eq!(child, parent, "a new thread inherits its creator's policy");
         assert_eq!(after, libc::SCHED_OTHER);
     }

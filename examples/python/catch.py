@@ -111,8 +111,9 @@ def release(d, a, k, rng):
         time.sleep(0.02)
     st = d.wait(lambda s: s.get("last_cmd_id", 0) >= pid, "the last hold")
     t0, goal, last = st["episode_s"], st["goal"], st
+    held = focus(st)  # where the box is measured at the release, not where it was put
     reached, streak, held_long, verdict = None, 0.0, False, None
-    lowest = pos[2]
+    lowest = math.inf  # the lowest the box is measured after the release
     while True:
         st = d.wait(lambda s: s["episode_s"] != last["episode_s"] or s.get("outcome"), "a new state")
         if st.get("outcome") or st["episode_s"] < last["episode_s"] or len(d.episodes) > seen_episodes:
@@ -141,7 +142,8 @@ def release(d, a, k, rng):
     at_end = not fell and math.dist(focus(last), goal) <= a.tolerance
     ok = reached is not None and not fell and (held_long or at_end)
     return {"release": k, "pos": [round(v, 4) for v in pos], "success": ok, "reached_s": reached,
-            "fell": fell, "held_streak_s": round(streak, 3), "lowest_z": round(lowest, 4),
+            "fell": fell, "held_streak_s": round(streak, 3), "held_z": round(held[2], 4),
+            "lowest_z": round(lowest, 4) if lowest < math.inf else None,
             "watched_s": round(last["episode_s"] - t0, 3), "episode_ended": verdict is not None,
             "daemon_outcome": outcome}
 

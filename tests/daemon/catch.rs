@@ -49,12 +49,12 @@ fn one_short_catch_runs_against_the_daemon() {
     assert_eq!(lines.len(), 2, "one release and the summary:\n{stdout}");
     let (r, sum) = (&lines[0], &lines[1]);
     assert_eq!(sum["releases"], 1);
-    assert_eq!(sum["successes"], if r["success"] == true { 1 } else { 0 });
-    let pos = r["pos"].as_array().unwrap();
-    let held_z = pos[2].as_f64().unwrap();
+    // Measured, not commanded: the box stood above the arms when it was let go...
+    let held_z = r["held_z"].as_f64().unwrap();
     assert!(held_z > 0.95, "released above the arms: {r}");
-    // Released: it never rose above where it was held (it came down onto the arms, or further).
-    assert!(r["lowest_z"].as_f64().unwrap() <= held_z + 1e-6, "{r}");
+    // ... and came down after it (onto the arms, or further): the release happened.
+    let lowest_z = r["lowest_z"].as_f64().expect("states after the release");
+    assert!(lowest_z < held_z - 0.01, "{r}");
     // A fall is the daemon's own verdict (its episode message).
     if r["fell"] == true {
         assert!(

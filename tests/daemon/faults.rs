@@ -92,11 +92,10 @@ fn a_panicking_rollout_worker_is_caught_and_reported() {
         set(&s, &d, "fault.panic_worker=true").await;
         wait_error(&errors, Duration::from_secs(5), "panicked").await;
         // Planning goes on: new plans keep arriving.
-        let st = wait_state(&states, Duration::from_secs(5), |st| {
+        wait_state(&states, Duration::from_secs(5), |st| {
             st.plan_seq > st0.plan_seq + 5
         })
         .await;
-        assert!(st.plan_seq > st0.plan_seq + 5);
         still_publishing(&states).await;
         s.close().await.unwrap();
     });

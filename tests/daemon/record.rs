@@ -13,6 +13,12 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
+/// Whether `v` has the field `key`, and it is null (absent from the JSON is not null: a
+/// renamed field must fail the check).
+fn null_field(v: &serde_json::Value, key: &str) -> bool {
+    v.get(key).is_some_and(serde_json::Value::is_null)
+}
+
 fn tmp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("singulate-rec-{}-{name}", std::process::id()))
 }
@@ -24,7 +30,15 @@ fn replay(args: &[&str]) -> (bool, serde_json::Value, String) {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let v = serde_json::from_str(&stdout).unwrap_or(serde_json::Value::Null);
+    // What a replay that succeeded prints on stdout is JSON (a render prints nothing there);
+    // only a failed one may print something else.
+    let v = match serde_json::from_str(&stdout) {
+        Ok(v) => v,
+        Err(e) if out.status.success() && !stdout.trim().is_empty() => {
+            panic!("replay printed something other than JSON ({e}): {stdout}")
+        }
+        Err(_) => serde_json::Value::Null,
+    };
     (
         out.status.success(),
         v,
@@ -132,8 +146,8 @@ fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
     // The plant, re-simulated from the recorded plans and commands: every state identical.
     let (ok, rep, err) = replay(&[&file]);
     assert!(ok, "{rep} {err}");
-    assert!(rep["divergence"].is_null(), "{rep}");
-    assert!(rep["stopped"].is_null(), "{rep}");
+    assert!(null_field(&rep, "divergence"), "{rep}");
+    assert!(null_field(&rep, "stopped"), "{rep}");
     assert!(rep["ticks"].as_u64().unwrap() > 1200, "{rep}");
     assert!(rep["commands"].as_u64().unwrap() >= 3, "{rep}");
     assert!(rep["plans"].as_u64().unwrap() > 5, "{rep}");
@@ -142,7 +156,7 @@ fn a_realtime_recording_replays_bit_for_bit_and_reads_in_any_mcap_tool() {
     let (ok, rep, err) = replay(&[&file, "--replan", "2.5"]);
     assert!(ok, "{rep} {err}");
     assert_eq!(rep["identical"], true, "{rep}");
-    assert!(rep["first_different"].is_null(), "{rep}");
+    assert!(null_field(&rep, "first_different"), "{rep}");
     assert!((rep["time_s"].as_f64().unwrap() - 2.5).abs() < 0.5, "{rep}");
 
     // The comparison has teeth: without the wrench, the replayed boxes part from the
@@ -207,7 +221,7 @@ fn a_lock_step_episode_recording_replays_bit_for_bit() {
     let file = dir.join("scenario1_seed5.mcap").display().to_string();
     let (ok, rep, err) = replay(&[&file]);
     assert!(ok, "{rep} {err}");
-    assert!(rep["divergence"].is_null(), "{rep}");
+    assert!(null_field(&rep, "divergence"), "{rep}");
     // 2 s at 500 Hz (the last replan's ticks may run past the end by less than one replan).
     let ticks = rep["ticks"].as_u64().unwrap();
     assert!((1000..=1100).contains(&ticks), "{rep}");

@@ -86,8 +86,9 @@ fn unknown_fields_keys_and_encodings_under_json() {
             why.contains("cannot be changed live") && !why.contains("unknown"),
             "{why}"
         );
-        // A request that gets and sets at once is refused, not half done.
-        let both: &[u8] = br#"{"key": "planner.rollouts", "set": ["planner.rollouts=13"]}"#;
+        // A request that gets and sets at once is refused, not half done: the value it
+        // would set (21) is not the one in force after it (the default, 13).
+        let both: &[u8] = br#"{"key": "planner.rollouts", "set": ["planner.rollouts=21"]}"#;
         let (_, r) = ask(&s, &params, Some((both, Encoding::APPLICATION_JSON))).await;
         assert_eq!(json(&r)["ok"], false);
         let (_, r) = ask(

@@ -7,6 +7,14 @@ use crate::common;
 
 use crate::common::{rt, session, Daemon};
 
+/// The strings of a JSON list (whole names: \"eta\" is not found in \"beta\").
+fn names(v: &serde_json::Value) -> Vec<&str> {
+    let list = v
+        .as_array()
+        .unwrap_or_else(|| panic!("a list of names: {v}"));
+    list.iter().filter_map(|x| x.as_str()).collect()
+}
+
 #[test]
 fn a_foxglove_client_sees_the_scene_plots_and_parameters() {
     let port = 17485;
@@ -16,22 +24,22 @@ fn a_foxglove_client_sees_the_scene_plots_and_parameters() {
         session(&d).await.close().await.unwrap(); // waits until alive
     });
     let v = common::python_json("tests/python/ws_probe.py", &[&format!("ws://{addr}")]);
-    assert!(v["capabilities"].to_string().contains("parameters"), "{v}");
-    let entities = v["scene"]["entities"].to_string();
+    assert!(names(&v["capabilities"]).contains(&"parameters"), "{v}");
+    let entities = names(&v["scene"]["entities"]);
     for e in ["cell", "goal", "plan"] {
-        assert!(entities.contains(e), "{e}: {v}");
+        assert!(entities.contains(&e), "{e}: {v}");
     }
     // The pallet and the four boxes (cubes), the arm links (cylinders).
     assert!(v["scene"]["cubes"].as_u64().unwrap() >= 5, "{v}");
     assert!(v["scene"]["cylinders"].as_u64().unwrap() >= 4, "{v}");
     for k in ["eta", "lambda", "best_cost", "compute_s", "stage", "terms"] {
-        assert!(v["plot_keys"].to_string().contains(k), "{k}: {v}");
+        assert!(names(&v["plot_keys"]).contains(&k), "{k}: {v}");
     }
     for t in ["reach_left", "bring", "careful", "pallet"] {
-        assert!(v["terms"].to_string().contains(t), "term {t}: {v}");
+        assert!(names(&v["terms"]).contains(&t), "term {t}: {v}");
     }
     for k in ["replan_hz", "plan_age_s", "tick_lateness_p99_s"] {
-        assert!(v["plant_keys"].to_string().contains(k), "{k}: {v}");
+        assert!(names(&v["plant_keys"]).contains(&k), "{k}: {v}");
     }
     assert!(v["parameters"].as_u64().unwrap() > 20, "{v}");
     assert_eq!(v["set_ok"]["cost.terminal_scale"], 2.5, "{v}");

@@ -15,6 +15,33 @@ fn scene() -> &'static Scene {
     S.get_or_init(|| Scene::build(&Config::default().scene, 0.002).unwrap())
 }
 
+/// Every dotted key of the default configuration that can be set live (the property draws
+/// from these, so that its body runs on every case).
+fn live_keys() -> &'static [String] {
+    fn walk(prefix: &str, v: &toml::Value, out: &mut Vec<String>) {
+        match v.as_table() {
+            Some(t) => {
+                for (k, x) in t {
+                    let key = match prefix {
+                        "" => k.clone(),
+                        p => format!("{p}.{k}"),
+                    };
+                    walk(&key, x, out);
+                }
+            }
+            None => out.push(prefix.to_string()),
+        }
+    }
+    static K: OnceLock<Vec<String>> = OnceLock::new();
+    K.get_or_init(|| {
+        let mut all = Vec::new();
+        walk("", &Config::default().to_value(), &mut all);
+        all.retain(|k| codec::live_settable(k).is_ok());
+        assert!(all.len() > 30, "live-settable keys: {all:?}");
+        all
+    })
+}
+
 fn finite(c: &Command) -> bool {
     match c {
         Command::Goal(g) => g.iter().all(|v| v.is_finite()),
@@ -88,12 +115,20 @@ proptest! {
     }
 
     #[test]
-    fn live_param_assignments_never_panic(key in "[a-z_.]{0,30}", value in "[ -~]{0,20}") {
-        let c = Config::default();
-        if codec::live_settable(&key).is_ok() {
-            if let Ok(n) = c.with(&key, singulate::config::parse_value(&value)) {
-                prop_assert!(n.validate().is_ok());
-            }
+    fn live_param_assignments_never_panic_and_what_is_accepted_validates(
+        k in 0..live_keys().len(),
+        value in prop_oneof![
+            "[ -~]{0,20}",
+            any_f64().prop_map(|v| format!("{v:?}")),
+            (-1000i64..1000).prop_map(|v| v.to_string()),
+            Just("true".to_string()),
+            Just("false".to_string()),
+        ],
+    ) {
+        let key = &live_keys()[k];
+        prop_assert!(codec::live_settable(key).is_ok());
+        if let Ok(n) = Config::default().with(key, singulate::config::parse_value(&value)) {
+            prop_assert!(n.validate().is_ok(), "{key} = {value} accepted but invalid");
         }
     }
 }

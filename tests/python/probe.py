@@ -108,8 +108,10 @@ def strict(a):
     _, r = ask(s, f"{p}/params", {"key": "cost.terminal_scale"})
     check("3.5" in r.get("values_toml", ""), f"read back {r}")
     # A request that would get and set at once is refused rather than half done.
-    _, r = ask(s, f"{p}/params", {"key": "planner.rollouts", "set": ["planner.rollouts=13"]})
+    _, r = ask(s, f"{p}/params", {"key": "planner.rollouts", "set": ["planner.rollouts=21"]})
     check(r.get("ok") is False, f"get-and-set answered {r}")
+    _, r = ask(s, f"{p}/params", {"key": "planner.rollouts"})
+    check(r.get("values_toml") == "planner.rollouts = 13", f"the refused set was applied: {r}")
     # A command with an unknown field: an error on `errors` naming it and listing the fields.
     s.put(f"{p}/cmd/goal", json.dumps({"pos": [0, 0.3, 0.9], "speed": 1}), encoding=JSON)
     e = wait(errors, lambda e: "speed" in e.get("reason", ""), 5.0, "the error naming `speed`")

@@ -14,6 +14,12 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 
+def check(ok, what):
+    """Fails the read (exit 1) unless `ok`; unlike `assert`, `python -O` keeps it."""
+    if not ok:
+        sys.exit(f"read_mcap: {what}")
+
+
 def main():
     counts = collections.Counter()
     out = {"schemas": set(), "first_tick": None, "iterations_with_input": 0, "applied": []}
@@ -27,7 +33,7 @@ def main():
                     decoders[channel.id] = lambda data: json.loads(data)
                 else:
                     decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
-                    assert decoders[channel.id] is not None, f"no decoder for {channel.topic}"
+                    check(decoders[channel.id] is not None, f"no decoder for {channel.topic}")
             m = decoders[channel.id](message.data)
             counts[channel.topic] += 1
             if schema is not None:
@@ -36,7 +42,7 @@ def main():
                 out["scene_entities"] = sorted(e.id for e in m.entities)
             if channel.topic == "/plant/states" and out["first_tick"] is None:
                 out["first_tick"] = m.first_tick
-                assert len(m.qpos) == len(m.time_s) * m.nq, "qpos length"
+                check(len(m.qpos) == len(m.time_s) * m.nq, "qpos length")
             elif channel.topic == "/planner/iterations":
                 out["iterations_with_input"] += int(len(m.input.qpos) > 0 and len(m.plan.knot_values) > 0)
             elif channel.topic == "/commands/applied":
