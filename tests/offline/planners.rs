@@ -412,6 +412,19 @@ fn mppi_weights_sum_to_one_and_favour_low_cost() {
         }
         assert!(w[1] >= w[4] && w[4] >= w[2] && w[2] >= w[0] && w[0] >= w[3]);
     }
+    // By hand at λ = 1: η = e⁻² + 1 + e⁻¹ + e⁻⁹ + e⁻⁰·⁵ = 2.10987 (Python's math.exp).
+    let eta = mppi_weights(&costs, 1.0, &mut w);
+    assert!((eta - 2.1098687939247753).abs() < 1e-12, "η {eta}");
+    let by_hand = [
+        0.0641439333,
+        0.4739631217,
+        0.1743612884,
+        0.0000584917,
+        0.2874731649,
+    ];
+    for (wi, hi) in w.iter().zip(by_hand) {
+        assert!((wi - hi).abs() < 1e-9, "{w:?}");
+    }
 }
 
 #[test]

@@ -321,16 +321,18 @@ fn the_phase_returns_only_when_the_box_rests_on_the_pallet_again() {
 #[test]
 fn modeled_compute_time_follows_the_reference_machine_not_the_host() {
     let mut cfg = Config::default();
-    let h = cfg.planner.horizon_steps() as f64;
-    let expect = 39.0 * h / (cfg.timing.steps_per_s * 2.0) + cfg.timing.overhead_s;
-    assert!((modeled_compute_s(&cfg, 39) - expect).abs() < 1e-15);
+    // By hand, from config/default.toml: 39 rollouts x 60 steps (0.6 s at 10 ms) over
+    // 9000 steps/s x 2 modeled workers, plus 2 ms: 2340 / 18000 + 0.002 = 0.132 s.
+    let expect = 0.132;
+    assert!((modeled_compute_s(&cfg, 39) - expect).abs() < 1e-12);
+    let at_w0 = modeled_compute_s(&cfg, 39);
     for w in [0, 1, 4, 64] {
         cfg.planner.workers = w;
-        assert_eq!(modeled_compute_s(&cfg, 39), expect, "planner.workers = {w}");
+        assert_eq!(modeled_compute_s(&cfg, 39), at_w0, "planner.workers = {w}");
     }
+    // Four modeled workers: 2340 / 36000 + 0.002 = 0.067 s.
     cfg.timing.modeled_workers = 4;
-    let four = 39.0 * h / (cfg.timing.steps_per_s * 4.0) + cfg.timing.overhead_s;
-    assert!((modeled_compute_s(&cfg, 39) - four).abs() < 1e-15);
+    assert!((modeled_compute_s(&cfg, 39) - 0.067).abs() < 1e-12);
     assert!(modeled_compute_s(&cfg, 78) > modeled_compute_s(&cfg, 39));
 }
 
