@@ -34,6 +34,11 @@ impl Daemon {
     /// A daemon listening on `endpoint` (e.g. `tls/localhost:PORT`), prefix by `port`.
     pub fn start_on(port: u16, endpoint: &str, extra: &[&str]) -> Daemon {
         let serial = exclusive();
+        // A stale daemon on this port would answer under the same prefix: refuse to start
+        // rather than test it.
+        if let Err(e) = std::net::TcpListener::bind(("127.0.0.1", port)) {
+            panic!("port {port} is taken ({e}): a daemon left from another run?");
+        }
         let endpoint = endpoint.to_string();
         let prefix = format!("singulate/test{port}");
         let mut args = vec![
@@ -63,6 +68,18 @@ impl Daemon {
             prefix,
         }
     }
+    /// Whether the daemon's process is still running (not exited, not a zombie).
+    pub fn running(&self) -> bool {
+        let stat = std::fs::read_to_string(format!("/proc/{}/stat", self.child.id()));
+        // The state is the field after the parenthesised command name.
+        stat.ok()
+            .and_then(|s| {
+                s.rsplit_once(')')
+                    .map(|(_, rest)| rest.trim_start().to_string())
+            })
+            .is_some_and(|rest| !rest.starts_with('Z') && !rest.starts_with('X'))
+    }
+
     pub fn key(&self, k: &str) -> String {
         format!("{}/{k}", self.prefix)
     }
@@ -127,6 +144,7 @@ pub async fn session_as(d: &Daemon, user: Option<(&str, &str)>) -> zenoh::Sessio
         if r.recv_async().await.is_ok() {
             break;
         }
+        assert!(d.running(), "the daemon exited before it was alive");
         assert!(
             t0.elapsed() < Duration::from_secs(30),
             "daemon not alive within 30 s"

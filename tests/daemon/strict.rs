@@ -43,6 +43,9 @@ fn unknown_fields_keys_and_encodings_under_json() {
         // The daemon is up once it publishes (JSON) state.
         let first = tokio::time::timeout(Duration::from_secs(10), states.recv_async()).await;
         assert!(json(&first.unwrap().unwrap().payload().to_bytes())["tick"].is_number());
+        // Undeclared once read: an undrained subscriber's queue fills at 100 Hz and then
+        // stalls the session's replies.
+        states.undeclare().await.unwrap();
         let (params, status) = (d.key("params"), d.key("status"));
         // Every queryable answers JSON when the query carries no encoding.
         let (enc, st) = ask(&s, &status, None).await;

@@ -97,16 +97,21 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
             );
             tokio::time::sleep(Duration::from_millis(200)).await;
         };
-        // No client certificate, or a certificate from another CA: refused.
-        assert!(
-            open(&dir, port, "ca.pem", None).await.is_err(),
-            "no certificate accepted"
-        );
-        assert!(
-            open(&dir, port, "rogue-ca.pem", Some("rogue"))
-                .await
-                .is_err(),
-            "a client of another CA accepted"
+        // No client certificate, or a certificate from another CA: refused at the link. A
+        // missing file fails the same way in zenoh, so the files are checked first; a wrong
+        // config key panics in `open`. What differs from the operator's accepted session
+        // is the certificate alone.
+        for f in ["ca.pem", "rogue-ca.pem", "rogue.pem", "rogue.key"] {
+            assert!(dir.join(f).is_file(), "{f} was not made");
+        }
+        let refused = |r: zenoh::Result<zenoh::Session>, what: &str| match r {
+            Ok(_) => panic!("{what} accepted"),
+            Err(e) => assert!(e.to_string().contains("Unable to connect"), "{what}: {e}"),
+        };
+        refused(open(&dir, port, "ca.pem", None).await, "no certificate");
+        refused(
+            open(&dir, port, "rogue-ca.pem", Some("rogue")).await,
+            "a client of another CA",
         );
         // The ACL per identity: the viewer reads but cannot move the goal.
         let viewer = open(&dir, port, "ca.pem", Some("viewer")).await.unwrap();
