@@ -109,6 +109,7 @@ fn spec_of(
         shard,
         dir: t.out.clone(),
         wait: !t.no_wait,
+        wait_limit: None,
         max_new: None,
     };
     Ok((spec, set))

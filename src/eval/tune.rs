@@ -306,6 +306,9 @@ pub struct TuneSpec {
     pub dir: PathBuf,
     /// Wait for other shards' trials (a shared directory) instead of stopping.
     pub wait: bool,
+    /// With `wait`: give up (as [`Finish::Incomplete`]) once a generation has taken this
+    /// long and still misses other shards' trials; `None` waits as long as they take.
+    pub wait_limit: Option<std::time::Duration>,
     /// Stop after this many new evaluations (an interruption, for tests).
     pub max_new: Option<usize>,
 }
@@ -449,6 +452,7 @@ pub fn run(
     let mut new = 0usize;
     for g in 0..spec.generations {
         let xs = cma.ask();
+        let generation_start = std::time::Instant::now();
         let mut scores = vec![f64::NAN; xs.len()];
         loop {
             let pass = generation_pass(
@@ -474,7 +478,10 @@ pub fn run(
                 break;
             }
             let ours_left = left.iter().any(|i| i % spec.shard.1.max(1) == spec.shard.0);
-            if !spec.wait || ours_left {
+            let out_of_time = spec
+                .wait_limit
+                .is_some_and(|l| generation_start.elapsed() >= l);
+            if !spec.wait || ours_left || out_of_time {
                 return Ok(Finish::Incomplete {
                     generation: g,
                     missing: left,

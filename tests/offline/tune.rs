@@ -45,6 +45,8 @@ fn spec(dir: &Path, generations: u64, shard: (usize, usize), base: &Config) -> T
         shard,
         dir: dir.to_path_buf(),
         wait: true,
+        // A shard that never comes fails the test as incomplete instead of hanging it.
+        wait_limit: Some(std::time::Duration::from_secs(300)),
         max_new: None,
     }
 }
@@ -153,6 +155,26 @@ fn an_interrupted_run_resumes_to_the_same_log() {
     );
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&cut);
+}
+
+#[test]
+fn a_shard_waiting_on_one_that_never_comes_gives_up_at_its_limit() {
+    let base = Config::default();
+    let dir = tmp("alone");
+    let mut s = spec(&dir, 3, (0, 2), &base);
+    s.wait_limit = Some(std::time::Duration::from_millis(500));
+    let f = |c: &Config| Ok(sphere(&s.header.space, c));
+    match tune::run(&s, &base, f, |_, _| {}).unwrap() {
+        Finish::Incomplete {
+            generation,
+            missing,
+        } => {
+            assert_eq!(generation, 0);
+            assert!(!missing.is_empty() && missing.iter().all(|i| i % 2 == 1));
+        }
+        other => panic!("expected to give up, got {other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -387,6 +409,8 @@ fn a_point_the_config_refuses_is_scored_infeasible_and_the_run_goes_on() {
         shard: (0, 1),
         dir: dir.clone(),
         wait: true,
+        // A shard that never comes fails the test as incomplete instead of hanging it.
+        wait_limit: Some(std::time::Duration::from_secs(300)),
         max_new: None,
     };
     let gap = |c: &Config| {
