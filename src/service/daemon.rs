@@ -8,7 +8,7 @@ use super::fanout::{Message, Topics};
 use super::params::Params;
 use super::planner::{self as planner_thread, PlanInfo, PlannerLinks, PlannerStats};
 use super::publish::Outbox;
-use super::record::{Record, Recorder};
+use super::record::Recorder;
 use super::viewer::{ParamOp, Viewer, Watch};
 use super::{codec, proto, zenoh_config, Keys};
 use crate::agent::hold_current_plan;
@@ -454,9 +454,8 @@ impl Daemon {
     fn answer_params(&mut self, req: Result<proto::ParamsRequest, String>) -> proto::ParamsReply {
         let set = req.as_ref().map(|r| r.set.clone()).unwrap_or_default();
         let reply = self.params.answer(req, &self.queue);
-        if let (Some(r), false) = (&self.out.sinks.record, set.is_empty()) {
-            // Answered synchronously (the live view's handler too): the recording alone.
-            r.send(Record::Param(proto::ParamChange {
+        if !set.is_empty() {
+            self.out.sinks.log_local(Message::Param(proto::ParamChange {
                 header: None,
                 set,
                 ok: reply.ok,

@@ -157,6 +157,12 @@ impl Sinks {
     /// Hands `m` to every sink that takes it.
     pub async fn log(&self, m: Message<'_>) {
         self.zenoh.put(&m).await;
+        self.log_local(m);
+    }
+
+    /// Hands `m` to the sinks in this process (the live view, the recording): for a message
+    /// no topic carries, from code that cannot wait on Zenoh.
+    pub fn log_local(&self, m: Message<'_>) {
         let plot = match (&m, self.watched()) {
             (Message::Plan(p), true) => Some(super::viewer::plot_of(p).to_string().into_bytes()),
             _ => None,

@@ -18,14 +18,23 @@ async fn set(s: &zenoh::Session, d: &Daemon, kv: &str) {
     assert!(rep.ok, "{kv}: {}", rep.reason);
 }
 
+/// The daemon goes on after the fault: its own counters advance over the next 30 states
+/// (each one's publication number and plant tick above the last), within a generous
+/// deadline. No wall-clock rate: the publisher skips intervals a loaded machine misses.
 async fn still_publishing(states: &Sub) {
-    let t0 = Instant::now();
-    let mut n = 0;
-    while t0.elapsed() < Duration::from_millis(500) {
-        next_state(states, Instant::now() + Duration::from_secs(2)).await;
-        n += 1;
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let first = next_state(states, deadline).await;
+    let (mut seq, mut tick) = (first.header.unwrap_or_default().seq, first.tick);
+    for _ in 0..30 {
+        let st = next_state(states, deadline).await;
+        let s = st.header.unwrap_or_default().seq;
+        assert!(
+            s > seq && st.tick > tick,
+            "seq {seq} → {s}, tick {tick} → {}",
+            st.tick
+        );
+        (seq, tick) = (s, st.tick);
     }
-    assert!(n >= 35, "only {n} states in 0.5 s");
 }
 
 #[test]
