@@ -3,7 +3,21 @@
 //! not depend on the machine) the pushing pad heads for the focus box's top.
 
 use crate::common::{rt, session, wait_state, Daemon};
+use prost::Message;
+use singulate::service::proto;
 use std::time::Duration;
+use zenoh::bytes::Encoding;
+
+/// Distance of the pad of the arm at +y to the top of box 0 (box 0 stands at −y, its goal
+/// 7 cm further out: that pad pushes).
+fn gap(st: &proto::State) -> f64 {
+    let (pad, b) = (&st.pads[1].pos, &st.boxes[0].pos);
+    let top = [b[0], b[1], b[2] + 0.06];
+    (0..3)
+        .map(|i| (pad[i] - top[i]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
 
 #[test]
 fn the_daemon_plans_the_push_task_from_its_config() {
@@ -23,25 +37,40 @@ fn the_daemon_plans_the_push_task_from_its_config() {
     rt().block_on(async {
         let s = session(&d).await;
         let states = s.declare_subscriber(d.key("state")).await.unwrap();
-        // Box 0 stands at −y, its goal 7 cm further out: the pad of the arm at +y pushes.
-        let gap = |st: &singulate::service::proto::State| {
-            let (pad, b) = (&st.pads[1].pos, &st.boxes[0].pos);
-            let top = [b[0], b[1], b[2] + 0.06];
-            (0..3).map(|i| (pad[i] - top[i]).powi(2)).sum::<f64>().sqrt()
+        wait_state(&states, Duration::from_secs(60), |_| true).await;
+        // Virtual time runs ahead of this client: start an episode of our own and follow
+        // it from its first state.
+        let reset = proto::Reset {
+            header: None,
+            id: 77,
+            scenario: Some(0),
+            seed: None,
         };
-        let first = wait_state(&states, Duration::from_secs(60), |_| true).await;
-        assert!(first.goal[1] < -0.13, "the push goal, not the lift goal: {:?}", first.goal);
-        let start_gap = gap(&first);
-        let near = 2.0 / 3.0 * start_gap;
-        let st = wait_state(&states, Duration::from_secs(300), |st| {
-            gap(st) < near || st.episode_s > 8.0
+        s.put(d.key("cmd/reset"), reset.encode_to_vec())
+            .encoding(Encoding::APPLICATION_PROTOBUF)
+            .await
+            .unwrap();
+        let first = wait_state(&states, Duration::from_secs(60), |st| {
+            st.last_cmd_id == 77 && st.episode_s < 0.5
         })
         .await;
         assert!(
-            gap(&st) < near,
-            "after {:.1} s the pushing pad is {:.3} m from the box top ({start_gap:.3} m at the start)",
-            st.episode_s,
-            gap(&st)
+            first.goal[1] < -0.13,
+            "the push goal, not the lift goal: {:?}",
+            first.goal
+        );
+        let start_gap = gap(&first);
+        let near = 2.0 / 3.0 * start_gap;
+        let mut closest = start_gap;
+        wait_state(&states, Duration::from_secs(300), |st| {
+            closest = closest.min(gap(st));
+            closest < near || st.episode_s > 8.0
+        })
+        .await;
+        assert!(
+            closest < near,
+            "in 8 s the pushing pad came no closer than {closest:.3} m to the box top \
+             ({start_gap:.3} m at the start)"
         );
     });
 }
