@@ -52,9 +52,12 @@ fn one_short_catch_runs_against_the_daemon() {
     // Measured, not commanded: the box stood above the arms when it was let go...
     let held_z = r["held_z"].as_f64().unwrap();
     assert!(held_z > 0.95, "released above the arms: {r}");
-    // ... and came down after it (onto the arms, or further): the release happened.
-    let lowest_z = r["lowest_z"].as_f64().expect("states after the release");
-    assert!(lowest_z < held_z - 0.01, "{r}");
+    // ... and came down after it (onto the arms, or further): the release happened. A run
+    // whose episode ended before the script saw a state after the release says so.
+    match r["lowest_z"].as_f64() {
+        Some(lowest_z) => assert!(lowest_z < held_z - 0.01, "{r}"),
+        None => assert_eq!(r["episode_ended"], true, "no state after the release: {r}"),
+    }
     // A fall is the daemon's own verdict (its episode message).
     if r["fell"] == true {
         assert!(
