@@ -245,3 +245,41 @@ pub fn python_json(script: &str, args: &[&str]) -> serde_json::Value {
     );
     serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{script} output {stdout}: {e}"))
 }
+
+/// The daemon goes on (after a fault, bad input, ...): its own counters advance over the next 30 states
+/// (each one's publication number and plant tick above the last), within a generous
+/// deadline. No wall-clock rate: the publisher skips intervals a loaded machine misses.
+pub async fn still_publishing(states: &Sub) {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let first = next_state(states, deadline).await;
+    let (mut seq, mut tick) = (first.header.unwrap_or_default().seq, first.tick);
+    for _ in 0..30 {
+        let st = next_state(states, deadline).await;
+        let s = st.header.unwrap_or_default().seq;
+        assert!(
+            s > seq && st.tick > tick,
+            "seq {seq} → {s}, tick {tick} → {}",
+            st.tick
+        );
+        (seq, tick) = (s, st.tick);
+    }
+}
+
+/// Over the next `n` states: every publication number above the last, and the median
+/// step of the plant's tick between two publications (the publisher's period in plant
+/// ticks, on the daemon's own clocks; a late publication shows as one long step).
+pub async fn median_tick_step(states: &Sub, n: usize) -> u64 {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let first = next_state(states, deadline).await;
+    let (mut seq, mut tick) = (first.header.unwrap_or_default().seq, first.tick);
+    let mut steps = Vec::with_capacity(n);
+    for _ in 0..n {
+        let st = next_state(states, deadline).await;
+        let s = st.header.unwrap_or_default().seq;
+        assert!(s > seq, "publication {seq} then {s}");
+        steps.push(st.tick.saturating_sub(tick));
+        (seq, tick) = (s, st.tick);
+    }
+    steps.sort_unstable();
+    steps[n / 2]
+}

@@ -3,10 +3,10 @@
 
 use crate::common;
 
-use crate::common::{next_state, rt, session, wait_error, wait_state, Daemon, Sub};
+use crate::common::{rt, session, still_publishing, wait_error, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 async fn set(s: &zenoh::Session, d: &Daemon, kv: &str) {
     let req = proto::ParamsRequest {
@@ -16,25 +16,6 @@ async fn set(s: &zenoh::Session, d: &Daemon, kv: &str) {
     let rep: proto::ParamsReply =
         common::query(s, &d.key("params"), Some(req.encode_to_vec())).await;
     assert!(rep.ok, "{kv}: {}", rep.reason);
-}
-
-/// The daemon goes on after the fault: its own counters advance over the next 30 states
-/// (each one's publication number and plant tick above the last), within a generous
-/// deadline. No wall-clock rate: the publisher skips intervals a loaded machine misses.
-async fn still_publishing(states: &Sub) {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let first = next_state(states, deadline).await;
-    let (mut seq, mut tick) = (first.header.unwrap_or_default().seq, first.tick);
-    for _ in 0..30 {
-        let st = next_state(states, deadline).await;
-        let s = st.header.unwrap_or_default().seq;
-        assert!(
-            s > seq && st.tick > tick,
-            "seq {seq} → {s}, tick {tick} → {}",
-            st.tick
-        );
-        (seq, tick) = (s, st.tick);
-    }
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use crate::common::{next_state, rt, session, wait_state, Daemon};
+use crate::common::{rt, session, still_publishing, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::process::Command;
@@ -17,20 +17,14 @@ fn state_and_plan_streams_goal_and_perturbations() {
         let s = session(&d).await;
         let states = s.declare_subscriber(d.key("state")).await.unwrap();
         let plans = s.declare_subscriber(d.key("plan")).await.unwrap();
-        // State at the configured rate (100 Hz): count over one second of wall time.
+        // State at the configured rate: 100 Hz against the plant's 500 Hz is a publication
+        // every 5 plant ticks, on the daemon's own clocks (the median step over 50).
         wait_state(&states, Duration::from_secs(10), |_| true).await;
-        let t0 = Instant::now();
-        let mut n = 0;
-        let mut first_tick = None;
-        let mut last_tick = 0;
-        while t0.elapsed() < Duration::from_secs(1) {
-            let st = next_state(&states, Instant::now() + Duration::from_secs(2)).await;
-            first_tick.get_or_insert(st.tick);
-            last_tick = st.tick;
-            n += 1;
-        }
-        assert!(n >= 80, "{n} states in 1 s (configured 100 Hz)");
-        assert!(last_tick > first_tick.unwrap(), "ticks advance");
+        let step = common::median_tick_step(&states, 50).await;
+        assert!(
+            (4..=6).contains(&step),
+            "a state every {step} plant ticks (expected 5)"
+        );
         // Plans on every replan.
         let p = tokio::time::timeout(Duration::from_secs(5), plans.recv_async())
             .await
@@ -269,16 +263,8 @@ fn malformed_payloads_are_reported_and_the_daemon_keeps_publishing() {
             reasons.iter().any(|r| r.contains("nonexistent")),
             "{reasons:?}"
         );
-        // Still publishing: at least 60 % of the configured 100 Hz over the next second (a
-        // hung or crashed daemon gives none; this 2-core machine's hypervisor has been seen
-        // to steal a quarter of a half-second window).
-        let t0 = Instant::now();
-        let mut k = 0;
-        while t0.elapsed() < Duration::from_secs(1) {
-            next_state(&states, Instant::now() + Duration::from_secs(2)).await;
-            k += 1;
-        }
-        assert!(k >= 60, "{k} states in 1 s after the bad input");
+        // Still publishing after the bad input (its counters rise).
+        still_publishing(&states).await;
         s.close().await.unwrap();
     });
 }
