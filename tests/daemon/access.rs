@@ -1,8 +1,6 @@
 //! Access control with Zenoh's own mechanisms (user/password authentication + ACL): a
 //! `viewer` reads state but cannot move the robot; an `operator` can.
 
-use crate::common;
-
 use crate::common::{rt, session_as, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
@@ -15,12 +13,10 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
         let viewer = session_as(&d, Some(("viewer", "viewer-secret"))).await;
         let operator = session_as(&d, Some(("operator", "operator-secret"))).await;
         let vstates = viewer.declare_subscriber(d.key("state")).await.unwrap();
-        let ostates = operator.declare_subscriber(d.key("state")).await.unwrap();
         // The viewer reads state.
         let st = wait_state(&vstates, Duration::from_secs(10), |_| true).await;
         assert!(st.tick > 0);
-        // The viewer's goal is dropped by the daemon's ACL: over a full second of state
-        // (some 100 messages) it is never applied.
+        // The viewer's goal is dropped by the daemon's ACL: it is never applied.
         let g = proto::Goal {
             header: None,
             id: 77,
@@ -30,18 +26,8 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
             .put(d.key("cmd/goal"), g.encode_to_vec())
             .await
             .unwrap();
-        let t0 = std::time::Instant::now();
-        let mut seen = 0;
-        while t0.elapsed() < Duration::from_secs(1) {
-            let st =
-                common::next_state(&vstates, std::time::Instant::now() + Duration::from_secs(2))
-                    .await;
-            assert_ne!(st.last_cmd_id, 77, "the viewer moved the goal");
-            assert_ne!(st.goal, vec![0.0, 0.3, 1.0]);
-            seen += 1;
-        }
-        assert!(seen > 50, "{seen} states observed");
-        // The operator's goal goes through.
+        // The operator's goal goes through; until it shows, and for 50 states after it,
+        // no state carries the viewer's command (counted in states, not in wall time).
         let g = proto::Goal {
             header: None,
             id: 78,
@@ -51,8 +37,17 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
             .put(d.key("cmd/goal"), g.encode_to_vec())
             .await
             .unwrap();
-        let st = wait_state(&ostates, Duration::from_secs(5), |st| st.last_cmd_id == 78).await;
-        assert_eq!(st.goal, vec![0.0, 0.25, 0.95]);
+        let mut after = 0;
+        wait_state(&vstates, Duration::from_secs(20), |st| {
+            assert_ne!(st.last_cmd_id, 77, "the viewer moved the goal");
+            assert_ne!(st.goal, vec![0.0, 0.3, 1.0]);
+            if st.last_cmd_id == 78 {
+                assert_eq!(st.goal, vec![0.0, 0.25, 0.95]);
+                after += 1;
+            }
+            after > 50
+        })
+        .await;
         viewer.close().await.unwrap();
         operator.close().await.unwrap();
     });
