@@ -213,3 +213,27 @@ pub fn live_settable(key: &str) -> Result<(), String> {
         Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, planner.nice and planner.robust.*, controller.*, fault.*); restart with --set"))
     }
 }
+
+/// Every live-settable key of `cfg` (dotted) with its value, in the configuration's order.
+pub fn live_values(cfg: &crate::config::Config) -> Vec<(String, toml::Value)> {
+    let mut out = Vec::new();
+    flatten("", &cfg.to_value(), &mut out);
+    out.retain(|(k, _)| live_settable(k).is_ok());
+    out
+}
+
+fn flatten(prefix: &str, v: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&key, v, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone())),
+    }
+}

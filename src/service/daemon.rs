@@ -409,7 +409,7 @@ impl Daemon {
                 json,
                 unix_ns,
             };
-            self.out.log(m).await;
+            self.out.sinks.log_local(m);
         }
         use commands::Incoming;
         let t = &self.threads;

@@ -352,31 +352,13 @@ pub fn plot_of(p: &PlanInfo) -> serde_json::Value {
 /// The live-settable parameters of `cfg` with their values, as Foxglove parameters
 /// (`names` empty: all of them).
 pub fn parameters(cfg: &crate::config::Config, names: &[String]) -> Vec<Parameter> {
-    let mut out = Vec::new();
-    flatten("", &cfg.to_value(), &mut out);
-    out.retain(|(k, _)| super::codec::live_settable(k).is_ok());
+    let mut out = super::codec::live_values(cfg);
     if !names.is_empty() {
         out.retain(|(k, _)| names.iter().any(|n| n == k));
     }
     out.into_iter()
         .filter_map(|(k, v)| parameter(&k, &v))
         .collect()
-}
-
-fn flatten(prefix: &str, v: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
-    match v {
-        toml::Value::Table(t) => {
-            for (k, v) in t {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&key, v, out);
-            }
-        }
-        other => out.push((prefix.to_string(), other.clone())),
-    }
 }
 
 fn parameter(name: &str, v: &toml::Value) -> Option<Parameter> {

@@ -18,25 +18,12 @@ fn scene() -> &'static Scene {
 /// Every dotted key of the default configuration that can be set live (the property draws
 /// from these, so that its body runs on every case).
 fn live_keys() -> &'static [String] {
-    fn walk(prefix: &str, v: &toml::Value, out: &mut Vec<String>) {
-        match v.as_table() {
-            Some(t) => {
-                for (k, x) in t {
-                    let key = match prefix {
-                        "" => k.clone(),
-                        p => format!("{p}.{k}"),
-                    };
-                    walk(&key, x, out);
-                }
-            }
-            None => out.push(prefix.to_string()),
-        }
-    }
     static K: OnceLock<Vec<String>> = OnceLock::new();
     K.get_or_init(|| {
-        let mut all = Vec::new();
-        walk("", &Config::default().to_value(), &mut all);
-        all.retain(|k| codec::live_settable(k).is_ok());
+        let all: Vec<String> = codec::live_values(&Config::default())
+            .into_iter()
+            .map(|(k, _)| k)
+            .collect();
         assert!(all.len() > 30, "live-settable keys: {all:?}");
         all
     })
