@@ -2,12 +2,12 @@
 //! at N = 13, 39, 78 (real MuJoCo). Run: `cargo bench --bench planning`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use singulate::cell::scene::Scene;
 use singulate::config::Config;
 use singulate::mpc::{rollout, Planner, RolloutPool, SamplingPlanner};
 use singulate::mujoco::Data;
 use singulate::plan::pose::KNOT_DIM;
 use singulate::sim::controller::Pipeline;
-use singulate::sim::scene::Scene;
 use singulate::sim::{PlantCore, Snapshot};
 use singulate::task::singulation::{workspace_bounds, Cost};
 use std::hint::black_box;

@@ -4,8 +4,8 @@
 //! Usage: cargo run --release --example ik_search -- X Y Z Q1..Q7 [NZ]   (NZ = 1 up, -1 down)
 #![allow(clippy::needless_range_loop)]
 use nalgebra::Vector3;
+use singulate::cell::{self, scene};
 use singulate::rng;
-use singulate::sim::{self, scene};
 use singulate::{config, mujoco};
 fn main() {
     let args: Vec<f64> = std::env::args()
@@ -20,7 +20,7 @@ fn main() {
     let cfg = config::Config::default();
     let s = scene::Scene::build(&cfg.scene, 0.002).unwrap();
     let mut d = mujoco::Data::new(&s.model).unwrap();
-    sim::reset_to_start(&mut d, &s.index, 0).unwrap();
+    cell::reset_to_start(&mut d, &s.index, 0).unwrap();
     let arm = &s.index.arms[1];
     let lim: Vec<[f64; 2]> = (0..7)
         .map(|j| {
@@ -36,8 +36,8 @@ fn main() {
             d.qpos_mut()[arm.qpos[j]] = q[j];
         }
         d.forward().unwrap();
-        let p = sim::pad_pos(d, &s.index, 1);
-        let n = sim::pad_normal(d, &s.index, 1);
+        let p = cell::pad_pos(d, &s.index, 1);
+        let n = cell::pad_normal(d, &s.index, 1);
         let nc = (0..d.ncon())
             .filter(|&i| {
                 let c = d.contact(i);
@@ -72,8 +72,8 @@ fn main() {
     let (c, nc) = eval(&mut d, &best);
     println!(
         "cost {c:.4} contacts {nc} pad {:.3?} normal {:.2?}\nq [{}]",
-        sim::pad_pos(&d, &s.index, 1).as_slice(),
-        sim::pad_normal(&d, &s.index, 1).as_slice(),
+        cell::pad_pos(&d, &s.index, 1).as_slice(),
+        cell::pad_normal(&d, &s.index, 1).as_slice(),
         best.iter()
             .map(|v| format!("{v:.3}"))
             .collect::<Vec<_>>()

@@ -3,8 +3,9 @@
 //! and a way to find start postures.
 //! Usage: cargo run --release --example reach_check -- SCENARIO ARM X Y Z NZ [KEY=VALUE...]
 use nalgebra::Vector3;
+use singulate::cell;
 use singulate::plan::pose;
-use singulate::sim::{self, controller, plant};
+use singulate::sim::{controller, plant};
 use singulate::{config, mujoco};
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -40,8 +41,8 @@ fn main() {
         .collect();
     println!(
         "pad {:.3?} normal {:.2?}\nq [{}]",
-        sim::pad_pos(&d, &s.index, arm).as_slice(),
-        sim::pad_normal(&d, &s.index, arm).as_slice(),
+        cell::pad_pos(&d, &s.index, arm).as_slice(),
+        cell::pad_normal(&d, &s.index, arm).as_slice(),
         q.iter()
             .map(|v| format!("{v:.3}"))
             .collect::<Vec<_>>()

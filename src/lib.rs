@@ -6,8 +6,9 @@
 //!   code that calls C or the kernel directly;
 //! - [`plan`]: pad poses and spline plans; [`rng`]: the seeded generator; [`config`]: the
 //!   TOML configuration;
-//! - [`sim`]: the scene, the filter and impedance controller, the episode's referee, the
-//!   500 Hz plant;
+//! - [`cell`]: the cell every task works in (arms, pads, the pallet layer): its generated
+//!   scene, state accessors and the episode's referee;
+//! - [`sim`]: the filter and impedance controller, the 500 Hz plant, the estimate;
 //! - [`task`]: the task trait and the singulation task (cost terms, phases, proposals);
 //! - [`mpc`]: PS, MPPI and CEM over a parallel rollout pool, generic over the task;
 //! - [`agent`]: the glue that drives a task for a planner;
@@ -20,6 +21,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod agent;
+pub mod cell;
 pub mod config;
 pub mod eval;
 pub mod mpc;

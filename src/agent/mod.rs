@@ -10,12 +10,12 @@ pub mod timing;
 
 pub use timing::{hold_current_plan, modeled_compute_s};
 
+use crate::cell::scene::Scene;
 use crate::config::{Config, TimingMode};
 use crate::mpc::{IterationReport, Planner, RolloutPool, SamplingPlanner};
 use crate::mujoco::{Data, MjError};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::estimate::Estimator;
-use crate::sim::scene::Scene;
 use crate::sim::Snapshot;
 use crate::task::{Task, UnknownTask};
 use std::time::Instant;

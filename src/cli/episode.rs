@@ -2,10 +2,10 @@
 //! cost terms every 0.1 s) on stderr and the metrics as one JSON object on stdout.
 
 use super::{timing_of, Failure};
+use singulate::cell::scene::Scene;
 use singulate::config::{Config, TimingMode};
 use singulate::eval::lockstep::Progress;
 use singulate::mujoco::{Data, MjResult};
-use singulate::sim::scene::Scene;
 use singulate::task::singulation::Cost;
 use std::path::PathBuf;
 
@@ -119,7 +119,7 @@ impl Tracer {
             cfg,
             scene.index.clone(),
             scenario,
-            singulate::sim::scene::goal_for(&cfg.scene, scenario),
+            singulate::cell::scene::goal_for(&cfg.scene, scenario),
         );
         Ok(Tracer {
             scene,
@@ -146,9 +146,9 @@ impl Tracer {
             "t": p.episode_s,
             "phase": p.phase,
             "terms": singulate::task::singulation::TERM_NAMES.iter().zip(terms.values).map(|(n, v)| (n.to_string(), v)).collect::<std::collections::BTreeMap<_, _>>(),
-            "pad_l": v3(singulate::sim::pad_pos(data, idx, 0)), "pad_r": v3(singulate::sim::pad_pos(data, idx, 1)),
-            "n_l": v3(singulate::sim::pad_normal(data, idx, 0)), "n_r": v3(singulate::sim::pad_normal(data, idx, 1)),
-            "box": v3(singulate::sim::box_pos(data, idx, scenario)),
+            "pad_l": v3(singulate::cell::pad_pos(data, idx, 0)), "pad_r": v3(singulate::cell::pad_pos(data, idx, 1)),
+            "n_l": v3(singulate::cell::pad_normal(data, idx, 0)), "n_r": v3(singulate::cell::pad_normal(data, idx, 1)),
+            "box": v3(singulate::cell::box_pos(data, idx, scenario)),
             "plan0": p.plan_ends[0], "plan1": p.plan_ends[1], "best": p.report.best_cost, "nominal": p.report.nominal_cost, "spread": p.report.spread, "lambda": p.report.lambda, "eta": p.report.eta,
         }))
     }

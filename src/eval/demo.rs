@@ -14,7 +14,7 @@ use std::time::Duration;
 pub fn scripted_plan(cfg: &Config, core: &PlantCore) -> Plan {
     let idx = &core.scene.index;
     let focus = core.tracker.scenario;
-    let b = crate::sim::box_pos(&core.data, idx, focus);
+    let b = crate::cell::box_pos(&core.data, idx, focus);
     let h = idx.box_size_m / 2.0;
     let home = core.hold_target();
     let mut knots: Vec<(f64, [f64; KNOT_DIM])> = vec![(0.0, home)];

@@ -4,6 +4,7 @@
 //! deterministically) on the previous plan, and only then switches to the new one.
 
 use crate::agent::{Agent as Planning, AgentResult};
+use crate::cell::scene::Scene;
 use crate::config::{Config, TimingMode};
 use crate::mpc::{IterationReport, Planner};
 use crate::mujoco::{Data, MjResult};
@@ -11,7 +12,6 @@ use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::episode::EpisodeResult;
 use crate::sim::estimate::DelayLine;
 use crate::sim::record::{EpisodeObserver, Iteration};
-use crate::sim::scene::Scene;
 use crate::sim::{PlantCore, Snapshot};
 use std::time::Instant;
 
@@ -172,7 +172,7 @@ impl LockStep {
 
     fn progress(&self, report: IterationReport) -> Progress {
         let idx = &self.core.scene.index;
-        let b = crate::sim::box_pos(&self.core.data, idx, self.core.tracker.scenario);
+        let b = crate::cell::box_pos(&self.core.data, idx, self.core.tracker.scenario);
         let mut ends = [[0.0; KNOT_DIM]; 2];
         ends[0].copy_from_slice(self.active.knot(0));
         ends[1].copy_from_slice(self.active.knot(self.active.knots() - 1));

@@ -1,10 +1,10 @@
 //! `singulate perf`: bare `mj_step` and rollout throughput measured in the same run.
 
+use crate::cell::scene::Scene;
 use crate::config::Config;
 use crate::mpc::Planner;
 use crate::mujoco::{Data, MjResult};
 use crate::sim::controller::current_targets;
-use crate::sim::scene::Scene;
 use crate::sim::{PlantCore, Snapshot};
 use crate::task::singulation::Cost;
 use serde::Serialize;
@@ -97,7 +97,7 @@ fn task_cost(scene: &Scene, cfg: &Config) -> Cost {
         cfg,
         scene.index.clone(),
         0,
-        crate::sim::scene::goal_for(&cfg.scene, 0),
+        crate::cell::scene::goal_for(&cfg.scene, 0),
     )
 }
 
@@ -457,7 +457,7 @@ impl PoolProbe {
 
     fn new(cfg: &Config, start: &Snapshot, threads: usize) -> crate::agent::AgentResult<PoolProbe> {
         let plan = crate::mpc::hold_plan(&cfg.planner, start.time_s, &start.filter);
-        let goal = crate::sim::scene::goal_for(&cfg.scene, 0);
+        let goal = crate::cell::scene::goal_for(&cfg.scene, 0);
         let cap = cfg.planner.rollouts;
         let mut agent = crate::agent::Agent::new(cfg, 0, goal, threads, cap, &plan)?;
         agent.planner.set_state(start);
@@ -695,7 +695,7 @@ pub fn export(cfg: &Config, seconds: f64, dir: &std::path::Path) -> anyhow::Resu
     let last = &worked[worked.len() - n..];
     let rec = Recorded::from_plans(&plan_scene, cfg, &start, last)?;
     std::fs::create_dir_all(dir)?;
-    let xml = crate::sim::scene::mjcf(&cfg.scene, cfg.planner.dt_s);
+    let xml = crate::cell::scene::mjcf(&cfg.scene, cfg.planner.dt_s);
     std::fs::write(dir.join("scene.xml"), xml)?;
     let out = serde_json::json!({
         "rollouts": n,

@@ -2,8 +2,8 @@
 //! is `application/json`. Every failure names what was wrong.
 
 use super::proto;
+use crate::cell::scene::SceneIndex;
 use crate::mujoco::{Model, ObjKind};
-use crate::sim::scene::SceneIndex;
 use crate::sim::Command;
 
 /// Largest accepted command payload (bytes).

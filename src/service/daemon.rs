@@ -12,10 +12,10 @@ use super::record::Recorder;
 use super::viewer::{ParamOp, Viewer, Watch};
 use super::{codec, proto, zenoh_config, Keys};
 use crate::agent::hold_current_plan;
+use crate::cell::scene::SceneIndex;
 use crate::config::{Config, TimingMode};
 use crate::mujoco::{Data, Model};
 use crate::sim::record::{plant_recorder, Dropped};
-use crate::sim::scene::SceneIndex;
 use crate::sim::{
     spawn_realtime, PlanSlot, PlantCore, PlantEvent, RealtimeOptions, RealtimePlant, Snapshot,
     SnapshotLink, Stamped,

@@ -5,10 +5,10 @@
 
 use super::record::{IterationRecord, Record};
 use crate::agent::Agent;
+use crate::cell::scene::goal_for;
 use crate::config::{Config, TimingMode};
 use crate::mpc::{hold_plan, Planner};
 use crate::plan::Plan;
-use crate::sim::scene::goal_for;
 use crate::sim::{PlanSlot, Snapshot, SnapshotLink};
 use crossbeam_channel::{Receiver, Sender};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

@@ -4,9 +4,9 @@
 use super::fanout::{Message, Sinks, Topics};
 use super::planner::{PlanInfo, PlannerStats};
 use super::proto;
+use crate::cell::scene::SceneIndex;
 use crate::mujoco::Data;
 use crate::sim::episode::EpisodeResult;
-use crate::sim::scene::SceneIndex;
 use crate::sim::{PlantStats, Snapshot};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
@@ -209,7 +209,7 @@ pub fn pad_poses(d: &mut Data, idx: &SceneIndex, s: &Snapshot) -> [[f64; 7]; 2] 
     d.kinematics();
     let mut out = [[0.0; 7]; 2];
     for a in 0..2 {
-        let p = crate::sim::pad_pos(d, idx, a);
+        let p = crate::cell::pad_pos(d, idx, a);
         let site = idx.arms[a].pad_site;
         let r = crate::plan::pose::rot_from_xmat(&d.site_xmat()[9 * site..9 * site + 9]);
         let q = nalgebra::UnitQuaternion::from_rotation_matrix(&r);

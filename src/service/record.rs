@@ -551,7 +551,7 @@ impl EpisodeRecording {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("--record {}: cannot create the directory", dir.display()))?;
         let path = dir.join(format!("scenario{scenario}_seed{seed}.mcap"));
-        let scene = crate::sim::scene::Scene::build(
+        let scene = crate::cell::scene::Scene::build(
             &crate::sim::plant::plant_scene(cfg).0,
             cfg.scene.timestep_s,
         )?;

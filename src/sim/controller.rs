@@ -2,11 +2,11 @@
 //! low-pass filter on the 12-D pad targets and a Cartesian impedance controller per arm,
 //! τ = Jᵀ(K e − D J q̇) + N(k_ns (q_home − q) − d_ns q̇) + qfrc_bias, saturated.
 
+use crate::cell::scene::{SceneIndex, ARM_DOF};
 use crate::config::ControllerConfig;
 use crate::mujoco::Data;
 use crate::plan::pose::{rot_from_xmat, rotation_error, PadTarget, KNOT_DIM, POSE_DIM};
 use crate::plan::spline::Plan;
-use crate::sim::scene::{SceneIndex, ARM_DOF};
 use nalgebra::{SMatrix, SVector, Vector3};
 use std::sync::Arc;
 

@@ -5,8 +5,8 @@
 //! state and neither is used.
 
 use super::plant::PlantCore;
-use super::scene::SceneIndex;
 use super::snapshot::Snapshot;
+use crate::cell::scene::SceneIndex;
 use crate::config::Config;
 use crate::rng::Rng;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};

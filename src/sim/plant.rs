@@ -5,9 +5,9 @@
 //! and `modeled` timing modes; `super::realtime` runs it on its own OS thread.
 
 use super::controller::{current_targets, Pipeline, TrackingError};
-use super::episode::{EpisodeTracker, Outcome};
-use super::scene::{self, Scene};
-use super::state;
+use crate::cell::referee::{EpisodeTracker, Outcome};
+use crate::cell::scene::{self, Scene};
+use crate::cell::state;
 use crate::config::{Config, ControllerConfig, SceneConfig};
 use crate::mujoco::{Data, MjError, MjResult};
 use crate::plan::{Plan, KNOT_DIM};

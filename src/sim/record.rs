@@ -256,8 +256,9 @@ mod tests {
     /// batches it did send hold exactly the ticks before the loss.
     #[test]
     fn a_stalled_writer_costs_counted_ticks_not_the_plant() {
-        let scene = crate::sim::scene::Scene::build(&crate::config::Config::default().scene, 0.002)
-            .unwrap();
+        let scene =
+            crate::cell::scene::Scene::build(&crate::config::Config::default().scene, 0.002)
+                .unwrap();
         let data = Data::new(&scene.model).unwrap();
         let dropped = Arc::new(Dropped::default());
         let (mut rec, rx) = plant_recorder(scene.model.nq(), scene.model.nv(), dropped.clone());

@@ -2,8 +2,8 @@
 //! [`Snapshot`]s over a latest-value [`SnapshotLink`], and the newest plan in a [`PlanSlot`]
 //! (an atomic swap; the plant never waits on the planner).
 
-use super::episode::Outcome;
 use super::plant::PlantCore;
+use crate::cell::referee::Outcome;
 use crate::mujoco::Data;
 use crate::plan::{Plan, KNOT_DIM};
 use arc_swap::ArcSwap;

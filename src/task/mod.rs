@@ -11,11 +11,11 @@
 pub mod push;
 pub mod singulation;
 
+use crate::cell::scene::SceneIndex;
 use crate::config::{Config, ControllerConfig};
 use crate::mujoco::{Data, MjResult, Model};
 use crate::plan::{KNOT_DIM, POSE_DIM};
 use crate::sim::controller::Pipeline;
-use crate::sim::scene::SceneIndex;
 use std::sync::Arc;
 
 /// Something a rollout is scored with: the cost of one simulation state.

@@ -73,7 +73,7 @@ fn a_client_goal_moves_the_box_to_it() {
         // the tolerance (5 cm) of it the box must be carried at least 3 cm further.
         let at_send = st.boxes[SCENARIO].pos.clone();
         let cfg = singulate::config::Config::default();
-        let side = singulate::sim::scene::box_rest_pos(&cfg.scene, SCENARIO)[0].signum();
+        let side = singulate::cell::scene::box_rest_pos(&cfg.scene, SCENARIO)[0].signum();
         let new_goal = vec![at_send[0] - 0.08 * side, at_send[1], at_send[2]];
         let g = proto::Goal {
             header: None,

@@ -1,8 +1,8 @@
 //! Closed loop in `modeled` timing: real progress on the task, and bit-reproducibility.
 
+use singulate::cell;
 use singulate::config::{Config, TimingMode};
 use singulate::eval::lockstep::Agent;
-use singulate::sim;
 
 fn short(duration_s: f64) -> Config {
     Config::load(
@@ -26,14 +26,14 @@ fn closed_loop_drags_and_lifts_the_focus_box_without_knocking_anything_over() {
         .cost()
         .expect("the singulation task")
         .terms(&agent.core.data);
-    let b0 = sim::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
+    let b0 = cell::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
     let r = agent.run_episode(TimingMode::Modeled, |_, _| {});
     let end = agent
         .cost()
         .expect("the singulation task")
         .terms(&agent.core.data);
-    let b1 = sim::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
-    use singulate::sim::episode::Outcome;
+    let b1 = cell::box_pos(&agent.core.data, &agent.core.scene.index, scenario);
+    use singulate::cell::referee::Outcome;
     assert!(
         r.outcome != Outcome::OtherFell && r.outcome != Outcome::FocusFell,
         "{r:?}"
@@ -63,8 +63,8 @@ fn closed_loop_drags_and_lifts_the_focus_box_without_knocking_anything_over() {
     assert!(r.max_lift_m > 0.14, "lifted {:.3} m", r.max_lift_m);
     // The obstacles stay put.
     for k in [0, 1, 3] {
-        let d = (sim::box_pos(&agent.core.data, &agent.core.scene.index, k)
-            - nalgebra::Vector3::from(singulate::sim::scene::box_rest_pos(&cfg.scene, k)))
+        let d = (cell::box_pos(&agent.core.data, &agent.core.scene.index, k)
+            - nalgebra::Vector3::from(singulate::cell::scene::box_rest_pos(&cfg.scene, k)))
         .norm();
         assert!(d < 0.02, "obstacle box {k} moved {d:.3} m");
     }

@@ -1,19 +1,19 @@
 //! Foundation: the scene, the controller, detector spheres and the plant, on real MuJoCo.
 #![allow(clippy::needless_range_loop)]
 
+use singulate::cell;
+use singulate::cell::scene::{self, Scene, SceneIndex};
 use singulate::config::Config;
 use singulate::mujoco::{Data, Model};
 use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
 use singulate::plan::spline::Plan;
-use singulate::sim;
 use singulate::sim::controller::{current_targets, Pipeline};
-use singulate::sim::scene::{self, Scene, SceneIndex};
 use std::f64::consts::FRAC_PI_2;
 
 fn start(cfg: &Config) -> (Scene, Data, Pipeline) {
     let s = Scene::build(&cfg.scene, cfg.scene.timestep_s).expect("scene builds");
     let mut d = Data::new(&s.model).unwrap();
-    sim::reset_to_start(&mut d, &s.index, 0).unwrap();
+    cell::reset_to_start(&mut d, &s.index, 0).unwrap();
     // Each arm in its scenario-0 posture (the near arm below the layer facing up, the far
     // arm above it facing down), which is also its nullspace posture.
     d.forward().unwrap();
@@ -45,9 +45,9 @@ fn scene_loads_from_default_and_changed_config() {
     let s = Scene::build(&cfg.scene, 0.002).unwrap();
     assert_eq!(s.index.nbox(), 6);
     let mut d = Data::new(&s.model).unwrap();
-    sim::reset_to_start(&mut d, &s.index, 0).unwrap();
-    let p0 = sim::box_pos(&d, &s.index, 0);
-    let p1 = sim::box_pos(&d, &s.index, 1);
+    cell::reset_to_start(&mut d, &s.index, 0).unwrap();
+    let p0 = cell::box_pos(&d, &s.index, 0);
+    let p1 = cell::box_pos(&d, &s.index, 1);
     assert!(
         ((p1 - p0).norm() - 0.121).abs() < 1e-9,
         "pitch = size + gap"
@@ -128,12 +128,12 @@ fn boxes_rest_still_with_arms_holding_home() {
     for _ in 0..100 {
         p.step_to(&mut d, &home).unwrap();
     }
-    let p0: Vec<_> = (0..4).map(|k| sim::box_pos(&d, &s.index, k)).collect();
+    let p0: Vec<_> = (0..4).map(|k| cell::box_pos(&d, &s.index, k)).collect();
     let mut worst: f64 = 0.0;
     for _ in 0..5000 {
         p.step_to(&mut d, &home).unwrap();
         for k in 0..4 {
-            worst = worst.max((sim::box_pos(&d, &s.index, k) - p0[k]).norm());
+            worst = worst.max((cell::box_pos(&d, &s.index, k) - p0[k]).norm());
         }
     }
     assert!(worst < 0.002, "a box moved {worst} m");
@@ -203,7 +203,7 @@ fn controller_tracks_a_10cm_step_within_5mm_and_3deg_in_1_5s() {
 /// Target with the right pad (arm 1) 3 cm above the top face of box 3, facing down.
 fn above_box_target(d: &Data, idx: &SceneIndex, gap_m: f64) -> [f64; KNOT_DIM] {
     let mut t = current_targets(d, idx);
-    let b = sim::box_pos(d, idx, 3);
+    let b = cell::box_pos(d, idx, 3);
     let top = b.z + idx.box_size_m / 2.0;
     let pad = PadTarget {
         pos_m: nalgebra::Vector3::new(b.x, b.y, top + gap_m),
@@ -258,7 +258,7 @@ fn detectors_do_not_change_the_trajectory() {
     let without_i = std::sync::Arc::new(SceneIndex::new(&without_m, &cfg.scene).unwrap());
     let run = |m: &std::sync::Arc<Model>, idx: &std::sync::Arc<SceneIndex>| {
         let mut d = Data::new(m).unwrap();
-        sim::reset_to_start(&mut d, idx, 0).unwrap();
+        cell::reset_to_start(&mut d, idx, 0).unwrap();
         let mut p = Pipeline::new(&cfg.controller, idx.clone(), m.nv(), 0.002);
         p.sync_filter_state(&current_targets(&d, idx));
         let t = above_box_target(&d, idx, -0.01); // press 1 cm into the top: real contact

@@ -3,10 +3,10 @@
 //! range. CI runs the default 256 cases per property.
 
 use proptest::prelude::*;
+use singulate::cell::scene::Scene;
 use singulate::config::Config;
 use singulate::service::codec;
 use singulate::service::proto;
-use singulate::sim::scene::Scene;
 use singulate::sim::Command;
 use std::sync::OnceLock;
 

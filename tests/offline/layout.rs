@@ -13,12 +13,13 @@ const LAYERS: &[(&str, u8)] = &[
     ("plan", 0),
     ("rng", 0),
     ("config", 1),
-    ("sim", 2),
-    ("task", 3),
-    ("mpc", 4),
-    ("agent", 5),
-    ("eval", 6),
-    ("service", 7),
+    ("cell", 2),
+    ("sim", 3),
+    ("task", 4),
+    ("mpc", 5),
+    ("agent", 6),
+    ("eval", 7),
+    ("service", 8),
 ];
 
 /// The binary's modules: `src/main.rs` and its `src/cli/` folder (declared by main.rs, not by

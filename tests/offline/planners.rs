@@ -2,6 +2,8 @@
 //! real scene with real MuJoCo rollouts.
 
 use nalgebra::Vector3;
+use singulate::cell;
+use singulate::cell::scene::Scene;
 use singulate::config::{Config, MarginFrom, PlannerKind};
 use singulate::mpc::{
     adapt_temperature, cost_spread, mppi_weights, ps_choice, Planner, RolloutPool, SamplingPlanner,
@@ -9,9 +11,7 @@ use singulate::mpc::{
 use singulate::mujoco::Data;
 use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
 use singulate::plan::spline::Plan;
-use singulate::sim;
 use singulate::sim::controller::{current_targets, Pipeline};
-use singulate::sim::scene::Scene;
 use singulate::sim::{PlantCore, Snapshot};
 use singulate::task::singulation::{workspace_bounds, SamplingState, SingulationTask};
 use singulate::task::singulation::{Cost, Terms, TERM_NAMES};
@@ -20,13 +20,13 @@ use std::sync::Arc;
 
 /// Known-optimum problem: the right pad to a point 5 cm below and 3 cm in from its start.
 struct PadToPoint {
-    index: Arc<singulate::sim::scene::SceneIndex>,
+    index: Arc<singulate::cell::scene::SceneIndex>,
     target: Vector3<f64>,
 }
 
 impl RolloutCost for PadToPoint {
     fn eval(&self, d: &Data) -> f64 {
-        (sim::pad_pos(d, &self.index, 1) - self.target).norm()
+        (cell::pad_pos(d, &self.index, 1) - self.target).norm()
     }
     fn terminal_scale(&self) -> f64 {
         5.0
@@ -89,7 +89,7 @@ fn setup(cfg: &Config, threads: usize) -> Setup {
     let scene = Scene::build(&cfg.scene, cfg.planner.dt_s).unwrap();
     let mut state = Snapshot::default();
     state.fill(&core, 0);
-    let target = sim::pad_pos(&core.data, &core.scene.index, 1) + Vector3::new(0.0, -0.03, -0.05);
+    let target = cell::pad_pos(&core.data, &core.scene.index, 1) + Vector3::new(0.0, -0.03, -0.05);
     let cost = Arc::new(PadToPoint {
         index: scene.index.clone(),
         target,
@@ -120,7 +120,7 @@ fn play(s: &Setup, cfg: &Config, plan: &Plan, seconds: f64) -> Vector3<f64> {
     for _ in 0..(seconds / cfg.planner.dt_s) as usize {
         p.step(&mut d, plan).unwrap();
     }
-    sim::pad_pos(&d, &s.scene.index, 1)
+    cell::pad_pos(&d, &s.scene.index, 1)
 }
 
 #[test]
@@ -857,7 +857,7 @@ fn opposite_contact_is_low_on_opposite_faces_and_high_on_the_same_face() {
 fn press_is_low_while_the_far_pad_pushes_down_on_the_box_and_one_when_it_hovers() {
     // Scenario 3: the focus box is at +x, +y; the near arm is the right one, the far pad
     // (left) drags the box by pressing on its top.
-    let rest = Vector3::from(singulate::sim::scene::box_rest_pos(
+    let rest = Vector3::from(singulate::cell::scene::box_rest_pos(
         &Config::default().scene,
         3,
     ));
@@ -1012,7 +1012,7 @@ fn phase2_support_centre_puts_the_support_under_the_lifted_box() {
         ];
         pose_pads(&mut w, b, held);
         // Where the box is after the last step (gravity moved it for one step).
-        let at = sim::box_pos(&w.core.data, &idx, 3);
+        let at = cell::box_pos(&w.core.data, &idx, 3);
         (w.cost.support_point(&w.core.data), at)
     };
     let (off, _) = support(false, 2, 0.10);
@@ -1528,8 +1528,8 @@ fn anchored_iteration_in(
     s.planner.set_sampling(shape.shape(&cfg.planner));
     let idx = &core.scene.index;
     let (l, r) = (
-        sim::pad_pos(&core.data, idx, 0),
-        sim::pad_pos(&core.data, idx, 1),
+        cell::pad_pos(&core.data, idx, 0),
+        cell::pad_pos(&core.data, idx, 1),
     );
     let mut pads = [[l.x, l.y, l.z], [r.x, r.y, r.z]];
     if anchor_at_plan {

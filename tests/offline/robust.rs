@@ -281,8 +281,8 @@ fn sliding_state(c: &Config) -> (PlantCore, Snapshot) {
 
 #[test]
 fn a_robust_candidate_costs_the_aggregate_of_its_variants_rolled_out_alone() {
+    use singulate::cell::scene::{goal_for, Scene};
     use singulate::mpc::RolloutPool;
-    use singulate::sim::scene::{goal_for, Scene};
     use singulate::task::{singulation::SingulationTask, Task};
     let c = cfg(&[
         "planner.robust.variants=3",

@@ -36,9 +36,9 @@ fn referee(at: impl Fn(f64) -> Vec<(usize, [f64; 3])>, dt: f64) -> EpisodeResult
 
 fn goal_and_start() -> ([f64; 3], [f64; 3]) {
     let cfg = Config::default();
-    let goal = singulate::sim::scene::goal_for(&cfg.scene, 0);
+    let goal = singulate::cell::scene::goal_for(&cfg.scene, 0);
     let core = PlantCore::new(&cfg, 0).unwrap();
-    let b = singulate::sim::box_pos(&core.data, &core.scene.index, 0);
+    let b = singulate::cell::box_pos(&core.data, &core.scene.index, 0);
     (goal, [b.x, b.y, b.z])
 }
 
@@ -115,7 +115,7 @@ fn referee_falls_and_timeout() {
     assert!(!r.success && r.duration_s < 4.1, "{r:?}");
     // Another box falls.
     let cfg = Config::default();
-    let other = singulate::sim::scene::box_rest_pos(&cfg.scene, 2);
+    let other = singulate::cell::scene::box_rest_pos(&cfg.scene, 2);
     let r = referee(
         |t| {
             vec![(

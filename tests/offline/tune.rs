@@ -373,7 +373,7 @@ fn the_cli_tunes_on_real_episodes_and_writes_a_loadable_best() {
 
 #[test]
 fn more_successes_always_rank_first() {
-    use singulate::sim::episode::Outcome;
+    use singulate::cell::referee::Outcome;
     let fast = success_at(1.0);
     let mut slow = fast.clone();
     slow.reached_at_s = Some(29.0);

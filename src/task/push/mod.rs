@@ -6,10 +6,10 @@
 //! and one line in [`crate::task::build`]. Its weights are fixed here (it has no keys).
 
 use super::{Bounds, RolloutCost, SamplingShape, Task};
+use crate::cell::scene::SceneIndex;
+use crate::cell::{box_pos, pad_pos};
 use crate::config::Config;
 use crate::mujoco::Data;
-use crate::sim::scene::SceneIndex;
-use crate::sim::{box_pos, pad_pos};
 use nalgebra::Vector3;
 use std::sync::Arc;
 

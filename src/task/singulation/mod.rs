@@ -8,7 +8,7 @@
 //! - [`SingulationTask`]: all of them behind [`crate::task::Task`], with the sampling shape
 //!   the task asks for (coupled pads while carrying, smaller noise while holding).
 //!
-//! The episode's referee (success, falls, AR, AH) is `crate::sim::episode`: the plant ends
+//! The episode's referee (success, falls, AR, AH) is `crate::cell::referee`: the plant ends
 //! episodes on its own clock, whatever the planner thinks.
 
 pub mod phases;
@@ -20,10 +20,10 @@ pub use planning::{workspace_bounds, SamplingState};
 pub use terms::{Cost, Terms, NTERMS, TERM_NAMES};
 
 use super::{Bounds, RolloutCost, SamplingShape, Task};
+use crate::cell::scene::SceneIndex;
 use crate::config::{Config, PlannerConfig};
 use crate::mujoco::Data;
 use crate::plan::KNOT_DIM;
-use crate::sim::scene::SceneIndex;
 use std::sync::Arc;
 
 /// Share of the differential (squeeze) noise while carrying (see
@@ -178,7 +178,7 @@ impl Task for SingulationTask {
 
     fn effectors(&self, data: &Data) -> Option<[[f64; 3]; 2]> {
         let idx = self.cost.index();
-        let p = |a: usize| crate::sim::pad_pos(data, idx, a).into();
+        let p = |a: usize| crate::cell::pad_pos(data, idx, a).into();
         Some([p(0), p(1)])
     }
 

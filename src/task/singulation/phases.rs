@@ -3,9 +3,9 @@
 //! iterations, never inside a rollout.
 
 use super::terms::Cost;
+use crate::cell;
 use crate::config::ShapingConfig;
 use crate::mujoco::Data;
-use crate::sim;
 use nalgebra::Vector3;
 
 /// Whether the plant state satisfies the phase-2 switch (shaping and the switch on, still
@@ -18,10 +18,10 @@ pub fn should_switch(cost: &Cost, data: &Data) -> bool {
     let idx = cost.index();
     let at = SwitchState {
         travel_m: cost.travel(data),
-        near_pad: sim::pad_pos(data, idx, cost.near),
+        near_pad: cell::pad_pos(data, idx, cost.near),
         support: cost.support_point(data),
-        far_pad: sim::pad_pos(data, idx, 1 - cost.near),
-        box_pos: sim::box_pos(data, idx, cost.focus),
+        far_pad: cell::pad_pos(data, idx, 1 - cost.near),
+        box_pos: cell::box_pos(data, idx, cost.focus),
         half_m: idx.box_size_m / 2.0,
     };
     switch_ready(&at, s)
@@ -34,7 +34,7 @@ pub fn should_return(cost: &Cost, data: &Data) -> bool {
     if !s.enabled || !s.phase_switch || !s.phase_return || cost.phase < 2 {
         return false;
     }
-    let b = sim::box_pos(data, cost.index(), cost.focus);
+    let b = cell::box_pos(data, cost.index(), cost.focus);
     resting(b.z - cost.rest_height(), cost.travel(data), s)
 }
 
@@ -77,7 +77,7 @@ pub fn switch_ready(at: &SwitchState, s: &ShapingConfig) -> bool {
 /// Hold hysteresis: whether the focus box counts as held at the goal, given whether it did
 /// at the last replan (see [`hold_hysteresis`]).
 pub fn holding(cost: &Cost, data: &Data, was: bool, tolerance_m: f64) -> bool {
-    let d = (sim::box_pos(data, cost.index(), cost.focus) - cost.goal).norm();
+    let d = (cell::box_pos(data, cost.index(), cost.focus) - cost.goal).norm();
     hold_hysteresis(d, was, tolerance_m)
 }
 

@@ -4,11 +4,11 @@
 //! `stall_anchor_m`), the workspace around the pallet ([`workspace_bounds`]) and the robust
 //! model variants of the focus box's mass, friction and size (`RolloutModel for Scene`).
 
+use crate::cell::scene::Scene;
 use crate::config::{Config, ControllerConfig, MarginFrom, PlannerConfig, SceneConfig};
 use crate::mujoco::{MjResult, Model};
 use crate::plan::POSE_DIM;
 use crate::sim::controller::Pipeline;
-use crate::sim::scene::Scene;
 use crate::task::{Bounds, Coupling, RolloutModel, SamplingShape};
 use std::sync::Arc;
 

@@ -3,10 +3,10 @@
 //! bounded step (5 cm, 0.3 rad) from where it is, so that a proposal stays trackable.
 
 use super::terms::Cost;
+use crate::cell;
 use crate::mujoco::Data;
 use crate::plan::pose::{rot_from_xmat, PadTarget};
 use crate::plan::{KNOT_DIM, POSE_DIM};
-use crate::sim;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
 /// Largest position step of a proposal from the pad's current position (m).
@@ -42,7 +42,7 @@ pub fn facing(
     let idx = cost.index();
     let s = idx.arms[arm].pad_site;
     let r = rot_from_xmat(&data.site_xmat()[9 * s..9 * s + 9]);
-    let p = sim::pad_pos(data, idx, arm);
+    let p = cell::pad_pos(data, idx, arm);
     let n = r * Vector3::z();
     let turn = Rotation3::rotation_between(&n, &normal)
         .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
@@ -77,7 +77,7 @@ impl Start {
         let idx = cost.index();
         Start {
             far: 1 - cost.near,
-            b: sim::box_pos(data, idx, cost.focus),
+            b: cell::box_pos(data, idx, cost.focus),
             h: idx.box_size_m / 2.0,
             current: crate::sim::controller::current_targets(data, idx),
         }
@@ -109,7 +109,7 @@ fn carry(cost: &Cost, data: &Data, out: &mut Vec<[f64; KNOT_DIM]>) {
     let press = cost.shaping().press_m;
     let top = Vector3::new(b.x, b.y, b.z + h - press);
     let support =
-        cost.support_point(data) + (sim::box_quat(data, idx, cost.focus) * Vector3::z()) * press;
+        cost.support_point(data) + (cell::box_quat(data, idx, cost.focus) * Vector3::z()) * press;
     for step in [Vector3::zeros(), clip(d, 0.05)] {
         let mut t = current;
         facing(cost, data, far, top + step, -Vector3::z()).write(&mut t[far * POSE_DIM..]);

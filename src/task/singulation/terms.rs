@@ -27,10 +27,10 @@
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
 //! the current phase).
 
+use crate::cell;
+use crate::cell::scene::SceneIndex;
 use crate::config::CostConfig;
 use crate::mujoco::Data;
-use crate::sim;
-use crate::sim::scene::SceneIndex;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
@@ -197,7 +197,7 @@ impl Cost {
 
     /// Outward travel of the focus box since the start (m).
     fn raw_travel(&self, data: &Data) -> f64 {
-        (sim::box_pos(data, &self.index, self.focus) - self.rest[self.focus]).y * self.out_sign
+        (cell::box_pos(data, &self.index, self.focus) - self.rest[self.focus]).y * self.out_sign
     }
 
     /// How much further inside the pallet edge the focus box's outer face starts than on the
@@ -221,8 +221,8 @@ impl Cost {
     /// 2–5 cm); `cost.shaping.under_gap_m` below it while
     /// dragging (phase 1), touching it while carrying (phase 2).
     pub fn support_point(&self, data: &Data) -> Vector3<f64> {
-        let b = sim::box_pos(data, &self.index, self.focus);
-        let q = sim::box_quat(data, &self.index, self.focus);
+        let b = cell::box_pos(data, &self.index, self.focus);
+        let q = cell::box_quat(data, &self.index, self.focus);
         let h = self.index.box_size_m / 2.0;
         let pad_half = 0.05;
         let mut y = (self.pallet_edge + self.out_sign * (pad_half + 0.005)) - b.y;
@@ -283,10 +283,13 @@ impl Cost {
     pub fn terms(&self, data: &Data) -> Terms {
         let idx = &*self.index;
         let half = idx.box_size_m / 2.0;
-        let b = sim::box_pos(data, idx, self.focus);
-        let bq = sim::box_quat(data, idx, self.focus);
-        let pads = [sim::pad_pos(data, idx, 0), sim::pad_pos(data, idx, 1)];
-        let normals = [sim::pad_normal(data, idx, 0), sim::pad_normal(data, idx, 1)];
+        let b = cell::box_pos(data, idx, self.focus);
+        let bq = cell::box_quat(data, idx, self.focus);
+        let pads = [cell::pad_pos(data, idx, 0), cell::pad_pos(data, idx, 1)];
+        let normals = [
+            cell::pad_normal(data, idx, 0),
+            cell::pad_normal(data, idx, 1),
+        ];
         let mut v = [0.0; NTERMS];
         // Both pads in the focus box's frame (reach, and `over` for the far pad).
         let local = pads.map(|p| bq.inverse() * (p - b));
@@ -312,7 +315,7 @@ impl Cost {
         let mut displaced = 0.0;
         let mut fallen = 0.0;
         for k in 0..idx.nbox() {
-            let p = sim::box_pos(data, idx, k);
+            let p = cell::box_pos(data, idx, k);
             if p.z < self.fall_height_m {
                 fallen += 1.0;
             }
@@ -321,7 +324,8 @@ impl Cost {
             }
         }
         v[7] = careless + self.cfg.obstacle_scale_per_m * displaced + self.cfg.fall_cost * fallen;
-        v[8] = self.cfg.pallet_scale_per_m * (sim::pallet_pos(data, idx) - self.pallet_rest).norm();
+        v[8] =
+            self.cfg.pallet_scale_per_m * (cell::pallet_pos(data, idx) - self.pallet_rest).norm();
         if self.cfg.shaping.enabled {
             let s = &self.cfg.shaping;
             // Rewarded from the start, up to the same overhang over the edge on any layer.
@@ -435,7 +439,7 @@ impl Cost {
     ) -> Cost {
         let s = &cfg.scene;
         let rest = (0..s.layer_rows * s.layer_cols)
-            .map(|k| Vector3::from(crate::sim::scene::box_rest_pos(s, k)))
+            .map(|k| Vector3::from(crate::cell::scene::box_rest_pos(s, k)))
             .collect();
         let pallet = Vector3::new(
             s.pallet_pos_m[0],

@@ -1,7 +1,7 @@
 //! Scenario state helpers: reset to the start of a scenario, read box/pallet/pad poses.
 
+use crate::cell::scene::SceneIndex;
 use crate::mujoco::{Data, MjResult};
-use crate::sim::scene::SceneIndex;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Resets `data` to the start of `scenario`: the far arm at home, the near arm in its
