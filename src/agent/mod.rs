@@ -6,8 +6,10 @@
 //! noise), the task's transition on it, the planning iteration and its compute time
 //! ([`timing`]) are written here once.
 
+pub mod rate;
 pub mod timing;
 
+pub use rate::{RateHolder, RateView};
 pub use timing::{hold_current_plan, modeled_compute_s};
 
 use crate::cell::scene::Scene;
@@ -65,6 +67,8 @@ pub struct Agent {
     scratch: Data,
     /// The seen state with contacts, for the task's telemetry.
     probe: Data,
+    /// `planner.target_hz` > 0: chooses each iteration's N.
+    rate: Option<RateHolder>,
 }
 
 impl Agent {
@@ -89,6 +93,7 @@ impl Agent {
             scratch: Data::new(&scene.model)?,
             probe: Data::new(&scene.model)?,
             proposals: Vec::with_capacity(crate::mpc::MAX_PROPOSALS),
+            rate: RateHolder::new(cfg),
             cfg: cfg.clone(),
             scene,
             task,
@@ -99,7 +104,13 @@ impl Agent {
     /// Takes `cfg`'s planner settings (a new seed, live tuning); the task keeps its own.
     pub fn set_planner_config(&mut self, cfg: &Config) {
         self.planner.set_config(&cfg.planner);
+        self.rate = RateHolder::new(cfg);
         self.cfg = cfg.clone();
+    }
+
+    /// Rate holding's last decision (`None`: `planner.target_hz` is 0, N is fixed).
+    pub fn rate(&self) -> Option<RateView> {
+        self.rate.as_ref().map(RateHolder::view)
     }
 
     /// Starts an episode of `scenario` with `goal` from the plant's start positions `qpos`:
@@ -143,6 +154,10 @@ impl Agent {
         timing: TimingMode,
     ) -> Replanned {
         self.observe(snap);
+        if let Some(r) = &mut self.rate {
+            let n = r.next_rollouts(&self.cfg, timing);
+            self.planner.set_rollouts(n);
+        }
         let exact = self.estimator.is_none();
         let data = match plant {
             Some(data) if exact => data,
@@ -166,6 +181,9 @@ impl Agent {
             TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
             TimingMode::Modeled => modeled_compute_s(&self.cfg, self.planner.rollouts()),
         };
+        if let Some(r) = &mut self.rate {
+            r.observe(self.planner.rollouts(), compute_s, timing);
+        }
         Replanned {
             report,
             compute_s,

@@ -93,7 +93,8 @@ pub enum Cmd {
     #[command(
         after_help = "Examples:\n  singulate bench --planner mppi --rollouts 39 --eta 5,10 --episodes 10 --scenarios 0,1,2,3 --timing modeled --seed 1\n  \
 singulate bench --planner cem --rollouts 13,26 --elite-frac 0.1,0.2 --jobs 2 --out cem.jsonl\n  \
-singulate bench --shard 0/4 --out part0.jsonl ...   then   singulate bench merge part*.jsonl --out all.jsonl"
+singulate bench --shard 0/4 --out part0.jsonl ...   then   singulate bench merge part*.jsonl --out all.jsonl\n  \
+singulate bench --timing realtime --episodes 2 --set planner.target_hz=12 --out rt.jsonl"
     )]
     Bench(BenchArgs),
     /// Automatic tuning: CMA-ES over config values (weights, planner hyperparameters), every
@@ -206,10 +207,13 @@ pub struct BenchArgs {
     /// Scenarios (comma-separated).
     #[arg(long, default_value = "0,1,2,3")]
     pub scenarios: String,
-    /// modeled | measured.
+    /// modeled | measured (virtual time: host-independent with modeled) | realtime (one
+    /// episode at a time through the daemon's 500 Hz plant and planner threads on the wall
+    /// clock; adds the replanning rate, plan age, tick lateness and missed ticks; depends
+    /// on the machine and its load).
     #[arg(long, default_value = "modeled")]
     pub timing: String,
-    /// Parallel episodes.
+    /// Parallel episodes (virtual time only; realtime runs one at a time).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
     /// JSON-lines output file (episodes stream to OUT.partial as they finish; an interrupted

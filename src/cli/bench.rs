@@ -45,9 +45,11 @@ fn sweep_of(
         )));
     }
     let timing = timing_of(&b.timing)?;
-    if timing == TimingMode::Realtime {
+    if timing == TimingMode::Realtime && b.record.is_some() {
         return Err(Failure::Usage(
-            "bench supports --timing modeled|measured".into(),
+            "--record needs --timing modeled|measured (a realtime episode is recorded by \
+             `singulate run --record`)"
+                .into(),
         ));
     }
     Ok(Sweep {
@@ -129,6 +131,25 @@ impl BenchProgress {
     }
 }
 
+/// Realtime episodes, one at a time (each on the wall clock, through the daemon's plant and
+/// planner threads), in task order.
+fn realtime_tasks(
+    cfg: &Config,
+    sweep: &Sweep,
+    tasks: &[bench::Job],
+    progress: &BenchProgress,
+) -> anyhow::Result<Vec<singulate::sim::episode::EpisodeResult>> {
+    let mut eps = Vec::with_capacity(tasks.len());
+    for (i, t) in tasks.iter().enumerate() {
+        let c = sweep.configs[t.config].apply(cfg);
+        let r = singulate::service::rtbench::run_episode(&c, t.scenario, t.seed)
+            .with_context(|| format!("realtime episode {i}"))?;
+        progress.episode(&r);
+        eps.push(r);
+    }
+    Ok(eps)
+}
+
 /// Runs the sweep (or its shard) the flags describe and prints its table, or merges shards.
 pub fn bench_cmd(
     cfg: &Config,
@@ -147,13 +168,16 @@ pub fn bench_cmd(
         }
         None => sweep.tasks(),
     };
+    let parallel = match sweep.timing {
+        TimingMode::Realtime => "one at a time on the wall clock".to_string(),
+        _ => format!("{} parallel", b.jobs),
+    };
     eprintln!(
-        "bench: {} episodes ({} configurations × {} scenarios × {}), {} parallel",
+        "bench: {} episodes ({} configurations × {} scenarios × {}), {parallel}",
         tasks.len(),
         sweep.configs.len(),
         sweep.scenarios.len(),
         sweep.episodes,
-        b.jobs
     );
     let partial = b.out.as_deref().map(partial_path);
     let progress = BenchProgress::new(tasks.len(), partial.as_deref())?;
@@ -170,9 +194,12 @@ pub fn bench_cmd(
     };
     let observe: Option<singulate::eval::lockstep::Observe<'_>> =
         b.record.is_some().then_some(&observe as _);
-    let eps = bench::run_tasks_observed(cfg, &sweep, &tasks, b.jobs, observe, |r| {
-        progress.episode(r)
-    })?;
+    let eps = match sweep.timing {
+        TimingMode::Realtime => realtime_tasks(cfg, &sweep, &tasks, &progress)?,
+        _ => bench::run_tasks_observed(cfg, &sweep, &tasks, b.jobs, observe, |r| {
+            progress.episode(r)
+        })?,
+    };
     eprintln!();
     let sums = bench::summarize_all(&eps);
     if let Some(o) = &b.out {

@@ -74,6 +74,17 @@ fn is_one(v: &f64) -> bool {
     *v == 1.0
 }
 
+fn is_default_rollouts_min(v: &usize) -> bool {
+    *v == DEFAULT_ROLLOUTS_MIN
+}
+
+fn default_rollouts_min() -> usize {
+    DEFAULT_ROLLOUTS_MIN
+}
+
+/// `planner.rollouts_min` when not given.
+pub const DEFAULT_ROLLOUTS_MIN: usize = 4;
+
 fn one() -> f64 {
     1.0
 }
@@ -85,6 +96,18 @@ fn one() -> f64 {
 pub struct PlannerConfig {
     pub kind: PlannerKind,
     pub rollouts: usize,
+    /// Rate holding (Hz): > 0 sets each iteration's N between `rollouts_min` and `rollouts`
+    /// so that one replan takes at most 1/target_hz (modeled in `modeled` timing, measured
+    /// otherwise); `status` says `degraded` when even `rollouts_min` cannot hold it. 0: off,
+    /// N = `rollouts` always (not written at 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub target_hz: f64,
+    /// The fewest rollouts rate holding may use (not written at its default, 4).
+    #[serde(
+        default = "default_rollouts_min",
+        skip_serializing_if = "is_default_rollouts_min"
+    )]
+    pub rollouts_min: usize,
     pub horizon_s: f64,
     pub dt_s: f64,
     pub knots: usize,
@@ -269,6 +292,13 @@ impl PlannerConfig {
     /// `[planner]`, then `[planner.robust]`.
     pub(super) fn validate(&self) -> ConfigResult<()> {
         range("planner.rollouts", self.rollouts as f64, 2.0, 4096.0)?;
+        range("planner.target_hz", self.target_hz, 0.0, 1000.0)?;
+        range(
+            "planner.rollouts_min",
+            self.rollouts_min as f64,
+            2.0,
+            self.rollouts as f64,
+        )?;
         range("planner.horizon_s", self.horizon_s, 0.01, 10.0)?;
         range("planner.dt_s", self.dt_s, 1e-4, 0.05)?;
         if self.dt_s > self.horizon_s {

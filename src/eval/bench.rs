@@ -2,7 +2,7 @@
 //! scenarios × episodes, parallel episodes, deterministic shards, JSON lines, merge.
 
 use crate::config::{Config, PlannerKind, TimingMode};
-use crate::sim::episode::{EpisodeResult, Outcome};
+use crate::sim::episode::{quantile, EpisodeResult, Outcome, RateFigures, RealtimeFigures};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -173,6 +173,67 @@ pub struct Summary {
     pub replan_hz: f64,
     /// Mean max lift of the focus box (m).
     pub max_lift_m: f64,
+    /// `planner.target_hz` of the episodes (0: N fixed; not written at 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub target_hz: f64,
+    /// The replanning rates and N, where the episodes measured them (rate holding or
+    /// realtime timing).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<RateSummary>,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+/// The rates an episode group planned at (medians over episodes of the per-episode
+/// figures), and on the wall clock the plant's timing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RateSummary {
+    /// Median of the episodes' median replanning rates (Hz).
+    pub replan_hz_p50: f64,
+    /// Median of the episodes' 10th-percentile rates (Hz).
+    pub replan_hz_p10: f64,
+    /// Median of the episodes' median N.
+    pub rollouts_p50: f64,
+    /// Share of all iterations reported degraded, %.
+    pub degraded_pct: f64,
+    /// Realtime: the largest per-episode 99th percentile of the plan age at use (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_age_p99_s: Option<f64>,
+    /// Realtime: the worst tick lateness of any episode (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tick_late_max_s: Option<f64>,
+    /// Realtime: missed ticks over all episodes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub missed_ticks: Option<u64>,
+}
+
+/// The [`RateSummary`] of `eps`, `None` when no episode measured its rates.
+fn rate_summary(eps: &[EpisodeResult]) -> Option<RateSummary> {
+    let rates: Vec<&RateFigures> = eps.iter().filter_map(|e| e.rate.as_ref()).collect();
+    if rates.is_empty() {
+        return None;
+    }
+    let med = |f: &dyn Fn(&RateFigures) -> f64| {
+        let mut v: Vec<f64> = rates.iter().map(|r| f(r)).collect();
+        quantile(&mut v, 0.5)
+    };
+    let rt: Vec<&RealtimeFigures> = eps.iter().filter_map(|e| e.realtime.as_ref()).collect();
+    let realtime = !rt.is_empty();
+    let worst = |f: &dyn Fn(&RealtimeFigures) -> f64| {
+        realtime.then(|| rt.iter().map(|r| f(r)).fold(0.0, f64::max))
+    };
+    Some(RateSummary {
+        replan_hz_p50: med(&|r| r.replan_hz_p50),
+        replan_hz_p10: med(&|r| r.replan_hz_p10),
+        rollouts_p50: med(&|r| r.rollouts_p50),
+        degraded_pct: 100.0 * rates.iter().map(|r| r.degraded_frac).sum::<f64>()
+            / rates.len() as f64,
+        plan_age_p99_s: worst(&|r| r.plan_age_p99_s),
+        tick_late_max_s: worst(&|r| r.tick_late_max_s),
+        missed_ticks: realtime.then(|| rt.iter().map(|r| r.missed_ticks).sum()),
+    })
 }
 
 /// The 95 % Wilson score interval of `k` successes in `n` trials, in % ([0, 100] for n = 0).
@@ -232,6 +293,8 @@ pub fn summarize(eps: &[EpisodeResult]) -> Summary {
         host_cores: eps.iter().map(|e| e.host_cores).max().unwrap_or(0),
         replan_hz: mean(sorted.iter().map(|e| e.replan_hz).collect()).unwrap_or(0.0),
         max_lift_m: mean(sorted.iter().map(|e| e.max_lift_m).collect()).unwrap_or(0.0),
+        target_hz: first.map(|e| e.target_hz).unwrap_or(0.0),
+        rate: rate_summary(eps),
     }
 }
 
@@ -240,10 +303,13 @@ pub fn summarize_all(eps: &[EpisodeResult]) -> Vec<Summary> {
     let mut keys: Vec<String> = Vec::new();
     let mut groups: Vec<Vec<EpisodeResult>> = Vec::new();
     for e in eps {
-        let k = format!(
+        let mut k = format!(
             "{}|{}|{}|{}|{}|{}",
             e.planner, e.rollouts, e.eta[0], e.eta[1], e.elite_frac, e.timing
         );
+        if e.target_hz != 0.0 {
+            k += &format!("|{}", e.target_hz);
+        }
         match keys.iter().position(|x| *x == k) {
             Some(i) => groups[i].push(e.clone()),
             None => {
@@ -260,12 +326,14 @@ pub fn summarize_all(eps: &[EpisodeResult]) -> Vec<Summary> {
             x.rollouts,
             x.eta[0].to_bits(),
             x.elite_frac.to_bits(),
+            x.target_hz.to_bits(),
         )
             .cmp(&(
                 y.planner.as_str(),
                 y.rollouts,
                 y.eta[0].to_bits(),
                 y.elite_frac.to_bits(),
+                y.target_hz.to_bits(),
             ))
     });
     order.into_iter().map(|i| summarize(&groups[i])).collect()
@@ -299,6 +367,44 @@ pub fn markdown(rows: &[Summary]) -> String {
             r.f2,
             r.t,
             r.replan_hz
+        );
+    }
+    s + &rate_markdown(rows)
+}
+
+/// The replanning rates under the main table, for rows that measured them (rate holding,
+/// realtime timing); empty when none did.
+fn rate_markdown(rows: &[Summary]) -> String {
+    let rated: Vec<(&Summary, &RateSummary)> = rows
+        .iter()
+        .filter_map(|r| r.rate.as_ref().map(|x| (r, x)))
+        .collect();
+    if rated.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\n| planner | N | target Hz | timing | replan Hz p50 | replan Hz p10 | N p50 \
+         | degraded (%) | plan age p99 (ms) | tick late max (ms) | missed ticks |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let ms = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{:.1}", v * 1e3));
+    for (r, x) in rated {
+        let target = match r.target_hz {
+            0.0 => "off".to_string(),
+            t => format!("{t}"),
+        };
+        s += &format!(
+            "| {} | {} | {target} | {} | {:.1} | {:.1} | {:.0} | {:.0} | {} | {} | {} |\n",
+            r.planner,
+            r.rollouts,
+            r.timing,
+            x.replan_hz_p50,
+            x.replan_hz_p10,
+            x.rollouts_p50,
+            x.degraded_pct,
+            ms(x.plan_age_p99_s),
+            ms(x.tick_late_max_s),
+            x.missed_ticks.map_or("—".to_string(), |m| m.to_string()),
         );
     }
     s

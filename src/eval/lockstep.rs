@@ -9,7 +9,7 @@ use crate::config::{Config, TimingMode};
 use crate::mpc::{IterationReport, Planner};
 use crate::mujoco::{Data, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
-use crate::sim::episode::EpisodeResult;
+use crate::sim::episode::{EpisodeResult, RateFigures};
 use crate::sim::estimate::DelayLine;
 use crate::sim::record::{EpisodeObserver, Iteration};
 use crate::sim::{PlantCore, Snapshot};
@@ -51,6 +51,16 @@ pub struct LockStep {
     pub observer: Option<Box<dyn EpisodeObserver>>,
     /// Physics steps in this episode.
     ticks: u64,
+    /// Rate holding's iterations in this episode.
+    rate_log: RateLog,
+}
+
+/// Each iteration's period and N under rate holding, for [`RateFigures`].
+#[derive(Debug, Default)]
+struct RateLog {
+    periods: Vec<f64>,
+    rollouts: Vec<usize>,
+    degraded: usize,
 }
 
 /// The lock-step runner's earlier name.
@@ -83,6 +93,7 @@ impl LockStep {
             replans: 0,
             observer: None,
             ticks: 0,
+            rate_log: RateLog::default(),
         })
     }
 
@@ -109,6 +120,7 @@ impl LockStep {
         self.agent.restart_plan(&self.active);
         self.replans = 0;
         self.ticks = 0;
+        self.rate_log = RateLog::default();
         self.delay = DelayLine::start(&self.core.cfg, &self.core);
         Ok(())
     }
@@ -138,6 +150,11 @@ impl LockStep {
                 seed: self.core.cfg.planner.seed,
                 iteration: r.iteration,
             });
+        }
+        if let Some(v) = self.agent.rate() {
+            self.rate_log.periods.push(r.compute_s);
+            self.rate_log.rollouts.push(v.rollouts);
+            self.rate_log.degraded += v.degraded as usize;
         }
         let ended = self.run_plant(r.compute_s);
         self.active.assign(self.agent.planner.plan());
@@ -202,7 +219,9 @@ impl LockStep {
             }
         }
         let wall_s = wall.elapsed().as_secs_f64();
-        let r = self.core.result(self.replans, mode.as_str(), wall_s);
+        let mut r = self.core.result(self.replans, mode.as_str(), wall_s);
+        let log = std::mem::take(&mut self.rate_log);
+        r.rate = RateFigures::of(&log.periods, &log.rollouts, log.degraded);
         if let Some(mut o) = self.observer.take() {
             o.finish(&r);
         }

@@ -150,6 +150,19 @@ impl SamplingPlanner {
         }
     }
 
+    /// Plans the next iterations with `n` candidates (rate holding), within `[2, pool
+    /// capacity]`; the rules' state (λ, Σ1, the plan) is kept.
+    pub fn set_rollouts(&mut self, n: usize) {
+        let c = &mut self.core;
+        let n = n.clamp(2, c.pool.capacity());
+        if n == c.costs.len() {
+            return;
+        }
+        c.resize(n);
+        self.rules.mppi.resize(n);
+        self.rules.cem.resize(n);
+    }
+
     /// Proposals for the next iteration: candidates 1..=k become plans that go from the
     /// nominal's first knot straight to each proposal (no noise). They are scored like
     /// every other candidate; at most [`MAX_PROPOSALS`] and never more than N − 2.

@@ -6,24 +6,16 @@
 use super::commands::{self, CommandQueue};
 use super::fanout::{Message, Topics};
 use super::params::Params;
-use super::planner::{self as planner_thread, PlanInfo, PlannerLinks, PlannerStats};
 use super::publish::Outbox;
 use super::record::Recorder;
+use super::threads::{start_threads, Threads};
 use super::viewer::{ParamOp, Viewer, Watch};
 use super::{codec, proto, zenoh_config, Keys};
-use crate::agent::hold_current_plan;
-use crate::cell::scene::SceneIndex;
 use crate::config::{Config, TimingMode};
-use crate::mujoco::{Data, Model};
-use crate::sim::record::{plant_recorder, Dropped};
-use crate::sim::{
-    spawn_realtime, PlanSlot, PlantCore, PlantEvent, RealtimeOptions, RealtimePlant, Snapshot,
-    SnapshotLink, Stamped,
-};
+use crate::mujoco::Data;
+use crate::sim::{PlantEvent, Stamped};
 use anyhow::{anyhow, Context};
-use crossbeam_channel::Receiver;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 use zenoh::bytes::Encoding;
 use zenoh::handlers::FifoChannelHandler;
@@ -70,119 +62,6 @@ pub fn run_daemon(
 
 fn zerr(e: zenoh::Error) -> anyhow::Error {
     anyhow!("zenoh: {e}")
-}
-
-/// The plant and planner threads and the channels between them and the I/O loop.
-struct Threads {
-    plant: RealtimePlant,
-    planner: std::thread::JoinHandle<()>,
-    planner_stop: Arc<AtomicBool>,
-    planner_stats: Arc<PlannerStats>,
-    state_link: SnapshotLink,
-    plans: Receiver<PlanInfo>,
-    faults: Receiver<String>,
-    events: Receiver<PlantEvent>,
-    model: Arc<Model>,
-    index: Arc<SceneIndex>,
-    recorder: Option<Recorder>,
-}
-
-/// Starts the plant thread (realtime or lock-step) and the planner thread.
-fn start_threads(
-    cfg: &Config,
-    timing: TimingMode,
-    cmd_rx: Receiver<Stamped>,
-    param_rx: Receiver<Config>,
-    record: Option<&std::path::Path>,
-    watched: bool,
-) -> anyhow::Result<Threads> {
-    let core = PlantCore::new(cfg, cfg.episode.scenario)?;
-    let model = core.scene.model.clone();
-    let (plant_rec, recorder) = match record {
-        None => (None, None),
-        Some(path) => {
-            let dropped = Arc::new(Dropped::default());
-            let (nq, nv) = (model.nq(), model.nv());
-            let (mut tx, rx) = plant_recorder(nq, nv, dropped.clone());
-            // On virtual time the plant can wait for the writer: nothing is dropped.
-            tx.blocking = timing != TimingMode::Realtime;
-            let r = Recorder::start(path, cfg, timing.as_str(), rx, dropped, (nq, nv))?;
-            tracing::info!("recording to {}", path.display());
-            (Some(tx), Some(r))
-        }
-    };
-    let record_tx = recorder.as_ref().map(Recorder::sender);
-    let index = core.scene.index.clone();
-    let slot = Arc::new(PlanSlot::new(hold_current_plan(cfg, &core)));
-    let (ev_tx, ev_rx) = crossbeam_channel::bounded::<PlantEvent>(4096);
-    let mut tmpl = Snapshot::default();
-    tmpl.fill(&core, 0);
-    let planner_link = SnapshotLink::new(4, &tmpl);
-    let state_link = SnapshotLink::new(4, &tmpl);
-    let (lock_tx, lock_rx) = match timing {
-        TimingMode::Realtime => (None, None),
-        _ => {
-            let (tx, rx) = crossbeam_channel::bounded::<f64>(1);
-            (Some(tx), Some(rx))
-        }
-    };
-    let opts = RealtimeOptions {
-        period: Duration::from_secs_f64(1.0 / cfg.plant.rate_hz),
-        spin: Duration::from_secs_f64(cfg.plant.spin_s),
-        state_every: ((cfg.plant.rate_hz / cfg.zenoh.state_rate_hz).round() as u64).max(1),
-        max_plan_age_s: cfg.plant.max_plan_age_s,
-        max_ticks: None,
-        auto_reset: cfg.episode.auto_reset,
-        lockstep: lock_rx,
-        timing: timing.as_str(),
-        rt_priority: cfg.plant.rt_priority,
-        record: plant_rec,
-    };
-    let plant = spawn_realtime(
-        core,
-        slot.clone(),
-        cmd_rx,
-        planner_link.clone(),
-        Some(state_link.clone()),
-        ev_tx,
-        opts,
-    )?;
-    let (plan_tx, plan_rx) = crossbeam_channel::bounded::<PlanInfo>(64);
-    let (fault_tx, fault_rx) = crossbeam_channel::bounded::<String>(256);
-    let links = PlannerLinks {
-        slot,
-        link: planner_link,
-        params: param_rx,
-        out: plan_tx,
-        stop: Arc::new(AtomicBool::new(false)),
-        stats: Arc::new(PlannerStats::default()),
-        faults: fault_tx,
-        lockstep: lock_tx,
-        record: record_tx,
-        viewer: watched,
-    };
-    let (planner_stop, planner_stats) = (links.stop.clone(), links.stats.clone());
-    let pcfg = cfg.clone();
-    let planner = std::thread::Builder::new()
-        .name("planner".into())
-        .spawn(move || {
-            if let Err(e) = planner_thread::run(pcfg, timing, links) {
-                tracing::error!("planner thread failed: {e:#}");
-            }
-        })?;
-    Ok(Threads {
-        plant,
-        planner,
-        planner_stop,
-        planner_stats,
-        state_link,
-        plans: plan_rx,
-        faults: fault_rx,
-        events: ev_rx,
-        model,
-        index,
-        recorder,
-    })
 }
 
 type Sub = zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>;
@@ -502,6 +381,7 @@ impl Daemon {
     async fn on_status(&mut self, q: &Query) {
         let json = self.reply_json(q);
         let live = &self.params.live;
+        let stats = &self.threads.planner_stats;
         let m = proto::Status {
             version: env!("CARGO_PKG_VERSION").into(),
             uptime_s: self.started.elapsed().as_secs_f64(),
@@ -513,6 +393,10 @@ impl Daemon {
             commands: self.queue.received,
             errors: self.out.n_errors,
             rollouts: live.planner.rollouts as u32,
+            replan_hz: self.out.replan_hz,
+            target_hz: live.planner.target_hz,
+            rollouts_now: stats.rollouts_now.load(Ordering::Relaxed) as u32,
+            degraded: stats.degraded.load(Ordering::Relaxed),
         };
         reply_to(q, &m, json).await;
     }

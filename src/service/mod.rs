@@ -16,6 +16,8 @@ pub mod proto;
 mod publish;
 pub mod record;
 pub mod replay;
+pub mod rtbench;
+mod threads;
 pub mod viewer;
 
 pub use daemon::run_daemon;

@@ -54,6 +54,10 @@ pub struct PlannerStats {
     pub steps: AtomicU64,
     /// Compute times since the last metrics report (s).
     pub latency: Mutex<Vec<f64>>,
+    /// Rollouts of the last iteration.
+    pub rollouts_now: AtomicU64,
+    /// Rate holding cannot hold `planner.target_hz` (see [`crate::agent::RateView`]).
+    pub degraded: AtomicBool,
 }
 
 /// What the planner thread is connected to.
@@ -230,6 +234,7 @@ impl PlannerLoop {
             }
         }
         let st = &self.links.stats;
+        self.report_rate(p.rollouts());
         st.replans.fetch_add(1, Ordering::Relaxed);
         st.steps.fetch_add(rep.steps, Ordering::Relaxed);
         if let Ok(mut l) = st.latency.lock() {
@@ -326,6 +331,36 @@ impl PlannerLoop {
         if diverged > 0 {
             tracing::debug!("{diverged} rollouts diverged");
         }
+    }
+
+    /// The iteration's N, and a report on `errors` whenever rate holding starts or stops
+    /// being degraded.
+    fn report_rate(&self, rollouts: usize) {
+        let st = &self.links.stats;
+        st.rollouts_now.store(rollouts as u64, Ordering::Relaxed);
+        let Some(v) = self.agent.rate() else {
+            st.degraded.store(false, Ordering::Relaxed);
+            return;
+        };
+        if st.degraded.swap(v.degraded, Ordering::Relaxed) == v.degraded {
+            return;
+        }
+        let msg = match v.degraded {
+            true => format!(
+                "degraded: planner.target_hz = {} cannot be held even at planner.rollouts_min = \
+                 {} (a replan takes {:.1} ms: {:.1} Hz)",
+                v.target_hz,
+                v.rollouts,
+                v.predicted_s * 1e3,
+                1.0 / v.predicted_s
+            ),
+            false => format!(
+                "holding planner.target_hz = {} again (N = {})",
+                v.target_hz, v.rollouts
+            ),
+        };
+        tracing::warn!("{msg}");
+        let _ = self.links.faults.try_send(msg);
     }
 
     /// Fault injection: a stalled planner (sleeps in slices so shutdown stays prompt).

@@ -33,6 +33,8 @@ pub struct Outbox {
     /// Episodes ended.
     pub n_episodes: u64,
     last_replans: (Instant, u64, u64),
+    /// Replans per second over the last metrics window (for `status`).
+    pub replan_hz: f64,
 }
 
 impl Outbox {
@@ -50,6 +52,7 @@ impl Outbox {
             n_errors: 0,
             n_episodes: 0,
             last_replans: (Instant::now(), 0, 0),
+            replan_hz: 0.0,
         }
     }
 
@@ -137,6 +140,7 @@ impl Outbox {
             faults: plant.faults.load(Ordering::Relaxed),
         };
         self.last_replans = (now, replans, steps);
+        self.replan_hz = m.replan_hz;
         let plan_age_s = s(&plant.plan_age_ns);
         self.log(Message::Metrics {
             metrics: m,

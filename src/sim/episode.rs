@@ -4,6 +4,10 @@
 pub use crate::cell::referee::{EpisodeTracker, Outcome};
 use serde::{Deserialize, Serialize};
 
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 fn unit_scales() -> [f64; 2] {
     [1.0, 1.0]
 }
@@ -81,8 +85,78 @@ pub struct EpisodeResult {
     /// `planner.robust`: the aggregation (`mean`, `worst`, `cvar0.5`; empty when off).
     #[serde(default)]
     pub robust_risk: String,
+    /// `planner.target_hz` (0: rate holding off; not written at 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub target_hz: f64,
+    /// Rate holding (`planner.target_hz` > 0): the rates and N it planned at (absent when
+    /// off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<RateFigures>,
+    /// `bench --timing realtime`: the plant's and the planner's figures on the wall clock
+    /// (absent in virtual time).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RealtimeFigures>,
     /// Hash of the full configuration.
     pub config_hash: String,
     /// Wall-clock seconds the episode took to compute.
     pub wall_s: f64,
+}
+
+/// The replanning rate an episode planned at, and the N rate holding chose.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RateFigures {
+    /// Median replanning rate (Hz): 1 / the time from one plan to the next.
+    pub replan_hz_p50: f64,
+    /// Its 10th percentile (the slow replans).
+    pub replan_hz_p10: f64,
+    /// Median rollouts per iteration.
+    pub rollouts_p50: f64,
+    /// Fewest rollouts of any iteration.
+    pub rollouts_min: usize,
+    /// Share of the iterations at which rate holding reported degraded.
+    pub degraded_frac: f64,
+}
+
+impl RateFigures {
+    /// The figures of iterations that took `periods` (s) with `rollouts` each, `degraded`
+    /// of them degraded; `None` without iterations.
+    pub fn of(periods: &[f64], rollouts: &[usize], degraded: usize) -> Option<RateFigures> {
+        if periods.is_empty() {
+            return None;
+        }
+        let mut hz: Vec<f64> = periods.iter().map(|p| 1.0 / p.max(1e-9)).collect();
+        let mut n: Vec<f64> = rollouts.iter().map(|&n| n as f64).collect();
+        Some(RateFigures {
+            replan_hz_p50: quantile(&mut hz, 0.5),
+            replan_hz_p10: quantile(&mut hz, 0.1),
+            rollouts_p50: quantile(&mut n, 0.5),
+            rollouts_min: rollouts.iter().copied().min().unwrap_or(0),
+            degraded_frac: degraded as f64 / periods.len() as f64,
+        })
+    }
+}
+
+/// What an episode on the wall clock measured besides the referee's figures.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RealtimeFigures {
+    /// Age of the plan the plant followed (s), median over the episode's ticks sampled
+    /// every 10 ms.
+    pub plan_age_p50_s: f64,
+    /// Its 99th percentile.
+    pub plan_age_p99_s: f64,
+    /// Tick lateness against the 500 Hz deadline (s): 99th percentile.
+    pub tick_late_p99_s: f64,
+    /// Worst tick lateness (s).
+    pub tick_late_max_s: f64,
+    /// Ticks skipped because the plant fell more than a period behind.
+    pub missed_ticks: u64,
+}
+
+/// The q-quantile of `v` (nearest rank; sorts `v`; 0 when empty).
+pub fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() as f64 * q).ceil() as usize).clamp(1, v.len()) - 1]
 }

@@ -243,6 +243,9 @@ impl PlantCore {
                 [e.pose_noise_m, e.pose_noise_rad, e.delay_s]
             },
             estimate_rate_hz: self.cfg.estimate.rate_hz,
+            target_hz: p.target_hz,
+            rate: None,
+            realtime: None,
             robust_variants: p.robust.variants,
             robust_risk: match (p.robust.variants, p.robust.risk) {
                 (0, _) => String::new(),

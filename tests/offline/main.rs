@@ -11,6 +11,7 @@ mod layout;
 mod pinned;
 mod planners;
 mod push;
+mod rate;
 mod robust;
 mod shard;
 mod task;

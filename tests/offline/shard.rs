@@ -85,6 +85,9 @@ fn summary_percentages_add_up() {
         plant_model: [0.0; 4],
         estimate: [0.0; 3],
         estimate_rate_hz: 0.0,
+        target_hz: 0.0,
+        rate: None,
+        realtime: None,
         config_hash: String::new(),
         wall_s: 0.0,
     };

@@ -33,6 +33,7 @@ fn status() -> proto::Status {
         commands: 0,
         errors: 2,
         rollouts: 64,
+        ..Default::default()
     }
 }
 

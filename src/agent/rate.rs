@@ -1,0 +1,113 @@
+//! Holding the replanning rate (`planner.target_hz`): the paper's finding is that the rate
+//! decides success, so when a replan would take longer than 1/target_hz the agent plans
+//! with fewer rollouts, down to `planner.rollouts_min`, instead of replanning more slowly.
+//!
+//! The time of a replan is modeled as `overhead + per_rollout × N`. In `modeled` timing
+//! that is [`modeled_compute_s`] itself, so the choice is deterministic and the same on
+//! every host; in `measured` and `realtime` timing `per_rollout` is learned from the
+//! measured compute times (an exponential average), so a busy machine lowers N.
+
+use super::timing::modeled_compute_s;
+use crate::config::{Config, TimingMode};
+
+/// Weight of the newest measurement in the per-rollout average (measured timings).
+const EMA_WEIGHT: f64 = 0.2;
+/// Hysteresis of the degraded report: entered above this share of the target period at
+/// `rollouts_min`, left below [`LEAVE_DEGRADED`].
+const ENTER_DEGRADED: f64 = 1.05;
+/// See [`ENTER_DEGRADED`].
+const LEAVE_DEGRADED: f64 = 0.95;
+
+/// What the rate holder decided for the last iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RateView {
+    /// The target replanning rate (Hz).
+    pub target_hz: f64,
+    /// Rollouts of the iteration.
+    pub rollouts: usize,
+    /// The predicted compute time at that N (s).
+    pub predicted_s: f64,
+    /// Even `rollouts_min` cannot hold the target.
+    pub degraded: bool,
+}
+
+/// Chooses each iteration's N so that a replan fits the target period.
+#[derive(Debug, Clone)]
+pub struct RateHolder {
+    target_hz: f64,
+    n_min: usize,
+    n_max: usize,
+    overhead_s: f64,
+    /// Seconds per rollout: the modeled value at start, learned when measured.
+    per_rollout_s: f64,
+    last: RateView,
+}
+
+impl RateHolder {
+    /// The holder `cfg` asks for, or `None` when `planner.target_hz` is 0 (N fixed).
+    pub fn new(cfg: &Config) -> Option<RateHolder> {
+        let p = &cfg.planner;
+        if p.target_hz <= 0.0 {
+            return None;
+        }
+        let overhead_s = cfg.timing.overhead_s;
+        let per_rollout_s = modeled_compute_s(cfg, 1) - overhead_s;
+        Some(RateHolder {
+            target_hz: p.target_hz,
+            n_min: p.rollouts_min.min(p.rollouts),
+            n_max: p.rollouts,
+            overhead_s,
+            per_rollout_s,
+            last: RateView {
+                target_hz: p.target_hz,
+                rollouts: p.rollouts,
+                predicted_s: 0.0,
+                degraded: false,
+            },
+        })
+    }
+
+    /// N for the next iteration: the most rollouts in `[rollouts_min, rollouts]` whose
+    /// predicted compute time fits 1/target_hz (`rollouts_min` when none does: degraded).
+    pub fn next_rollouts(&mut self, cfg: &Config, timing: TimingMode) -> usize {
+        let period = 1.0 / self.target_hz;
+        let predict = |n: usize| match timing {
+            TimingMode::Modeled => modeled_compute_s(cfg, n),
+            TimingMode::Measured | TimingMode::Realtime => {
+                self.overhead_s + self.per_rollout_s * n as f64
+            }
+        };
+        let n = (self.n_min..=self.n_max)
+            .rev()
+            .find(|&n| predict(n) <= period)
+            .unwrap_or(self.n_min);
+        let at_min = predict(self.n_min) / period;
+        let degraded = if self.last.degraded {
+            at_min > LEAVE_DEGRADED
+        } else {
+            at_min > ENTER_DEGRADED
+        };
+        self.last = RateView {
+            target_hz: self.target_hz,
+            rollouts: n,
+            predicted_s: predict(n),
+            degraded,
+        };
+        n
+    }
+
+    /// Learns from an iteration of `n` rollouts that took `compute_s` (measured timings
+    /// only; the modeled time is known exactly).
+    pub fn observe(&mut self, n: usize, compute_s: f64, timing: TimingMode) {
+        if timing == TimingMode::Modeled || n == 0 || !compute_s.is_finite() {
+            return;
+        }
+        let per = ((compute_s - self.overhead_s) / n as f64).max(1e-7);
+        self.per_rollout_s += EMA_WEIGHT * (per - self.per_rollout_s);
+    }
+
+    /// The last decision.
+    pub fn view(&self) -> RateView {
+        self.last
+    }
+}

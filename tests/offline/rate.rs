@@ -1,0 +1,115 @@
+//! Rate holding (`planner.target_hz`): the agent plans each iteration with the most
+//! rollouts whose compute time fits the target period. Known answers on a hand-computed
+//! timing model, then lock-step episodes on a slower modeled machine.
+
+use singulate::agent::RateHolder;
+use singulate::config::{Config, TimingMode};
+use singulate::eval::lockstep::{modeled_compute_s, LockStep};
+
+/// A timing model whose numbers are easy by hand: 30 horizon steps, one worker at 1000
+/// steps/s, 10 ms overhead: a replan of n rollouts takes 0.03 n + 0.01 s.
+fn hand_model(target_hz: f64) -> Config {
+    let mut c = Config::default();
+    c.planner.horizon_s = 0.3;
+    c.planner.dt_s = 0.01;
+    c.planner.rollouts = 13;
+    c.planner.rollouts_min = 2;
+    c.planner.target_hz = target_hz;
+    c.timing.steps_per_s = 1000.0;
+    c.timing.modeled_workers = 1;
+    c.timing.overhead_s = 0.01;
+    c.validate().unwrap();
+    c
+}
+
+#[test]
+fn the_most_rollouts_that_fit_the_period_known_answers() {
+    // 9 Hz: 1/9 s = 0.111 s fits 0.03 n + 0.01 for n ≤ 3.37: N = 3 (0.1 s).
+    let c = hand_model(9.0);
+    assert!((modeled_compute_s(&c, 3) - 0.1).abs() < 1e-12);
+    let mut r = RateHolder::new(&c).unwrap();
+    assert_eq!(r.next_rollouts(&c, TimingMode::Modeled), 3);
+    assert!(!r.view().degraded);
+    // 2.5 Hz: 0.4 s fits n ≤ 13 and more: N = planner.rollouts.
+    let c = hand_model(2.5);
+    let mut r = RateHolder::new(&c).unwrap();
+    assert_eq!(r.next_rollouts(&c, TimingMode::Modeled), 13);
+    // 20 Hz: 0.05 s fits n ≤ 1.33, below rollouts_min = 2 (0.07 s, 14.3 Hz): degraded.
+    let c = hand_model(20.0);
+    let mut r = RateHolder::new(&c).unwrap();
+    assert_eq!(r.next_rollouts(&c, TimingMode::Modeled), 2);
+    let v = r.view();
+    assert!(v.degraded);
+    assert!((v.predicted_s - 0.07).abs() < 1e-12, "{}", v.predicted_s);
+    // Off: no holder.
+    assert!(RateHolder::new(&hand_model(0.0)).is_none());
+}
+
+#[test]
+fn measured_timing_learns_the_cost_of_a_rollout() {
+    // Starts from the model (0.03 s a rollout): N = 3 at 9 Hz. One replan of 3 rollouts
+    // measured at 0.2 s gives (0.2 − 0.01)/3 = 0.0633 s a rollout; the average moves a fifth
+    // of the way: 0.03 + 0.2 × 0.0333 = 0.03667 s, so 0.111 s fits n ≤ 2.76: N = 2.
+    let c = hand_model(9.0);
+    let mut r = RateHolder::new(&c).unwrap();
+    assert_eq!(r.next_rollouts(&c, TimingMode::Measured), 3);
+    r.observe(3, 0.2, TimingMode::Measured);
+    assert_eq!(r.next_rollouts(&c, TimingMode::Measured), 2);
+    // A modeled iteration teaches nothing: its time is the model's.
+    let mut m = RateHolder::new(&c).unwrap();
+    m.observe(3, 0.2, TimingMode::Modeled);
+    assert_eq!(m.next_rollouts(&c, TimingMode::Measured), 3);
+}
+
+/// A 4 s episode of scenario 0 on the default configuration with `sets`.
+fn episode(sets: &[&str]) -> singulate::sim::episode::EpisodeResult {
+    let mut over: Vec<String> = vec!["episode.duration_s=4".into(), "planner.workers=2".into()];
+    over.extend(sets.iter().map(|s| s.to_string()));
+    let cfg = Config::load(None, &over).unwrap();
+    let mut run = LockStep::new(&cfg, 0).unwrap();
+    run.reset(0, 1).unwrap();
+    run.run_episode(TimingMode::Modeled, |_, _| {})
+}
+
+#[test]
+fn on_a_slower_machine_n_falls_and_the_rate_holds() {
+    // The default replans at 1/(13 × 60 / 18000 + 0.002) = 22.06 Hz. At half the speed a
+    // fixed N = 13 replans at 11.5 Hz; holding 22 Hz takes N = 6 (0.042 s: 23.8 Hz).
+    let fixed = episode(&["timing.steps_per_s=4500"]);
+    assert!(fixed.rate.is_none(), "no rate figures without rate holding");
+    assert!((fixed.replan_hz - 11.54).abs() < 0.3, "{}", fixed.replan_hz);
+    let held = episode(&["timing.steps_per_s=4500", "planner.target_hz=22"]);
+    let rate = held.rate.expect("rate holding reports its rates");
+    assert_eq!(rate.rollouts_p50, 6.0);
+    assert_eq!(rate.rollouts_min, 6);
+    assert_eq!(rate.degraded_frac, 0.0);
+    let within = (rate.replan_hz_p50 - 22.0).abs() / 22.0;
+    assert!(within <= 0.10, "{} Hz against 22", rate.replan_hz_p50);
+    assert!(
+        (held.replan_hz - 22.0).abs() / 22.0 <= 0.10,
+        "{}",
+        held.replan_hz
+    );
+    // At a quarter of the speed even rollouts_min = 4 (0.0553 s: 18.1 Hz) misses 22 Hz.
+    let slow = episode(&["timing.steps_per_s=2250", "planner.target_hz=22"]);
+    let rate = slow.rate.unwrap();
+    assert_eq!((rate.rollouts_p50, rate.rollouts_min), (4.0, 4));
+    assert_eq!(rate.degraded_frac, 1.0);
+}
+
+#[test]
+fn a_target_the_full_n_meets_changes_nothing() {
+    // 22 Hz on the calibrated machine fits N = 13: the episode is the fixed-N episode.
+    let fixed = episode(&[]);
+    let held = episode(&["planner.target_hz=22"]);
+    let rate = held.rate.clone().unwrap();
+    assert_eq!((rate.rollouts_p50, rate.degraded_frac), (13.0, 0.0));
+    let strip = |mut e: singulate::sim::episode::EpisodeResult| {
+        e.rate = None;
+        e.target_hz = 0.0;
+        e.wall_s = 0.0;
+        e.config_hash.clear();
+        e
+    };
+    assert_eq!(strip(fixed), strip(held));
+}
