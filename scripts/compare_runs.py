@@ -3,7 +3,7 @@
 reached_at_s, held_s and replans must be identical. Prints one line per difference and a
 summary; exits 1 if any episode differs.
 
-Usage: python3 scripts/compare_runs.py docs/final_mppi39.jsonl new.jsonl
+Usage: python3 scripts/compare_runs.py results/ladder/rung4_default.jsonl new.jsonl
 """
 import json
 import sys

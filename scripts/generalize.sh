@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The generalization sweep of docs/results.md: the shipped default (or --config FILE given
+# The generalization sweep of results/generalization/: the shipped default (or --config FILE given
 # as $CONFIG) on scenes it was not tuned on, one bench per variant, 3 episodes per corner
 # box (12 per variant) on the held-out bench seed 201.
 #

@@ -3,7 +3,7 @@
 order given: NAME=FILE ... (the summary line of each file; S with its 95 % Wilson interval,
 S_hold5, S_end, AH, AR, F1, F2, T and replan Hz).
 
-Usage: python3 scripts/ladder_table.py "rung 0: paper=docs/ladder/rung0_paper.jsonl" ...
+Usage: python3 scripts/ladder_table.py "rung 0: paper=results/ladder/rung0_paper.jsonl" ...
 """
 import json
 import sys
