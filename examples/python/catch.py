@@ -8,10 +8,13 @@ seconds of the release without any box falling, and is then held there: at the g
 `--hold-goal` seconds without a break (or at the goal when the window ends). Falls are the
 daemon's own verdict (its `episode` message); --tolerance should match episode.goal_tolerance_m.
 
-Run the daemon with JSON publications and an episode long enough for hold + window, e.g.
+Run the daemon with an episode long enough for hold + window, e.g.
 
-    singulate run --set zenoh.encoding='"json"' --set episode.duration_s=40 &
+    singulate run --set episode.duration_s=40 &
     python3 examples/python/catch.py --releases 20 --allow-arm-contact true
+
+It talks to the daemon through the singulate_client package (clients/python), which reads
+its default protobuf and, under zenoh.encoding=json, its JSON alike.
 
 With `singulate run --timing modeled` the daemon runs on virtual time (lock-step, the
 planner's compute time modeled as in benches), so the figures do not depend on the load of
@@ -26,8 +29,13 @@ import math
 import random
 import sys
 import time
+from pathlib import Path
 
-import zenoh
+try:
+    import singulate_client
+except ImportError:  # not installed: this checkout's package
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "clients" / "python"))
+    import singulate_client
 
 
 def parse_bool(s):
@@ -39,32 +47,17 @@ def parse_bool(s):
 
 
 class Daemon:
-    def __init__(self, session, prefix, timeout):
-        self.s, self.prefix, self.timeout = session, prefix, timeout
+    """The newest state and every episode result, from a singulate_client.Client."""
+
+    def __init__(self, client, timeout):
+        self.c, self.timeout = client, timeout
         self.state = None
-        self.seq = int(time.time()) * 1000
         self.episodes = []
-        self.sub = session.declare_subscriber(f"{prefix}/state", self._on_state)
-        self.esub = session.declare_subscriber(f"{prefix}/episode", self._on_episode)
+        self.sub = client.subscribe("state", self._on_state)
+        self.esub = client.subscribe("episode", self.episodes.append)
 
-    def _on_episode(self, sample):
-        try:
-            self.episodes.append(json.loads(sample.payload.to_bytes()))
-        except ValueError:
-            pass
-
-    def _on_state(self, sample):
-        try:
-            self.state = json.loads(sample.payload.to_bytes())
-        except ValueError:
-            pass
-
-    def next_id(self):
-        self.seq += 1
-        return self.seq
-
-    def put(self, key, msg):
-        self.s.put(f"{self.prefix}/{key}", json.dumps(msg), encoding=zenoh.Encoding.APPLICATION_JSON)
+    def _on_state(self, st):
+        self.state = st
 
     def wait(self, cond, what):
         deadline = time.time() + self.timeout
@@ -75,16 +68,6 @@ class Daemon:
             time.sleep(0.002)
         raise SystemExit(f"catch: timed out waiting for {what}")
 
-    def query(self, key, body):
-        """One JSON query; the decoded JSON reply (a refusal ends the script with its reason)."""
-        replies = self.s.get(f"{self.prefix}/{key}", payload=json.dumps(body),
-                             encoding=zenoh.Encoding.APPLICATION_JSON, timeout=self.timeout)
-        for r in replies:
-            if r.ok is None:
-                raise SystemExit(f"catch: {key}: {r.err.payload.to_bytes().decode()}")
-            return json.loads(r.ok.payload.to_bytes())
-        raise SystemExit(f"catch: no reply on {key}: is `singulate run` up?")
-
 
 def focus(st):
     return st["boxes"][st["scenario"]]["pos"]
@@ -92,8 +75,7 @@ def focus(st):
 
 def release(d, a, k, rng):
     """One release; returns its result object."""
-    rid = d.next_id()
-    d.put("cmd/reset", {"id": rid, "scenario": a.scenario})
+    rid = d.c.reset(scenario=a.scenario)
     st = d.wait(lambda s: s.get("last_cmd_id", 0) >= rid and s["episode_s"] < 1.0, "the reset")
     g = st["goal"]
     h = rng.uniform(*a.height)
@@ -105,9 +87,7 @@ def release(d, a, k, rng):
     # lock-step daemon (`run --timing modeled`) holds it as long as a realtime one.
     t_end = st["episode_s"] + a.hold_s
     while (d.state or st)["episode_s"] < t_end:
-        pid = d.next_id()
-        d.put("cmd/perturb", {"id": pid, "body": body, "pos": pos, "quat": [1, 0, 0, 0],
-                              "linvel": [0, 0, 0], "angvel": [0, 0, 0]})
+        pid = d.c.perturb(body, pos=pos, quat=[1, 0, 0, 0], linvel=[0, 0, 0], angvel=[0, 0, 0])
         time.sleep(0.02)
     st = d.wait(lambda s: s.get("last_cmd_id", 0) >= pid, "the last hold")
     t0, goal, last = st["episode_s"], st["goal"], st
@@ -170,17 +150,15 @@ def main() -> int:
     if a.releases < 1 or a.hold_s < 0 or a.window <= 0 or a.height[0] > a.height[1]:
         ap.error("need --releases >= 1, --hold-s >= 0, --window > 0 and --height LO <= HI")
 
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
-    try:
-        d = Daemon(session, a.prefix, a.timeout)
-        d.wait(lambda s: True, "a JSON state (run the daemon with --set zenoh.encoding='\"json\"')")
+    with singulate_client.Client(a.connect, a.prefix, timeout=a.timeout) as client:
+        d = Daemon(client, a.timeout)
+        d.wait(lambda s: True, "a state (is `singulate run` up?)")
         if a.allow_arm_contact is not None:
             flag = "true" if a.allow_arm_contact else "false"
-            answer = d.query("params", {"set": [f"cost.careful_allow_arm_focus_contact={flag}"]})
+            try:
+                answer = client.params_set(f"cost.careful_allow_arm_focus_contact={flag}")
+            except singulate_client.DaemonError as e:
+                raise SystemExit(f"catch: params: {e}")
             if not answer.get("ok"):
                 raise SystemExit(f"catch: the daemon refused the setting: {answer.get('reason')}")
             # It stays set after the script: the daemon's live configuration is the daemon's.
@@ -199,8 +177,6 @@ def main() -> int:
                           "AR_s": sum(reach) / len(reach) if reach else None,
                           "allow_arm_contact": a.allow_arm_contact, "seed": a.seed}))
         return 0
-    finally:
-        session.close()
 
 
 if __name__ == "__main__":

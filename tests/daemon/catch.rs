@@ -5,15 +5,8 @@ use crate::common::Daemon;
 
 #[test]
 fn one_short_catch_runs_against_the_daemon() {
-    let d = Daemon::start(
-        17496,
-        &[
-            "--set",
-            "zenoh.encoding=\"json\"",
-            "--set",
-            "episode.duration_s=12",
-        ],
-    );
+    // The plain daemon (protobuf, its default): the script decodes it with singulate_client.
+    let d = Daemon::start(17496, &["--set", "episode.duration_s=12"]);
     let out = std::process::Command::new("python3")
         .args([
             "examples/python/catch.py",

@@ -323,7 +323,8 @@ fn python_example_runs_against_the_daemon() {
     {
         panic!("python3 with eclipse-zenoh is required (scripts/setup-debian.sh installs it)");
     }
-    let d = Daemon::start(17465, &["--set", "zenoh.encoding=\"json\""]);
+    // The plain daemon (protobuf, its default), as the README runs it.
+    let d = Daemon::start(17465, &[]);
     rt().block_on(async {
         let s = session(&d).await; // waits until alive
         s.close().await.unwrap();

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""A new user's checks of the daemon with the eclipse-zenoh Python client (tests/daemon/strict.rs and
-tests/daemon/tls.rs run it; it is not a test runner of its own).
+"""A new user's checks of the daemon with the eclipse-zenoh Python client and the singulate_client
+package, which decodes the published messages (tests/daemon/strict.rs and tests/daemon/tls.rs
+run it; it is not a test runner of its own).
 
     probe.py strict --connect tcp/127.0.0.1:17468 --prefix P
         against a daemon with zenoh.encoding=json: JSON replies from every queryable, unknown
@@ -16,8 +17,15 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import zenoh
+
+try:
+    from singulate_client import decode_sample
+except ImportError:  # not installed: this checkout's package
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "clients" / "python"))
+    from singulate_client import decode_sample
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 
@@ -77,7 +85,7 @@ def strict(a):
     s = session(a)
     p = a.prefix
     errors, states = [], []
-    s.declare_subscriber(f"{p}/errors", lambda m: errors.append(json.loads(m.payload.to_bytes())))
+    s.declare_subscriber(f"{p}/errors", lambda m: errors.append(decode_sample("errors", m)))
     s.declare_subscriber(f"{p}/state", lambda m: states.append(m))
     first = wait(states, lambda m: True, 15.0, "a state")
     check(str(first.encoding).startswith("application/json"), f"state encoding {first.encoding}")
@@ -119,7 +127,7 @@ def strict(a):
     out["unknown_command_field"] = e["reason"]
     # And a valid command after it is applied: the daemon kept going.
     s.put(f"{p}/cmd/goal", json.dumps({"id": 4242, "pos": [0.0, 0.3, 0.95]}), encoding=JSON)
-    wait(states, lambda m: json.loads(m.payload.to_bytes()).get("last_cmd_id") == 4242, 5.0,
+    wait(states, lambda m: decode_sample("state", m)["last_cmd_id"] == 4242, 5.0,
          "the valid goal applied")
     out["valid_after"] = True
     s.close()
@@ -145,10 +153,7 @@ def tls(a):
             applied = False
             while time.time() - t0 < 2.0 and not applied:
                 for m in list(states):
-                    try:
-                        applied |= json.loads(m.payload.to_bytes()).get("last_cmd_id") == a.goal_id
-                    except ValueError:
-                        check(False, "state is not JSON (run the daemon with zenoh.encoding=json)")
+                    applied |= decode_sample("state", m)["last_cmd_id"] == a.goal_id
                 time.sleep(0.02)
             out["goal_applied"] = applied
     finally:

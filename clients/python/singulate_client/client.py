@@ -133,7 +133,9 @@ class Client:
                 config.insert_json5("scouting/multicast/enabled", "false")
             session = zenoh.open(config)
         self.session = session
-        self._ids = time.time_ns() // 1000  # ids below the daemon's own (2^48 and up)
+        # Ids from the wall clock (ns), as `singulate client` gives them: a later client's ids are
+        # above an earlier one's, so an echo (`last_cmd_id >= id`) is never an older command's.
+        self._ids = time.time_ns()
         self._lock = threading.Lock()
 
     # -- session --------------------------------------------------------------------------
