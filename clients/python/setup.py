@@ -4,7 +4,11 @@ protoc is on PATH) into the build directory, and ships the .proto beside it. The
 module is never committed (.gitignore).
 
 The .proto is taken from $SINGULATE_PROTO, else ../../proto/singulate.proto (this directory
-inside the repository), else singulate_client/singulate.proto (an sdist)."""
+inside the repository), else singulate_client/singulate.proto (an sdist).
+
+`python3 setup.py --source-digest` prints the digest of the sources (the .proto and this
+package) that the build records in singulate_client/_build_info.py: scripts/setup-debian.sh
+reinstalls the package when the installed one's differs."""
 import hashlib
 import os
 import shutil
@@ -13,10 +17,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from setuptools import setup
-from setuptools.command.build_py import build_py
-
 HERE = Path(__file__).resolve().parent
+GENERATED = ("singulate_pb2.py", "_build_info.py")
 
 
 def find_proto():
@@ -26,6 +28,25 @@ def find_proto():
             return Path(p)
     sys.exit("singulate-client: proto/singulate.proto not found (build from the repository's "
              "clients/python, or set SINGULATE_PROTO)")
+
+
+def source_digest(proto):
+    """sha256 over the .proto and the package's own sources (name and bytes of each)."""
+    files = [("singulate.proto", proto), ("pyproject.toml", HERE / "pyproject.toml"), ("setup.py", HERE / "setup.py")]
+    files += [(f"singulate_client/{p.name}", p) for p in sorted((HERE / "singulate_client").glob("*.py"))
+              if p.name not in GENERATED]
+    h = hashlib.sha256()
+    for name, path in files:
+        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+if __name__ == "__main__" and sys.argv[1:] == ["--source-digest"]:
+    print(source_digest(find_proto()))
+    sys.exit(0)
+
+from setuptools import setup  # noqa: E402 (not needed for --source-digest)
+from setuptools.command.build_py import build_py  # noqa: E402
 
 
 def protoc(proto, out):
@@ -58,7 +79,7 @@ class BuildWithProto(build_py):
         digest = hashlib.sha256(proto.read_bytes()).hexdigest()
         (pkg / "_build_info.py").write_text(
             '"""Written by setup.py at build time."""\n'
-            f"PROTO_SHA256 = {digest!r}\nPROTOC = {version!r}\n")
+            f"PROTO_SHA256 = {digest!r}\nSOURCE_SHA256 = {source_digest(proto)!r}\nPROTOC = {version!r}\n")
 
 
 setup(cmdclass={"build_py": BuildWithProto})
