@@ -1,7 +1,8 @@
-//! Criterion benches: spline sampling, cost evaluation, one rollout, one planner iteration
-//! at N = 13, 39, 78 (real MuJoCo). Run: `cargo bench --bench planning`.
+//! Micro-benches: spline sampling, cost evaluation, one rollout, one planner iteration at
+//! N = 13, 39, 78 (real MuJoCo). Run: `cargo bench --bench planning`. Each figure is the
+//! median of 7 rounds of about 0.3 s; the planner iterations are also given as a ratio to
+//! N one-by-one rollouts measured in the same run (the pool's parallel speed-up).
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use singulate::cell::scene::Scene;
 use singulate::config::Config;
 use singulate::mpc::{rollout, Planner, RolloutPool, SamplingPlanner};
@@ -12,6 +13,7 @@ use singulate::sim::{PlantCore, Snapshot};
 use singulate::task::singulation::{workspace_bounds, Cost};
 use std::hint::black_box;
 use std::sync::Arc;
+use std::time::Instant;
 
 fn setup() -> (Config, PlantCore, Scene, Snapshot, Cost) {
     let cfg = Config::default();
@@ -24,42 +26,65 @@ fn setup() -> (Config, PlantCore, Scene, Snapshot, Cost) {
     (cfg, core, scene, snap, cost)
 }
 
-fn benches(c: &mut Criterion) {
+/// Median seconds per call of `f` over 7 rounds of about 0.3 s each.
+fn measure(name: &str, mut f: impl FnMut()) -> f64 {
+    let t0 = Instant::now();
+    let mut calls = 0u64;
+    while t0.elapsed().as_secs_f64() < 0.1 {
+        f();
+        calls += 1;
+    }
+    let per_round = ((calls as f64 * 3.0) as u64).max(1);
+    let mut rounds: Vec<f64> = (0..7)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..per_round {
+                f();
+            }
+            t.elapsed().as_secs_f64() / per_round as f64
+        })
+        .collect();
+    rounds.sort_by(f64::total_cmp);
+    let s = rounds[3];
+    println!(
+        "{name:<28} {:>12.3} µs/call  ({per_round} calls a round)",
+        s * 1e6
+    );
+    s
+}
+
+fn main() {
     let (cfg, core, scene, snap, cost) = setup();
     let plan = singulate::eval::lockstep::hold_current_plan(&cfg, &core);
-    c.bench_function("spline_eval_cubic", |b| {
-        let mut out = [0.0; KNOT_DIM];
-        let mut t = 0.0;
-        b.iter(|| {
-            t = (t + 0.0137) % 0.6;
-            plan.eval(black_box(t), &mut out);
-            black_box(out[0])
-        })
+    let mut out = [0.0; KNOT_DIM];
+    let mut t = 0.0;
+    measure("spline_eval_cubic", || {
+        t = (t + 0.0137) % 0.6;
+        plan.eval(black_box(t), &mut out);
+        black_box(out[0]);
     });
     let mut d = Data::new(&scene.model).unwrap();
     snap.write_to(&mut d);
     d.forward().unwrap();
-    c.bench_function("cost_terms", |b| b.iter(|| black_box(cost.eval(&d))));
+    measure("cost_terms", || {
+        black_box(cost.eval(&d));
+    });
     let mut pipe = Pipeline::new(
         &cfg.controller,
         scene.index.clone(),
         scene.model.nv(),
         cfg.planner.dt_s,
     );
-    c.bench_function("rollout_60_steps", |b| {
-        b.iter(|| {
-            black_box(rollout(
-                &mut d,
-                &mut pipe,
-                &snap,
-                &plan,
-                &cost,
-                cfg.planner.horizon_steps(),
-            ))
-        })
+    let one = measure("rollout_60_steps", || {
+        black_box(rollout(
+            &mut d,
+            &mut pipe,
+            &snap,
+            &plan,
+            &cost,
+            cfg.planner.horizon_steps(),
+        ));
     });
-    let mut g = c.benchmark_group("planner_iteration");
-    g.sample_size(10);
     for n in [13usize, 39, 78] {
         let mut pc = cfg.clone();
         pc.planner.rollouts = n;
@@ -73,12 +98,14 @@ fn benches(c: &mut Criterion) {
         .unwrap();
         let mut p = SamplingPlanner::new(&pc.planner, pool, workspace_bounds(&pc.scene), &plan);
         p.set_state(&snap);
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| black_box(p.optimize()))
+        let it = measure(&format!("planner_iteration/{n}"), || {
+            black_box(p.optimize());
         });
+        println!(
+            "{:<28} {:>12.2} × N rollouts one by one ({} workers)",
+            "",
+            it / (one * n as f64),
+            pc.planner.effective_workers()
+        );
     }
-    g.finish();
 }
-
-criterion_group!(planning, benches);
-criterion_main!(planning);

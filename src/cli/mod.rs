@@ -98,6 +98,13 @@ pub fn load_config(c: &Common) -> Result<Config, ConfigError> {
             reason: format!("no such task (known: {})", e.known),
         });
     }
+    if cfg.timing.mode != singulate::config::TimingMode::Modeled {
+        tracing::warn!(
+            "timing.mode = \"{}\" is not read: pass --timing to the command (run: realtime \
+             by default; episode and bench: modeled)",
+            cfg.timing.mode.as_str()
+        );
+    }
     if let Some(s) = c.seed {
         cfg.planner.seed = s;
     }

@@ -177,7 +177,7 @@ pub struct PlannerConfig {
     /// The task stage from which `anchor_m` applies (start: always; the stages as for
     /// `ps_margin_from`). `anchor_m` in every phase caps the drag's deep press; the carry's
     /// plans are wound up 10-44 cm past the pads (seed 201's traces), but anchoring them
-    /// from the carry on lost the holds (docs/results.md). Not written at start.
+    /// from the carry on lost the holds. Not written at start.
     #[serde(default, skip_serializing_if = "is_start")]
     pub anchor_from: MarginFrom,
     pub proposals: bool,

@@ -231,7 +231,7 @@ fn rate_summary(eps: &[EpisodeResult]) -> Option<RateSummary> {
         degraded_pct: 100.0 * rates.iter().map(|r| r.degraded_frac).sum::<f64>()
             / rates.len() as f64,
         plan_age_p99_s: worst(&|r| r.plan_age_p99_s),
-        tick_late_max_s: worst(&|r| r.tick_late_max_s),
+        tick_late_max_s: worst(&|r| r.max_lateness_ms * 1e-3),
         missed_ticks: realtime.then(|| rt.iter().map(|r| r.missed_ticks).sum()),
     })
 }

@@ -6,7 +6,7 @@
 
 use super::threads::start_threads;
 use crate::config::{Config, TimingMode};
-use crate::sim::episode::{quantile, EpisodeResult, RateFigures, RealtimeFigures};
+use crate::sim::episode::{quantile, EpisodeResult, RateFigures, RealtimeFigures, LATE_TICK_MS};
 use crate::sim::PlantEvent;
 use anyhow::{anyhow, Context};
 use crossbeam_channel::select;
@@ -70,13 +70,20 @@ pub fn run_episode(cfg: &Config, scenario: usize, seed: u64) -> anyhow::Result<E
         .map_err(|_| anyhow!("the plant thread panicked"))?;
     let mut r = result?;
     r.rate = RateFigures::of(&log.periods(), &log.rollouts, log.degraded);
+    let late = Duration::from_secs_f64(LATE_TICK_MS * 1e-3);
     r.realtime = Some(RealtimeFigures {
-        plan_age_p50_s: quantile(&mut log.ages, 0.5),
+        replan_hz_p10: r.rate.as_ref().map_or(0.0, |x| x.replan_hz_p10),
+        plan_age_s: quantile(&mut log.ages, 0.5),
         plan_age_p99_s: quantile(&mut log.ages, 0.99),
-        tick_late_p99_s: hist.quantile_s(0.99),
-        tick_late_max_s: hist.max_s(),
+        late_ticks: hist.count_at_least(late),
         missed_ticks: missed,
+        lateness_p99_ms: hist.quantile_s(0.99) * 1e3,
+        max_lateness_ms: hist.max_s() * 1e3,
     });
+    // On the wall clock the row's rate is the median of the plan-to-plan rates.
+    if let Some(x) = &r.rate {
+        r.replan_hz = x.replan_hz_p50;
+    }
     Ok(r)
 }
 

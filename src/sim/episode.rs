@@ -94,7 +94,7 @@ pub struct EpisodeResult {
     pub rate: Option<RateFigures>,
     /// `bench --timing realtime`: the plant's and the planner's figures on the wall clock
     /// (absent in virtual time).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub realtime: Option<RealtimeFigures>,
     /// Hash of the full configuration.
     pub config_hash: String,
@@ -136,21 +136,30 @@ impl RateFigures {
     }
 }
 
-/// What an episode on the wall clock measured besides the referee's figures.
+/// What an episode on the wall clock measured besides the referee's figures (the
+/// contract's names; written flat into the row).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RealtimeFigures {
-    /// Age of the plan the plant followed (s), median over the episode's ticks sampled
-    /// every 10 ms.
-    pub plan_age_p50_s: f64,
-    /// Its 99th percentile.
+    /// 10th percentile of the replanning rate (Hz; the row's `replan_hz` is then the
+    /// median).
+    pub replan_hz_p10: f64,
+    /// Age of the plan the plant followed (s), median over samples every 10 ms.
+    pub plan_age_s: f64,
+    /// Its 99th percentile (s).
     pub plan_age_p99_s: f64,
-    /// Tick lateness against the 500 Hz deadline (s): 99th percentile.
-    pub tick_late_p99_s: f64,
-    /// Worst tick lateness (s).
-    pub tick_late_max_s: f64,
+    /// Ticks at least [`LATE_TICK_MS`] past their 500 Hz deadline.
+    pub late_ticks: u64,
     /// Ticks skipped because the plant fell more than a period behind.
     pub missed_ticks: u64,
+    /// 99th percentile of the tick lateness (ms).
+    pub lateness_p99_ms: f64,
+    /// Worst tick lateness (ms).
+    pub max_lateness_ms: f64,
 }
+
+/// A tick this late or later counts in [`RealtimeFigures::late_ticks`] (ms; half the
+/// 500 Hz period).
+pub const LATE_TICK_MS: f64 = 1.0;
 
 /// The q-quantile of `v` (nearest rank; sorts `v`; 0 when empty).
 pub fn quantile(v: &mut [f64], q: f64) -> f64 {

@@ -58,6 +58,11 @@ impl Histogram {
         }
         self.max_s()
     }
+    /// Samples of at least `d` (to the bucket: 1 µs).
+    pub fn count_at_least(&self, d: Duration) -> u64 {
+        let b = ((d.as_nanos() / 1000) as usize).min(self.buckets.len() - 1);
+        self.buckets[b..].iter().map(|&c| c as u64).sum()
+    }
     /// Maximum in seconds.
     pub fn max_s(&self) -> f64 {
         self.max_ns as f64 * 1e-9

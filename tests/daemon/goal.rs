@@ -9,7 +9,7 @@ use std::time::Duration;
 use zenoh::bytes::Encoding;
 
 /// Scenario and planner seed of an episode that reaches the default goal early (see
-/// docs/results.md); the rest of the config is the shipped default.
+/// results/default/README.md); the rest of the config is the shipped default.
 const SCENARIO: usize = 3;
 const SEED: u64 = 3008;
 

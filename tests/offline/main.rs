@@ -8,6 +8,7 @@ mod episode;
 mod foundation;
 mod fuzz;
 mod layout;
+mod pages;
 mod pinned;
 mod planners;
 mod push;

@@ -1,7 +1,8 @@
 //! Behaviour pinned across refactors: short `modeled` episodes whose results were recorded
 //! on commit d80873f (2026-12-16), before the source tree was reorganised by layer. A change
 //! to any of these values means the planner, the task or the plant now behaves differently
-//! (the bench in `docs/results.md` would no longer reproduce `docs/final_mppi39.jsonl`).
+//! (the bench in `results/ladder/README.md` would no longer reproduce
+//! `results/ladder/rung4_default.jsonl`).
 
 use singulate::config::{Config, TimingMode};
 use singulate::eval::lockstep::Agent;
