@@ -95,7 +95,7 @@ fn encodings_are_pinned() {
             "0a05302e312e301100000000000029401a076d6f64656c6564220363656d2803300738d209480250",
             "40",
         ),
-        "{\"version\":\"0.1.0\",\"uptime_s\":12.5,\"timing\":\"modeled\",\"planner\":\"cem\",\"scenario\":3,\"episodes\":7,\"replans\":1234,\"commands\":0,\"errors\":2,\"rollouts\":64}",
+        "{\"version\":\"0.1.0\",\"uptime_s\":12.5,\"timing\":\"modeled\",\"planner\":\"cem\",\"scenario\":3,\"episodes\":7,\"replans\":1234,\"commands\":0,\"errors\":2,\"rollouts\":64,\"replan_hz\":0.0,\"target_hz\":0.0,\"rollouts_now\":0,\"degraded\":false}",
     );
     pin(
         &goal(),
@@ -197,10 +197,10 @@ fn fnv(b: &[u8]) -> u64 {
     })
 }
 
-/// The embedded schema is the one recordings always carried: the descriptor set, in
-/// canonical encoding, hashes to the value of the set that was hand-encoded before build.rs
-/// generated it (protoc orders two fields of the optional fields differently, so the raw
-/// bytes differ; the messages are equal).
+/// The embedded schema changes only on purpose: the descriptor set, in canonical encoding,
+/// hashes to the pinned value. It was the hand-encoded set of `scripts/gen-proto.py` (removed)
+/// until `Status` gained `replan_hz`, `target_hz`, `rollouts_now` and `degraded` (fields
+/// 11-14, rate holding); a recording made before reads the same, the new fields absent.
 #[test]
 fn descriptor_set_is_pinned() {
     let fds = prost_types::FileDescriptorSet::decode(FDSET).unwrap();
@@ -208,5 +208,5 @@ fn descriptor_set_is_pinned() {
     assert_eq!(fnv(&fds.encode_to_vec()), FDSET_FNV, "{fds:#?}");
 }
 
-/// FNV-1a of the hand-encoded set of `scripts/gen-proto.py` (removed), re-encoded canonically.
-const FDSET_FNV: u64 = 0xf138_818a_3957_6678;
+/// FNV-1a of the descriptor set, re-encoded canonically.
+const FDSET_FNV: u64 = 0xcd2a_6fa5_0021_35e4;
