@@ -85,6 +85,22 @@ fn default_rollouts_min() -> usize {
 /// `planner.rollouts_min` when not given.
 pub const DEFAULT_ROLLOUTS_MIN: usize = 4;
 
+fn one_usize() -> usize {
+    1
+}
+
+fn is_one_usize(v: &usize) -> bool {
+    *v == 1
+}
+
+fn half() -> f64 {
+    0.5
+}
+
+fn is_half(v: &f64) -> bool {
+    *v == 0.5
+}
+
 fn one() -> f64 {
     1.0
 }
@@ -102,6 +118,17 @@ pub struct PlannerConfig {
     /// N = `rollouts` always (not written at 0).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub target_hz: f64,
+    /// Annealed sampling ([`crate::mpc::anneal`]): passes per replan over the same N (1:
+    /// the single-pass rule; not written at 1).
+    #[serde(default = "one_usize", skip_serializing_if = "is_one_usize")]
+    pub anneal_passes: usize,
+    /// Noise scale per later pass (pass p: decay^p; not written at 0.5).
+    #[serde(default = "half", skip_serializing_if = "is_half")]
+    pub anneal_decay: f64,
+    /// How much noisier the last knot is than the first within a pass (0: alike; the first
+    /// knot's scale is 1 − this; not written at 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub anneal_horizon: f64,
     /// The fewest rollouts rate holding may use (not written at its default, 4).
     #[serde(
         default = "default_rollouts_min",
@@ -293,6 +320,20 @@ impl PlannerConfig {
     pub(super) fn validate(&self) -> ConfigResult<()> {
         range("planner.rollouts", self.rollouts as f64, 2.0, 4096.0)?;
         range("planner.target_hz", self.target_hz, 0.0, 1000.0)?;
+        range(
+            "planner.anneal_passes",
+            self.anneal_passes as f64,
+            1.0,
+            (self.rollouts / 2).clamp(1, 16) as f64,
+        )?;
+        if !(self.anneal_decay > 0.0 && self.anneal_decay <= 1.0) {
+            return Err(bad(
+                "planner.anneal_decay",
+                self.anneal_decay,
+                "must be in (0, 1]",
+            ));
+        }
+        range("planner.anneal_horizon", self.anneal_horizon, 0.0, 1.0)?;
         range(
             "planner.rollouts_min",
             self.rollouts_min as f64,

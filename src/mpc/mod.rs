@@ -1,10 +1,12 @@
 //! Sampling-based MPC over spline plans, generic over the task: the noise mixture
 //! ([`noise`]), the shared sampling core ([`sampling`]), one file per update rule —
 //! Predictive Sampling ([`ps`]), MPPI ([`mppi`]), CEM ([`cem`]) — the planner that holds them
-//! ([`planner`]) and the parallel rollout pool ([`pool`]). A task enters only as numbers
+//! ([`planner`]), annealed passes within one replan ([`anneal`]) and the parallel rollout
+//! pool ([`pool`]). A task enters only as numbers
 //! and interfaces: a [`crate::task::RolloutCost`], a [`crate::task::SamplingShape`],
 //! [`Bounds`], a [`crate::task::RolloutModel`] and proposals.
 
+pub mod anneal;
 pub mod cem;
 pub mod mppi;
 pub mod noise;

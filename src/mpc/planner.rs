@@ -272,11 +272,40 @@ impl Planner for SamplingPlanner {
     }
 
     fn optimize(&mut self) -> IterationReport {
+        let passes = self.core.cfg.anneal_passes.max(1);
+        let report = match passes {
+            1 => self.pass(0, 1),
+            _ => self.annealed(passes),
+        };
+        let c = &mut self.core;
+        c.iteration += 1;
+        c.proposals.clear();
+        report
+    }
+
+    fn plan(&self) -> &Plan {
+        &self.core.nominal
+    }
+}
+
+impl SamplingPlanner {
+    /// One sampling pass: warm start (pass 0) or the previous pass's plan (later passes),
+    /// draw, roll out, update. A single-pass replan is pass 0 of 1.
+    fn pass(&mut self, pass: usize, passes: usize) -> IterationReport {
         let lambda = self.rules.mppi.lambda;
         let c = &mut self.core;
         let n = c.costs.len();
-        c.warm_start();
-        c.draw();
+        if pass == 0 {
+            c.warm_start();
+        } else {
+            c.shifted.assign(&c.nominal);
+            c.proposals.clear();
+        }
+        c.draw(super::anneal::stream(c.iteration, pass));
+        if passes > 1 {
+            let knots = c.shifted.knots();
+            super::anneal::shape_noise(&c.cfg, pass, knots, &mut c.noise);
+        }
         let diverged = c.evaluate_candidates();
         let best = c.best();
         let mut report = IterationReport {
@@ -289,7 +318,9 @@ impl Planner for SamplingPlanner {
             spread: c.spread(),
         };
         c.log_ratio.fill(0.0);
-        let wants = self.rules.get(c.cfg.kind).wants_log_ratios();
+        // Annealed passes shape the noise after the draw: the mixture's density no longer
+        // describes it, so Biased-MPPI's ratios are left out there.
+        let wants = self.rules.get(c.cfg.kind).wants_log_ratios() && passes == 1;
         let ratios = wants && c.proposal_samples > 0 && c.importance_ratios();
         self.update(best, ratios, &mut report);
         let c = &mut self.core;
@@ -297,17 +328,39 @@ impl Planner for SamplingPlanner {
         if !out.is_valid() {
             c.pool.with_candidate(0, |p| out.assign(p));
         }
-        c.iteration += 1;
-        c.proposals.clear();
         report
     }
 
-    fn plan(&self) -> &Plan {
-        &self.core.nominal
+    /// `passes` passes of N / passes candidates each ([`super::anneal`]); the report is the
+    /// first pass's nominal cost, the last pass's best cost, η and λ, and the sums of the
+    /// steps and diverged rollouts.
+    fn annealed(&mut self, passes: usize) -> IterationReport {
+        let n = self.core.costs.len();
+        self.set_rollouts(super::anneal::per_pass(n, passes));
+        let keep = self.core.costs.len().saturating_sub(2);
+        self.core.proposals.truncate(keep);
+        let mut total = IterationReport::default();
+        for p in 0..passes {
+            let r = self.pass(p, passes);
+            if p == 0 {
+                total.nominal_cost = r.nominal_cost;
+            }
+            total = IterationReport {
+                steps: total.steps + r.steps,
+                diverged: total.diverged + r.diverged,
+                ..IterationReport {
+                    nominal_cost: total.nominal_cost,
+                    ..r
+                }
+            };
+        }
+        let np = self.core.costs.len();
+        self.set_rollouts(n);
+        // The costs beyond the last pass's candidates are not this replan's.
+        self.core.costs[np..].fill(f64::INFINITY);
+        total
     }
-}
 
-impl SamplingPlanner {
     /// Hands the evaluated batch to the selected rule.
     fn update(&mut self, best: usize, ratios: bool, report: &mut IterationReport) {
         let rule = self.rules.get(self.core.cfg.kind);

@@ -26,7 +26,7 @@ pub struct Sampler {
     /// The warm start of this iteration: the nominal shifted to the state's time.
     pub(super) shifted: Plan,
     pub(super) state: Snapshot,
-    noise: Vec<f64>,
+    pub(super) noise: Vec<f64>,
     pub(super) wide: Vec<bool>,
     pub(super) costs: Vec<f64>,
     /// The narrow std per knot coordinate, shape `[knots * KNOT_DIM]`, that the next draw
@@ -111,11 +111,11 @@ impl Sampler {
         }
     }
 
-    /// Draws this iteration's noise (the stream of the iteration counter).
-    pub(super) fn draw(&mut self) {
+    /// Draws the noise of stream `stream` (a single-pass replan: the iteration counter).
+    pub(super) fn draw(&mut self, stream: u64) {
         super::noise::sample(
             &self.cfg,
-            self.iteration,
+            stream,
             &self.sigma1,
             self.shape,
             &mut self.noise,

@@ -33,7 +33,7 @@ impl RolloutCost for PadToPoint {
     }
 }
 
-fn small_cfg(kind: PlannerKind) -> Config {
+pub(crate) fn small_cfg(kind: PlannerKind) -> Config {
     Config::load(
         None,
         &[
@@ -76,14 +76,14 @@ fn draw_noise(
     noise
 }
 
-struct Setup {
-    planner: SamplingPlanner,
-    state: Snapshot,
-    target: Vector3<f64>,
-    scene: Scene,
+pub(crate) struct Setup {
+    pub(crate) planner: SamplingPlanner,
+    pub(crate) state: Snapshot,
+    pub(crate) target: Vector3<f64>,
+    pub(crate) scene: Scene,
 }
 
-fn setup(cfg: &Config, threads: usize) -> Setup {
+pub(crate) fn setup(cfg: &Config, threads: usize) -> Setup {
     // Scenario 0: the right arm is the far arm and starts at the common home posture.
     let core = PlantCore::new(cfg, 0).unwrap();
     let scene = Scene::build(&cfg.scene, cfg.planner.dt_s).unwrap();
@@ -107,7 +107,7 @@ fn setup(cfg: &Config, threads: usize) -> Setup {
 }
 
 /// Final pad position when the plant-equivalent pipeline plays `plan` from `state`.
-fn play(s: &Setup, cfg: &Config, plan: &Plan, seconds: f64) -> Vector3<f64> {
+pub(crate) fn play(s: &Setup, cfg: &Config, plan: &Plan, seconds: f64) -> Vector3<f64> {
     let mut d = Data::new(&s.scene.model).unwrap();
     s.state.write_to(&mut d);
     let mut p = Pipeline::new(
