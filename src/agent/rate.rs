@@ -17,6 +17,9 @@ const EMA_WEIGHT: f64 = 0.2;
 const ENTER_DEGRADED: f64 = 1.05;
 /// See [`ENTER_DEGRADED`].
 const LEAVE_DEGRADED: f64 = 0.95;
+/// Iterations in a row the condition must hold before the degraded report changes (a
+/// measured machine's noise would otherwise toggle it every few replans).
+const PERSIST: u32 = 5;
 
 /// What the rate holder decided for the last iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,7 +30,8 @@ pub struct RateView {
     pub rollouts: usize,
     /// The predicted compute time at that N (s).
     pub predicted_s: f64,
-    /// Even `rollouts_min` cannot hold the target.
+    /// Even `rollouts_min` cannot hold the target (for 5 iterations in a row; as long as
+    /// it has not held it for 5 in a row again).
     pub degraded: bool,
 }
 
@@ -41,6 +45,8 @@ pub struct RateHolder {
     /// Seconds per rollout: the modeled value at start, learned when measured.
     per_rollout_s: f64,
     last: RateView,
+    /// Iterations in a row that asked to change the degraded report.
+    pending: u32,
 }
 
 impl RateHolder {
@@ -64,6 +70,7 @@ impl RateHolder {
                 predicted_s: 0.0,
                 degraded: false,
             },
+            pending: 0,
         })
     }
 
@@ -82,11 +89,17 @@ impl RateHolder {
             .find(|&n| predict(n) <= period)
             .unwrap_or(self.n_min);
         let at_min = predict(self.n_min) / period;
-        let degraded = if self.last.degraded {
-            at_min > LEAVE_DEGRADED
+        let asks = if self.last.degraded {
+            at_min <= LEAVE_DEGRADED
         } else {
             at_min > ENTER_DEGRADED
         };
+        self.pending = if asks { self.pending + 1 } else { 0 };
+        let mut degraded = self.last.degraded;
+        if self.pending >= PERSIST {
+            degraded = !degraded;
+            self.pending = 0;
+        }
         self.last = RateView {
             target_hz: self.target_hz,
             rollouts: n,

@@ -37,9 +37,9 @@ fn a_stalled_planner_leaves_the_plant_holding_and_is_reported() {
         set(&s, &d, "fault.stall_s=3.0").await;
         let why = wait_error(&errors, Duration::from_secs(5), "holding the pads still").await;
         assert!(why.contains("max_plan_age_s"), "{why}");
-        // The plant keeps stepping and publishing on the old plan / the hold.
-        let st = wait_state(&states, Duration::from_secs(5), |st| st.plan_age_s > 1.0).await;
-        assert!(st.plan_age_s > 1.0);
+        // The plant keeps stepping and publishing on the old plan / the hold: the plan in
+        // use grows older than the bound, and the plant's tick keeps rising.
+        wait_state(&states, Duration::from_secs(5), |st| st.plan_age_s > 1.0).await;
         still_publishing(&states).await;
         set(&s, &d, "fault.stall_s=0").await;
         wait_error(&errors, Duration::from_secs(10), "following plans again").await;

@@ -34,12 +34,15 @@ fn the_most_rollouts_that_fit_the_period_known_answers() {
     let c = hand_model(2.5);
     let mut r = RateHolder::new(&c).unwrap();
     assert_eq!(r.next_rollouts(&c, TimingMode::Modeled), 13);
-    // 20 Hz: 0.05 s fits n ≤ 1.33, below rollouts_min = 2 (0.07 s, 14.3 Hz): degraded.
+    // 20 Hz: 0.05 s fits n ≤ 1.33, below rollouts_min = 2 (0.07 s, 14.3 Hz): degraded,
+    // reported from the fifth iteration in a row on.
     let c = hand_model(20.0);
     let mut r = RateHolder::new(&c).unwrap();
-    assert_eq!(r.next_rollouts(&c, TimingMode::Modeled), 2);
+    for i in 1..=5 {
+        assert_eq!(r.next_rollouts(&c, TimingMode::Modeled), 2);
+        assert_eq!(r.view().degraded, i == 5, "iteration {i}");
+    }
     let v = r.view();
-    assert!(v.degraded);
     assert!((v.predicted_s - 0.07).abs() < 1e-12, "{}", v.predicted_s);
     // Off: no holder.
     assert!(RateHolder::new(&hand_model(0.0)).is_none());
@@ -94,7 +97,13 @@ fn on_a_slower_machine_n_falls_and_the_rate_holds() {
     let slow = episode(&["timing.steps_per_s=2250", "planner.target_hz=22"]);
     let rate = slow.rate.unwrap();
     assert_eq!((rate.rollouts_p50, rate.rollouts_min), (4.0, 4));
-    assert_eq!(rate.degraded_frac, 1.0);
+    // All but the first four iterations (the report waits for five in a row).
+    let n = slow.replans as f64;
+    assert!(
+        (rate.degraded_frac - (n - 4.0) / n).abs() < 1e-9,
+        "{} of {n}",
+        rate.degraded_frac
+    );
 }
 
 #[test]
