@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Installs what singulate needs on Debian bookworm.
 #   scripts/setup-debian.sh            building and testing: the -dev packages, protoc, the
-#                                      Python packages of the tests, and the Python client
-#                                      package (clients/python, when the checkout has it)
+#                                      Python packages of the tests, the Python client
+#                                      package (clients/python, when the checkout has it),
+#                                      and Slurm and munge for the `slurm` tests
+#                                      (scripts/setup-slurm.sh)
 #   scripts/setup-debian.sh --runtime  running the daemon binary only: the shared libraries
 #                                      it links (MuJoCo 2.2.2, OSMesa), nothing else
 # protobuf-compiler: `protoc`, which build.rs runs (prost-build) on proto/singulate.proto and
@@ -15,7 +17,7 @@ MODE=dev
 case "${1:-}" in
   "") ;;
   --runtime) MODE=runtime ;;
-  -h|--help) sed -n '2,11p' "${BASH_SOURCE[0]}"; exit 0 ;;
+  -h|--help) sed -n '2,13p' "${BASH_SOURCE[0]}"; exit 0 ;;
   *) echo "setup-debian.sh: unknown option $1 (--runtime, or none)" >&2; exit 2 ;;
 esac
 SUDO=""
@@ -38,6 +40,8 @@ fi
 if [ "$MODE" = runtime ]; then
   exit 0
 fi
+# The tests with `slurm` in their names start a single-node cluster from these packages.
+"$ROOT/scripts/setup-slurm.sh"
 # pip into the system Python (Debian marks it externally managed), else plainly.
 pip_install() {
   python3 -m pip install --quiet --break-system-packages "$@" 2>/dev/null \
