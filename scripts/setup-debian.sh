@@ -41,7 +41,11 @@ if [ "$MODE" = runtime ]; then
   exit 0
 fi
 # The tests with `slurm` in their names start a single-node cluster from these packages.
-"$ROOT/scripts/setup-slurm.sh"
+# Skipped where the script is not there (docker/Dockerfile's build stage copies this script
+# alone, and builds without testing).
+if [ -f "$ROOT/scripts/setup-slurm.sh" ]; then
+  "$ROOT/scripts/setup-slurm.sh"
+fi
 # pip into the system Python (Debian marks it externally managed), else plainly.
 pip_install() {
   python3 -m pip install --quiet --break-system-packages "$@" 2>/dev/null \
