@@ -8,7 +8,7 @@ use std::time::Duration;
 
 #[test]
 fn a_viewer_cannot_send_commands_but_an_operator_can() {
-    let d = Daemon::start(17481, &["--set", "zenoh.config=\"config/zenoh-acl.json5\""]);
+    let d = Daemon::start(17484, &["--set", "zenoh.config=\"config/zenoh-acl.json5\""]);
     rt().block_on(async {
         let viewer = session_as(&d, Some(("viewer", "viewer-secret"))).await;
         let operator = session_as(&d, Some(("operator", "operator-secret"))).await;

@@ -255,6 +255,8 @@ fn a_lock_step_episode_recording_replays_bit_for_bit() {
 
 #[test]
 fn bad_recordings_and_paths_get_clear_errors() {
+    // Every `singulate` this test runs holds the machine (the daemon below takes it itself).
+    let machine = crate::common::exclusive();
     // Not MCAP at all.
     let (ok, _, err) = replay(&["Cargo.toml"]);
     assert!(!ok && err.contains("not an MCAP file"), "{err}");
@@ -283,6 +285,7 @@ fn bad_recordings_and_paths_get_clear_errors() {
     // A recording cut short, as by a crash: named as truncated.
     let short = tmp("short.mcap");
     let full = tmp("full.mcap");
+    drop(machine);
     let d = Daemon::start(17482, &["--record", &full.display().to_string()]);
     rt().block_on(async {
         let s = session(&d).await;
@@ -291,6 +294,7 @@ fn bad_recordings_and_paths_get_clear_errors() {
         s.close().await.unwrap();
     });
     assert!(d.interrupt().success());
+    let _machine = crate::common::exclusive();
     let bytes = std::fs::read(&full).unwrap();
     std::fs::write(&short, &bytes[..bytes.len() / 2]).unwrap();
     let (ok, _, err) = replay(&[&short.display().to_string()]);

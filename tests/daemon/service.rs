@@ -336,12 +336,14 @@ fn unsafe_free_kill(pid: u32) {
 
 #[test]
 fn python_example_runs_against_the_daemon() {
-    if Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .status()
-        .map(|s| !s.success())
-        .unwrap_or(true)
-    {
+    let has_zenoh = {
+        let _machine = crate::common::exclusive();
+        Command::new("python3")
+            .args(["-c", "import zenoh"])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !has_zenoh {
         panic!("python3 with eclipse-zenoh is required (scripts/setup-debian.sh installs it)");
     }
     // The plain daemon (protobuf, its default), as the README runs it.

@@ -15,6 +15,8 @@ use std::time::{Duration, Instant};
 /// file run in parallel and each removes its own).
 fn certs(test: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("singulate-tls-{}-{test}", std::process::id()));
+    // openssl's key generation beside a daemon test would take its cores: one at a time.
+    let _machine = crate::common::exclusive();
     let out = std::process::Command::new("scripts/make-test-ca.sh")
         .arg(&dir)
         .output()
