@@ -95,6 +95,36 @@ pub fn try_realtime_priority(priority: i32) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Locks the process's pages in memory, present and future (`mlockall`), so that the 500 Hz
+/// plant thread never waits on a page fault (nor on the address-space lock a fault takes,
+/// which other threads' `mmap`/`munmap` hold). Only where the memory-lock limit is
+/// unlimited (root, or `ulimit -l unlimited`): under a finite limit a later allocation past
+/// it would fail, so it is refused with that reason instead.
+pub fn lock_memory() -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    {
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: `lim` is a valid rlimit the call writes.
+        if unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut lim) } != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        if lim.rlim_cur != libc::RLIM_INFINITY {
+            return Err(std::io::Error::other(format!(
+                "the memory-lock limit is {} bytes, not unlimited",
+                lim.rlim_cur
+            )));
+        }
+        // SAFETY: plain system call on the calling process; no memory is passed.
+        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     /// The niceness applies to the calling thread only, not to the process.

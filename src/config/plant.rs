@@ -30,6 +30,10 @@ pub struct PlantConfig {
     pub max_plan_age_s: f64,
     /// SCHED_FIFO priority (1–99) of the realtime plant thread; 0 = the normal scheduler.
     pub rt_priority: i32,
+    /// Realtime: lock the process's memory (`mlockall`) when the plant thread starts, where
+    /// the memory-lock limit allows (not written at false).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub lock_memory: bool,
     /// The plant's model where it differs from the planner's.
     pub model: PlantModelConfig,
 }

@@ -85,6 +85,12 @@ pub(super) fn start_threads(
         rt_priority: cfg.plant.rt_priority,
         record: plant_rec,
     };
+    if timing == TimingMode::Realtime && cfg.plant.lock_memory {
+        match crate::os::lock_memory() {
+            Ok(()) => tracing::info!("plant.lock_memory: the process's memory is locked"),
+            Err(e) => tracing::warn!("plant.lock_memory: not locked ({e})"),
+        }
+    }
     let plant = spawn_realtime(
         core,
         slot.clone(),
