@@ -97,9 +97,9 @@ pub fn try_realtime_priority(priority: i32) -> std::io::Result<()> {
 
 /// Locks the process's pages in memory, present and future (`mlockall`), so that the 500 Hz
 /// plant thread never waits on a page fault (nor on the address-space lock a fault takes,
-/// which other threads' `mmap`/`munmap` hold). Only where the memory-lock limit is
-/// unlimited (root, or `ulimit -l unlimited`): under a finite limit a later allocation past
-/// it would fail, so it is refused with that reason instead.
+/// which other threads' `mmap`/`munmap` hold). Only as root (CAP_IPC_LOCK, not held to the
+/// limit) or under an unlimited memory-lock limit: under a finite one a later allocation
+/// past it would fail, so it is refused with that reason instead.
 pub fn lock_memory() -> std::io::Result<()> {
     #[cfg(target_os = "linux")]
     {
@@ -111,7 +111,10 @@ pub fn lock_memory() -> std::io::Result<()> {
         if unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut lim) } != 0 {
             return Err(std::io::Error::last_os_error());
         }
-        if lim.rlim_cur != libc::RLIM_INFINITY {
+        // SAFETY: geteuid has no preconditions.
+        let root = unsafe { libc::geteuid() } == 0;
+        // Root (CAP_IPC_LOCK) is not held to the limit.
+        if lim.rlim_cur != libc::RLIM_INFINITY && !root {
             return Err(std::io::Error::other(format!(
                 "the memory-lock limit is {} bytes, not unlimited",
                 lim.rlim_cur
