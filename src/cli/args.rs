@@ -293,8 +293,18 @@ pub enum BenchSub {
 
 #[derive(Subcommand)]
 pub enum ClientCmd {
-    /// Set the focus box goal.
-    Goal { x: f64, y: f64, z: f64 },
+    /// Set the focus box goal (m, world), at once or at an episode time.
+    Goal {
+        /// x (m).
+        x: f64,
+        /// y (m).
+        y: f64,
+        /// z (m).
+        z: f64,
+        /// Apply it when the running episode reaches this time (s) instead of at once.
+        #[arg(long, value_name = "S")]
+        at_episode_s: Option<f64>,
+    },
     /// Perturb a body: a wrench for a duration, or a new pose/velocity.
     Perturb {
         /// Body name (e.g. box0, pallet).

@@ -14,7 +14,12 @@ pub fn client(cfg: Config, common: &Common, cmd: ClientCmd) -> Result<(), Failur
     }
     let conn = c::Conn::new(&cfg, &common.listen, &common.connect);
     let r = match cmd {
-        ClientCmd::Goal { x, y, z } => c::goal(&conn, [x, y, z]),
+        ClientCmd::Goal {
+            x,
+            y,
+            z,
+            at_episode_s,
+        } => c::goal(&conn, [x, y, z], at_episode_s),
         ClientCmd::Perturb {
             body,
             force,

@@ -120,8 +120,8 @@ async fn wait_alive(s: &zenoh::Session, keys: &Keys, timeout: Duration) -> anyho
     )
 }
 
-/// Sends a goal.
-pub fn goal(c: &Conn, g: [f64; 3]) -> anyhow::Result<()> {
+/// Sends a goal, to apply at once or when the episode reaches `at_episode_s`.
+pub fn goal(c: &Conn, g: [f64; 3], at_episode_s: Option<f64>) -> anyhow::Result<()> {
     c.block(async {
         let s = c.open().await?;
         wait_alive(&s, &c.keys, Duration::from_secs(5)).await?;
@@ -129,6 +129,7 @@ pub fn goal(c: &Conn, g: [f64; 3]) -> anyhow::Result<()> {
             header: hdr(),
             id: crate::sim::unix_ns(),
             pos: g.to_vec(),
+            at_episode_s,
         };
         put(&s, &c.keys.goal, codec::encode(&m, false)).await?;
         println!("{{\"sent\":\"goal\",\"id\":{},\"pos\":{:?}}}", m.id, g);
@@ -299,6 +300,7 @@ pub fn latency(c: &Conn, count: usize) -> anyhow::Result<()> {
                 header: hdr(),
                 id,
                 pos: goal.clone(),
+                at_episode_s: None,
             };
             put(&s, &c.keys.goal, codec::encode(&m, false)).await?;
             let deadline = t0 + Duration::from_secs(2);

@@ -108,6 +108,16 @@ pub fn goal(m: &proto::Goal) -> Result<Command, String> {
     Ok(Command::Goal(vec3(&m.pos, "goal.pos", 5.0)?))
 }
 
+/// Validates a command's schedule: an episode time in [0, 86400] s, or none (at once).
+pub fn at_episode_s(at: Option<f64>) -> Result<Option<f64>, String> {
+    match at {
+        Some(t) if !(t.is_finite() && (0.0..=86_400.0).contains(&t)) => Err(format!(
+            "goal.at_episode_s = {t}: must be an episode time in [0, 86400] s"
+        )),
+        at => Ok(at),
+    }
+}
+
 /// Validates a reset against the layer size.
 pub fn reset(m: &proto::Reset, nbox: usize, current: usize) -> Result<Command, String> {
     let s = m.scenario.map(|s| s as usize).unwrap_or(current);

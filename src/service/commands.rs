@@ -28,8 +28,14 @@ impl CommandQueue {
         }
     }
 
-    /// Queues `cmd` with `id` (0: a generated id). Err names why it was dropped.
-    pub fn enqueue(&mut self, id: u64, cmd: Command) -> Result<(), (String, u64)> {
+    /// Queues `cmd` with `id` (0: a generated id), to apply at once or when the episode
+    /// reaches `at_episode_s`. Err names why it was dropped.
+    pub fn enqueue(
+        &mut self,
+        id: u64,
+        cmd: Command,
+        at_episode_s: Option<f64>,
+    ) -> Result<(), (String, u64)> {
         self.received += 1;
         let id = if id == 0 {
             self.next_id += 1;
@@ -42,6 +48,7 @@ impl CommandQueue {
             cmd,
             received: Instant::now(),
             received_unix_ns: crate::sim::unix_ns(),
+            at_episode_s,
         };
         self.tx.try_send(stamped).map_err(|_| {
             let why = "command queue full (the plant is behind): command dropped";
@@ -56,6 +63,7 @@ impl CommandQueue {
             cmd,
             received: Instant::now(),
             received_unix_ns: crate::sim::unix_ns(),
+            at_episode_s: None,
         });
     }
 }

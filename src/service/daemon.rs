@@ -129,6 +129,9 @@ async fn declare_outbox(
     }))
 }
 
+/// A validated command: its id, the command, when to apply it (episode time; None: now).
+type Queued = (u64, crate::sim::Command, Option<f64>);
+
 /// The running daemon: its threads, its Zenoh ends and its live state.
 struct Daemon {
     cfg: Config,
@@ -264,9 +267,9 @@ impl Daemon {
     }
 
     /// Queues a decoded command, or reports why it was refused or dropped.
-    async fn enqueue(&mut self, key: &str, cmd: Result<(u64, crate::sim::Command), String>) {
+    async fn enqueue(&mut self, key: &str, cmd: Result<Queued, String>) {
         let r = match cmd {
-            Ok((id, c)) => self.queue.enqueue(id, c),
+            Ok((id, c, at)) => self.queue.enqueue(id, c, at),
             Err(e) => Err((e, 0)),
         };
         if let Err((why, id)) = r {
@@ -294,13 +297,17 @@ impl Daemon {
         let t = &self.threads;
         let cmd = match msg {
             Err(e) => Err(e),
-            Ok(Incoming::Goal(m)) => codec::goal(&m).map(|c| (m.id, c)),
-            Ok(Incoming::Perturb(m)) => codec::perturb(&m, &t.model, &t.index).map(|c| (m.id, c)),
+            Ok(Incoming::Goal(m)) => {
+                codec::goal(&m).and_then(|c| Ok((m.id, c, codec::at_episode_s(m.at_episode_s)?)))
+            }
+            Ok(Incoming::Perturb(m)) => {
+                codec::perturb(&m, &t.model, &t.index).map(|c| (m.id, c, None))
+            }
             Ok(Incoming::Reset(m)) => codec::reset(&m, t.index.nbox(), self.scenario).map(|c| {
                 if let Some(seed) = m.seed {
                     self.params.reseed(seed);
                 }
-                (m.id, c)
+                (m.id, c, None)
             }),
         };
         self.enqueue(&key, cmd).await;

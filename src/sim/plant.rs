@@ -66,6 +66,9 @@ pub struct Stamped {
     /// The same instant on the wall clock (Unix ns), echoed in the state so that a client
     /// on the same host can split its latency into transport and plant parts.
     pub received_unix_ns: u64,
+    /// Apply it at the first tick at which the running episode's time reaches this (s);
+    /// `None`: at once. An episode reset does not cancel it.
+    pub at_episode_s: Option<f64>,
 }
 
 const MAX_WRENCHES: usize = 8;

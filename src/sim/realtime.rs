@@ -166,6 +166,7 @@ pub fn spawn_realtime(
         holding: false,
         owed: 0,
         opts,
+        scheduled: Vec::with_capacity(MAX_SCHEDULED),
     };
     let handle = std::thread::Builder::new()
         .name("plant".into())
@@ -229,7 +230,12 @@ struct PlantLoop {
     /// The states the planner is handed `estimate.delay_s` late (fixed at start); `None`:
     /// it gets the newest.
     delay: Option<super::estimate::DelayLine>,
+    /// Commands waiting for their episode time (at most [`MAX_SCHEDULED`]; preallocated).
+    scheduled: Vec<Stamped>,
 }
+
+/// Commands that may wait for their episode time at once; one more is refused.
+pub const MAX_SCHEDULED: usize = 16;
 
 impl PlantLoop {
     fn run(&mut self) {
@@ -310,38 +316,74 @@ impl PlantLoop {
 
     /// Commands: applied between physics steps, never written from other threads.
     fn apply_commands(&mut self) {
+        let now_s = self.core.tracker.elapsed(self.core.data.time());
         while let Ok(s) = self.commands.try_recv() {
-            let now = unix_ns();
-            let error = match self.core.apply(&s.cmd) {
-                Ok(()) => {
-                    if matches!(s.cmd, super::plant::Command::Reset { .. }) {
-                        if let Some(d) = &mut self.delay {
-                            d.clear();
-                        }
+            match s.at_episode_s {
+                Some(at) if at > now_s + 1e-9 => {
+                    if self.scheduled.len() < MAX_SCHEDULED {
+                        self.scheduled.push(s);
+                    } else {
+                        let why = format!("{MAX_SCHEDULED} commands already wait for their time");
+                        self.refuse(s, why);
                     }
-                    self.core.last_cmd_id = s.id;
-                    self.core.last_cmd_applied_unix_ns = now;
-                    self.core.last_cmd_received_unix_ns = s.received_unix_ns;
-                    let _ = self.events.try_send(PlantEvent::Applied {
-                        id: s.id,
-                        latency_s: s.received.elapsed().as_secs_f64(),
-                    });
-                    None
                 }
-                Err(e) => {
-                    let msg = format!("command {}: {e}", s.id);
-                    let _ = self.events.try_send(PlantEvent::Fault(msg));
-                    Some(e.to_string())
-                }
-            };
-            if let Some(r) = &mut self.opts.record {
-                r.applied(Applied {
-                    tick: self.tick,
-                    cmd: s,
-                    error,
-                    unix_ns: now,
-                });
+                _ => self.apply_one(s),
             }
+        }
+        while let Some(i) = self
+            .scheduled
+            .iter()
+            .position(|s| s.at_episode_s.is_some_and(|at| at <= now_s + 1e-9))
+        {
+            let s = self.scheduled.remove(i);
+            self.apply_one(s);
+        }
+    }
+
+    /// Applies one command now, reports it and records it as applied.
+    fn apply_one(&mut self, s: Stamped) {
+        let now = unix_ns();
+        let error = match self.core.apply(&s.cmd) {
+            Ok(()) => {
+                if matches!(s.cmd, super::plant::Command::Reset { .. }) {
+                    if let Some(d) = &mut self.delay {
+                        d.clear();
+                    }
+                }
+                self.core.last_cmd_id = s.id;
+                self.core.last_cmd_applied_unix_ns = now;
+                self.core.last_cmd_received_unix_ns = s.received_unix_ns;
+                let _ = self.events.try_send(PlantEvent::Applied {
+                    id: s.id,
+                    latency_s: s.received.elapsed().as_secs_f64(),
+                });
+                None
+            }
+            Err(e) => {
+                let msg = format!("command {}: {e}", s.id);
+                let _ = self.events.try_send(PlantEvent::Fault(msg));
+                Some(e.to_string())
+            }
+        };
+        self.record_applied(s, error, now);
+    }
+
+    /// Reports and records a command the plant did not apply.
+    fn refuse(&mut self, s: Stamped, why: String) {
+        let _ = self
+            .events
+            .try_send(PlantEvent::Fault(format!("command {}: {why}", s.id)));
+        self.record_applied(s, Some(why), unix_ns());
+    }
+
+    fn record_applied(&mut self, cmd: Stamped, error: Option<String>, unix_ns: u64) {
+        if let Some(r) = &mut self.opts.record {
+            r.applied(Applied {
+                tick: self.tick,
+                cmd,
+                error,
+                unix_ns,
+            });
         }
     }
 

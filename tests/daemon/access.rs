@@ -21,6 +21,7 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
             header: None,
             id: 77,
             pos: vec![0.0, 0.3, 1.0],
+            at_episode_s: None,
         };
         viewer
             .put(d.key("cmd/goal"), g.encode_to_vec())
@@ -32,6 +33,7 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
             header: None,
             id: 78,
             pos: vec![0.0, 0.25, 0.95],
+            at_episode_s: None,
         };
         operator
             .put(d.key("cmd/goal"), g.encode_to_vec())

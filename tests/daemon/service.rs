@@ -39,6 +39,7 @@ fn state_and_plan_streams_goal_and_perturbations() {
             header: None,
             id: 42,
             pos: vec![0.05, 0.30, 0.95],
+            at_episode_s: None,
         };
         s.put(d.key("cmd/goal"), g.encode_to_vec())
             .encoding(Encoding::APPLICATION_PROTOBUF)
@@ -199,12 +200,14 @@ fn malformed_payloads_are_reported_and_the_daemon_keeps_publishing() {
             header: None,
             id: 1,
             pos: vec![0.0; 100_000],
+            at_episode_s: None,
         }
         .encode_to_vec();
         let nan_goal = proto::Goal {
             header: None,
             id: 2,
             pos: vec![f64::NAN, 0.0, 1.0],
+            at_episode_s: None,
         }
         .encode_to_vec();
         let bad_body = proto::Perturb {

@@ -131,6 +131,7 @@ fn unknown_fields_keys_and_encodings_under_json() {
             header: None,
             id: 5,
             pos: vec![0.0, 0.3, 0.9],
+            at_episode_s: None,
         }
         .encode_to_vec();
         extra.extend([9 << 3, 1]); // field 9, varint 1

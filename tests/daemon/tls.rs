@@ -125,6 +125,7 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
                 header: None,
                 id,
                 pos,
+                at_episode_s: None,
             }
             .encode_to_vec()
         };

@@ -138,10 +138,17 @@ fn absurd_goals_are_rejected_or_finite() {
             header: None,
             id: 1,
             pos: floats(g, 6),
+            at_episode_s: None,
         };
         match codec::goal(&m) {
-            Ok(c) => check(finite(&c), || format!("{c:?}")),
-            Err(e) => check(e.contains("goal.pos"), || e),
+            Ok(c) => check(finite(&c), || format!("{c:?}"))?,
+            Err(e) => check(e.contains("goal.pos"), || e)?,
+        }
+        let at = (g.next_u64() & 1 == 1).then(|| any_f64(g));
+        match codec::at_episode_s(at) {
+            Ok(Some(t)) => check(t.is_finite() && t >= 0.0, || format!("{t}")),
+            Ok(None) => check(at.is_none(), || format!("{at:?} accepted as none")),
+            Err(e) => check(e.contains("goal.at_episode_s"), || e),
         }
     });
 }

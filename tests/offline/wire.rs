@@ -42,6 +42,7 @@ fn goal() -> proto::Goal {
         header: header(),
         id: 42,
         pos: vec![0.5, -0.25, 1.0],
+        at_episode_s: None,
     }
 }
 
@@ -103,7 +104,7 @@ fn encodings_are_pinned() {
             "0a18080110ac0218959a97ece39fe7cb1721000000000000f43f102a1a18000000000000e03f0000",
             "00000000d0bf000000000000f03f",
         ),
-        "{\"header\":{\"schema_version\":1,\"seq\":300,\"stamp_unix_ns\":1700000000123456789,\"sim_time_s\":1.25},\"id\":42,\"pos\":[0.5,-0.25,1.0]}",
+        "{\"header\":{\"schema_version\":1,\"seq\":300,\"stamp_unix_ns\":1700000000123456789,\"sim_time_s\":1.25},\"id\":42,\"pos\":[0.5,-0.25,1.0],\"at_episode_s\":null}",
     );
     pin(
         &reset(),
@@ -154,7 +155,7 @@ fn json_defaults_and_strictness() {
     let e = codec::decode::<proto::Goal>(&[0x10, 0x01, 0x48, 0x01], false).unwrap_err();
     assert_eq!(
         e,
-        "invalid protobuf: unknown field number 9; the message has header = 1, id = 2, pos = 3"
+        "invalid protobuf: unknown field number 9; the message has header = 1, id = 2, pos = 3, at_episode_s = 4"
     );
 }
 
@@ -200,7 +201,8 @@ fn fnv(b: &[u8]) -> u64 {
 /// The embedded schema changes only on purpose: the descriptor set, in canonical encoding,
 /// hashes to the pinned value. It was the hand-encoded set of `scripts/gen-proto.py` (removed)
 /// until `Status` gained `replan_hz`, `target_hz`, `rollouts_now` and `degraded` (fields
-/// 11-14, rate holding); a recording made before reads the same, the new fields absent.
+/// 11-14, rate holding) and `Goal` its `at_episode_s` (4, scheduled goals); a recording made
+/// before reads the same, the new fields absent.
 #[test]
 fn descriptor_set_is_pinned() {
     let fds = prost_types::FileDescriptorSet::decode(FDSET).unwrap();
@@ -209,4 +211,4 @@ fn descriptor_set_is_pinned() {
 }
 
 /// FNV-1a of the descriptor set, re-encoded canonically.
-const FDSET_FNV: u64 = 0xcd2a_6fa5_0021_35e4;
+const FDSET_FNV: u64 = 0xdb6b_2226_7a59_36c1;
