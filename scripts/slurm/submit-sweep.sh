@@ -26,7 +26,7 @@ RESULTS="$2"
 shift 2
 mkdir -p "$RESULTS"
 shopt -s nullglob
-old=("$RESULTS"/part*.jsonl "$RESULTS"/all.jsonl)
+old=("$RESULTS"/part*.jsonl "$RESULTS"/all*.jsonl)
 if [ "${#old[@]}" -gt 0 ]; then
   echo "submit-sweep.sh: $RESULTS already holds results (${old[0]}); use a new directory" >&2
   exit 1

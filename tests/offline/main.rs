@@ -16,6 +16,7 @@ mod push;
 mod rate;
 mod robust;
 mod shard;
+mod slurm;
 mod task;
 mod tune;
 mod wire;
