@@ -159,9 +159,12 @@ fn slurm_sweep_array_merges_to_the_local_table() {
     let _ = std::fs::remove_dir_all(&c.dir);
 }
 
+/// A trial's (generation, index).
+type TrialKey = (u64, u64);
+
 /// The trials of a tuning directory by (generation, index), without what differs between
 /// equal runs (wall time, which shard), and how many lines each (generation, index) has.
-fn trials(dir: &Path) -> (BTreeMap<(u64, u64), Value>, BTreeMap<(u64, u64), usize>) {
+fn trials(dir: &Path) -> (BTreeMap<TrialKey, Value>, BTreeMap<TrialKey, usize>) {
     let (mut out, mut count) = (BTreeMap::new(), BTreeMap::new());
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();
