@@ -197,10 +197,27 @@ fn the_python_client_over_mutual_tls() {
     };
     assert_eq!(op["answered"], true, "{op}");
     assert_eq!(op["goal_applied"], true, "{op}");
+    // Refused at the link, and for that reason: the files exist, and the error is zenoh's
+    // connect failure (a missing file or a bad config key fails differently).
+    for n in ["ca.pem", "rogue-ca.pem", "rogue.pem", "rogue.key"] {
+        assert!(dir.join(n).is_file(), "{n} missing");
+    }
+    let refused_link = |v: &serde_json::Value| {
+        v["connected"] == false
+            && v["error"]
+                .as_str()
+                .is_some_and(|e| e.contains("Unable to connect"))
+    };
     let none = probe(&ca, None, 0);
-    assert_eq!(none["connected"], false, "no certificate accepted: {none}");
+    assert!(
+        refused_link(&none),
+        "no certificate accepted, or refused otherwise: {none}"
+    );
     let rogue = probe(&rogue_ca, Some("rogue"), 0);
-    assert_eq!(rogue["connected"], false, "another CA accepted: {rogue}");
+    assert!(
+        refused_link(&rogue),
+        "another CA accepted, or refused otherwise: {rogue}"
+    );
     let viewer = probe(&ca, Some("viewer"), 94);
     assert_eq!(viewer["answered"], true, "{viewer}");
     assert_eq!(
