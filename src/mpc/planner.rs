@@ -136,11 +136,9 @@ impl SamplingPlanner {
 
     /// Replaces the planner settings (live tuning); sizes beyond the pool are clamped.
     pub fn set_config(&mut self, cfg: &PlannerConfig) {
+        let n = cfg.rollouts.min(self.core.pool.capacity());
+        self.resize(n);
         let c = &mut self.core;
-        let n = cfg.rollouts.min(c.pool.capacity());
-        c.resize(n);
-        self.rules.mppi.resize(n);
-        self.rules.cem.resize(n);
         let kind_changed = cfg.kind != c.cfg.kind;
         c.cfg = cfg.clone();
         self.rules.mppi.lambda = self.rules.mppi.lambda.clamp(cfg.lambda_min, cfg.lambda_max);
@@ -153,12 +151,16 @@ impl SamplingPlanner {
     /// Plans the next iterations with `n` candidates (rate holding), within `[2, pool
     /// capacity]`; the rules' state (λ, Σ1, the plan) is kept.
     pub fn set_rollouts(&mut self, n: usize) {
-        let c = &mut self.core;
-        let n = n.clamp(2, c.pool.capacity());
-        if n == c.costs.len() {
-            return;
+        let n = n.clamp(2, self.core.pool.capacity());
+        if n != self.core.costs.len() {
+            self.resize(n);
         }
-        c.resize(n);
+    }
+
+    /// Sizes the core's and the rules' per-candidate buffers for `n` candidates (CEM's
+    /// order starts over).
+    fn resize(&mut self, n: usize) {
+        self.core.resize(n);
         self.rules.mppi.resize(n);
         self.rules.cem.resize(n);
     }
@@ -339,19 +341,14 @@ impl SamplingPlanner {
         self.set_rollouts(super::anneal::per_pass(n, passes));
         let keep = self.core.costs.len().saturating_sub(2);
         self.core.proposals.truncate(keep);
-        let mut total = IterationReport::default();
-        for p in 0..passes {
+        let mut total = self.pass(0, passes);
+        for p in 1..passes {
             let r = self.pass(p, passes);
-            if p == 0 {
-                total.nominal_cost = r.nominal_cost;
-            }
             total = IterationReport {
+                nominal_cost: total.nominal_cost,
                 steps: total.steps + r.steps,
                 diverged: total.diverged + r.diverged,
-                ..IterationReport {
-                    nominal_cost: total.nominal_cost,
-                    ..r
-                }
+                ..r
             };
         }
         let np = self.core.costs.len();

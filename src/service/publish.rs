@@ -6,7 +6,7 @@ use super::planner::{PlanInfo, PlannerStats};
 use super::proto;
 use crate::cell::scene::SceneIndex;
 use crate::mujoco::Data;
-use crate::sim::episode::EpisodeResult;
+use crate::sim::episode::{quantile, EpisodeResult};
 use crate::sim::{PlantStats, Snapshot};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
@@ -148,15 +148,6 @@ impl Outbox {
         })
         .await;
     }
-}
-
-/// The q-quantile of `v` (sorts it; 0 if empty).
-pub fn quantile(v: &mut [f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((v.len() as f64 * q).ceil() as usize).clamp(1, v.len()) - 1]
 }
 
 /// The `state` message of a snapshot with the pad poses `pads` (pos + quat).
