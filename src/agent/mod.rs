@@ -6,6 +6,7 @@
 //! noise), the task's transition on it, the planning iteration and its compute time
 //! ([`timing`]) are written here once.
 
+pub mod config;
 pub mod rate;
 pub mod timing;
 

@@ -4,6 +4,7 @@
 //! referee (the focus box to its goal, no box falls; [`referee`]). The plant (`crate::sim`)
 //! simulates it; the tasks (`crate::task`) score it.
 
+pub mod config;
 pub mod referee;
 pub mod scene;
 pub mod state;

@@ -4,25 +4,26 @@
 //! directory. A user file is merged over them key by key; `--set a.b=v` overrides are
 //! applied last. Unknown keys and out-of-range values are rejected with the key's name.
 //!
-//! The aggregate [`Config`], loading and the dotted merge, the hash and the shared range
-//! checks live here; each section's structs, serde defaults and validation are in their own
-//! file (`scene`, `planner`, `cost`, `plant`, `runtime`), all re-exported here, so every
-//! type keeps its path `crate::config::X`.
+//! Each section is declared by the layer that reads it, in that layer's `config.rs`: its
+//! structs, serde defaults and validation (`cell::config` for `[scene]` and `[episode]`,
+//! `sim::config` for the plant's, `task::singulation::config` for `[cost]`, `mpc::config` for
+//! `[planner]`, `agent::config` for `[timing]`, `service::config` for the daemon's). Those
+//! files are leaves: they use nothing above this module (`tests/offline/layout.rs`). Here
+//! live the aggregate [`Config`], loading and the dotted merge, the hash and the shared range
+//! checks ([`check`]); every section is re-exported, so each type keeps its path
+//! `crate::config::X`.
 
-mod cost;
-mod planner;
-mod plant;
-mod runtime;
-mod scene;
+pub mod check;
 
+pub use crate::agent::config::{TimingConfig, TimingMode};
+pub use crate::cell::config::{EpisodeConfig, SceneConfig};
+pub use crate::mpc::config::{PlannerConfig, PlannerKind, Risk, RobustConfig};
 pub use crate::plan::spline::Interpolation;
-pub use cost::{CostConfig, CostWeights, ShapingConfig};
-pub use planner::{MarginFrom, PlannerConfig, PlannerKind, Risk, RobustConfig};
-pub use plant::{ControllerConfig, EstimateConfig, MismatchConfig, PlantConfig, PlantModelConfig};
-pub use runtime::{
-    EpisodeConfig, FaultConfig, TimingConfig, TimingMode, ViewerConfig, ZenohConfig,
+pub use crate::service::config::{FaultConfig, ViewerConfig, ZenohConfig};
+pub use crate::sim::config::{
+    ControllerConfig, EstimateConfig, MismatchConfig, PlantConfig, PlantModelConfig,
 };
-pub use scene::SceneConfig;
+pub use crate::task::singulation::config::{CostConfig, CostWeights, MarginFrom, ShapingConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -265,36 +266,6 @@ impl Config {
     }
 }
 
-fn bad(key: &str, value: impl std::fmt::Display, reason: &str) -> ConfigError {
-    ConfigError::Invalid {
-        key: key.into(),
-        value: value.to_string(),
-        reason: reason.into(),
-    }
-}
-fn range(key: &str, v: f64, lo: f64, hi: f64) -> ConfigResult<()> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(bad(
-            key,
-            v,
-            &format!("must be a finite number in [{lo}, {hi}]"),
-        ))
-    }
-}
-fn finite3(key: &str, v: &[f64]) -> ConfigResult<()> {
-    if v.iter().all(|x| x.is_finite() && x.abs() < 100.0) {
-        Ok(())
-    } else {
-        Err(bad(
-            key,
-            format!("{v:?}"),
-            "every component must be finite, |x| < 100",
-        ))
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -332,7 +303,7 @@ mod tests {
         let set = c
             .with("planner.carry_rot_scale", toml::Value::Float(0.3))
             .unwrap();
-        assert_eq!(set.planner.carry_rot_scale, 0.3);
+        assert_eq!(set.planner.task.carry_rot_scale, 0.3);
         assert_ne!(set.hash_hex(), c.hash_hex());
         assert_eq!(
             set.get("planner.carry_rot_scale"),

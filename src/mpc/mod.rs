@@ -8,6 +8,7 @@
 
 pub mod anneal;
 pub mod cem;
+pub mod config;
 pub mod mppi;
 pub mod noise;
 pub mod planner;

@@ -8,6 +8,7 @@
 pub mod client;
 pub mod codec;
 mod commands;
+pub mod config;
 mod daemon;
 mod fanout;
 mod params;

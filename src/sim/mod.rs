@@ -4,6 +4,7 @@
 //! episode's result record ([`episode`]), its side of a recording ([`record`]) and its
 //! pictures ([`frames`]).
 
+pub mod config;
 pub mod controller;
 pub mod episode;
 pub mod estimate;

@@ -107,17 +107,20 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     let at = |p: &str| Config::load(Some(std::path::Path::new(p)), &[]).unwrap();
     let paper = at("config/paper.toml");
     assert!(!paper.cost.shaping.enabled && !paper.planner.proposals);
-    assert!(!paper.planner.alternate_arms && !paper.planner.couple_carry);
+    assert!(!paper.planner.alternate_arms && !paper.planner.task.couple_carry);
     assert_eq!(paper.planner.knot_span_frac, 1.0);
-    assert_eq!(paper.planner.hold_sigma_scale, 1.0);
+    assert_eq!(paper.planner.task.hold_sigma_scale, 1.0);
     let r1 = at("config/ladder/rung1_shaping.toml");
     assert!(r1.cost.shaping.enabled && !r1.cost.shaping.phase_switch);
     let r2 = at("config/ladder/rung2_phases.toml");
-    assert!(r2.cost.shaping.phase_switch && !r2.planner.couple_carry);
+    assert!(r2.cost.shaping.phase_switch && !r2.planner.task.couple_carry);
     let r3 = at("config/ladder/rung3_sampling.toml");
     let default = Config::default();
     assert!(!r3.planner.proposals);
-    assert_eq!(r3.planner.couple_carry, default.planner.couple_carry);
+    assert_eq!(
+        r3.planner.task.couple_carry,
+        default.planner.task.couple_carry
+    );
     let mut r4 = r3.clone();
     r4.planner.proposals = true;
     let rung4 = at("config/ladder/rung4_mppi39.toml");
@@ -149,8 +152,8 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     d.planner.proposals = false;
     d.planner.horizon_s = 1.0;
     d.planner.rollouts = 8;
-    d.planner.stall_s = 5.0;
-    d.planner.stall_sigma_scale = 2.0;
+    d.planner.task.stall_s = 5.0;
+    d.planner.task.stall_sigma_scale = 2.0;
     assert_eq!(
         alone.planner.rollouts * alone.planner.horizon_steps(),
         800,

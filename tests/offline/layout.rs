@@ -1,5 +1,7 @@
 //! The source tree keeps its layers: each top-level module uses only the layers before it
-//! (no import cycles; the binary, `src/main.rs` and `src/cli/`, above them all), `unsafe`
+//! (no import cycles; the binary, `src/main.rs` and `src/cli/`, above them all), each
+//! configuration section is declared by the layer that reads it in a leaf `config.rs` that
+//! only `src/config/` gathers, `unsafe`
 //! lives only in `src/mujoco/` and `src/os.rs`, and no hand-written function runs past about
 //! 100 lines.
 
@@ -107,6 +109,11 @@ fn every_module_uses_only_the_layers_before_it() {
                     .chars()
                     .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
                     .collect();
+                // The loader gathers the sections the layers declare in their leaf
+                // `config.rs` files (`crate::mpc::config::PlannerConfig`, ...).
+                if top == "config" && section_path(&line[i + 7..]) {
+                    continue;
+                }
                 if let Some(&r) = rank.get(used.as_str()) {
                     if r > own || (r == own && used != top) {
                         bad.push(format!("{}:{}: {top} uses {used}", p.display(), n + 1));
@@ -116,6 +123,68 @@ fn every_module_uses_only_the_layers_before_it() {
         }
     }
     assert!(bad.is_empty(), "layer violations:\n{}", bad.join("\n"));
+}
+
+/// Whether a path after `crate::` names a layer's configuration module: its last module
+/// segment is `config` (`mpc::config::PlannerConfig`, `task::singulation::config::{..}`).
+fn section_path(path: &str) -> bool {
+    let path: String = path
+        .chars()
+        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == ':')
+        .collect();
+    let segs: Vec<&str> = path.split("::").filter(|s| !s.is_empty()).collect();
+    segs.len() >= 2 && segs[1..].contains(&"config") && segs[0] != "config"
+}
+
+/// A layer's own section (`src/<layer>/**/config.rs`) is a leaf: it names only the loader's
+/// shared checks (`crate::config`), the plan's types and other layers' sections, so the
+/// loader can gather every section without pulling a layer's code under itself.
+#[test]
+fn each_section_is_declared_by_its_layer_in_a_leaf_file() {
+    assert!(section_path("mpc::config::PlannerConfig;"));
+    assert!(section_path("task::singulation::config::{MarginFrom, X};"));
+    assert!(!section_path("mpc::pool::RolloutPool;") && !section_path("config::Config;"));
+    let mut sections = Vec::new();
+    let mut bad = Vec::new();
+    for (p, text) in all() {
+        if top_module(&p) == "config" || !p.ends_with("config.rs") {
+            continue;
+        }
+        sections.push(p.display().to_string());
+        for (n, line) in code_lines(&text).iter().enumerate() {
+            for (i, _) in line.match_indices("crate::") {
+                let rest = &line[i + 7..];
+                let leaf = rest.starts_with("config::")
+                    || rest.starts_with("plan::")
+                    || section_path(rest);
+                if !leaf {
+                    bad.push(format!("{}:{}: {}", p.display(), n + 1, line.trim()));
+                }
+            }
+        }
+    }
+    for owner in [
+        "src/cell/config.rs",
+        "src/sim/config.rs",
+        "src/task/singulation/config.rs",
+        "src/mpc/config.rs",
+        "src/agent/config.rs",
+        "src/service/config.rs",
+    ] {
+        assert!(sections.iter().any(|s| s == owner), "{owner} missing");
+    }
+    let loader = std::fs::read_to_string("src/config/mod.rs").unwrap();
+    assert!(
+        !code_lines(&loader)
+            .iter()
+            .any(|l| l.contains("pub struct") && !l.contains("pub struct Config ")),
+        "src/config/mod.rs declares a section itself"
+    );
+    assert!(
+        bad.is_empty(),
+        "sections that are not leaves:\n{}",
+        bad.join("\n")
+    );
 }
 
 #[test]

@@ -506,9 +506,9 @@ fn independent_coord_gives_back_the_draw_before_coupling() {
     for rot in [false, true] {
         let mut cfg = small_cfg(PlannerKind::Cem);
         cfg.planner.alternate_arms = false;
-        cfg.planner.carry_x_scale = 2.0;
-        cfg.planner.carry_rot_scale = 0.5;
-        cfg.planner.couple_carry_rot = rot;
+        cfg.planner.task.carry_x_scale = 2.0;
+        cfg.planner.task.carry_rot_scale = 0.5;
+        cfg.planner.task.couple_carry_rot = rot;
         let sigma1: Vec<f64> = (0..3 * KNOT_DIM)
             .map(|c| 0.01 * (1.0 + (c % KNOT_DIM) as f64))
             .collect();
@@ -566,9 +566,9 @@ fn cem_refit_under_coupled_pads_recovers_the_draws_std() {
         cfg.planner.sigma_min = 1e-9;
         cfg.planner.sigma1 = 0.004;
         cfg.planner.sigma1_rot = 0.01;
-        cfg.planner.carry_x_scale = 2.0;
-        cfg.planner.carry_rot_scale = 0.5;
-        cfg.planner.couple_carry_rot = rot;
+        cfg.planner.task.carry_x_scale = 2.0;
+        cfg.planner.task.carry_rot_scale = 0.5;
+        cfg.planner.task.couple_carry_rot = rot;
         let mut s = setup(&cfg, 2);
         let shape = SamplingState {
             carrying: true,
@@ -735,7 +735,7 @@ fn carry_mode_moves_both_pads_together() {
     // Common move c and differential d: corr = (1 − k²)/(1 + k²) ≈ 0.78 for k = 0.35.
     let corr = pad_noise_correlation(&s, &base);
     assert!((0.6..0.92).contains(&corr), "correlation {corr}");
-    cfg.planner.couple_carry = false;
+    cfg.planner.task.couple_carry = false;
     cfg.planner.alternate_arms = false;
     let mut s = setup(&cfg, 1);
     s.planner.set_sampling(carry_shape(&cfg));
@@ -1240,7 +1240,7 @@ fn carry_rot_scale_narrows_only_the_rotations_of_a_carry() {
     let draw = |cfg: &Config, shape: SamplingState| draw_noise(cfg, 7, &sigma1, shape, 5);
     let full = draw(&cfg, carry);
     let free = draw(&cfg, SamplingState::default());
-    cfg.planner.carry_rot_scale = 0.25;
+    cfg.planner.task.carry_rot_scale = 0.25;
     let narrow = draw(&cfg, carry);
     assert_eq!(
         draw(&cfg, SamplingState::default()),
@@ -1262,11 +1262,11 @@ fn carry_rot_scale_narrows_only_the_rotations_of_a_carry() {
     cfg.planner.p_explore = 0.0;
     let mut d = vec![0.0; 2 * KNOT_DIM];
     let at0 = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
-    cfg.planner.carry_rot_scale = 1.0;
+    cfg.planner.task.carry_rot_scale = 1.0;
     let at0_full = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     let rot_coords = (0..d.len()).filter(|c| c % POSE_DIM >= 3).count() as f64;
     assert!((at0 - at0_full - rot_coords * 4f64.ln()).abs() < 1e-9);
-    cfg.planner.carry_rot_scale = 0.25;
+    cfg.planner.task.carry_rot_scale = 0.25;
     d[4] = 0.25 * sigma1[4];
     let one_std = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     assert!((at0 - one_std - 0.5).abs() < 1e-12, "{}", at0 - one_std);
@@ -1296,9 +1296,9 @@ fn carry_x_scale_widens_only_x_of_a_carry() {
             ..carry
         },
     ] {
-        cfg.planner.carry_x_scale = 1.0;
+        cfg.planner.task.carry_x_scale = 1.0;
         let full = draw(&cfg, shape);
-        cfg.planner.carry_x_scale = 3.0;
+        cfg.planner.task.carry_x_scale = 3.0;
         let wider = draw(&cfg, shape);
         assert_eq!(draw(&cfg, SamplingState::default()), free, "not carrying");
         for (c, (a, b)) in full.iter().zip(&wider).enumerate() {
@@ -1315,11 +1315,11 @@ fn carry_x_scale_widens_only_x_of_a_carry() {
     cfg.planner.p_explore = 0.0;
     let mut d = vec![0.0; 2 * KNOT_DIM];
     let at0 = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
-    cfg.planner.carry_x_scale = 1.0;
+    cfg.planner.task.carry_x_scale = 1.0;
     let at0_full = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
     let x_coords = (0..d.len()).filter(|c| c % POSE_DIM == 0).count() as f64;
     assert!((at0_full - at0 - x_coords * 3f64.ln()).abs() < 1e-9);
-    cfg.planner.carry_x_scale = 3.0;
+    cfg.planner.task.carry_x_scale = 3.0;
     d[0] = 3.0 * sigma1[0];
     d[POSE_DIM] = 3.0 * sigma1[0];
     let one_std = log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), &d).unwrap();
@@ -1349,7 +1349,7 @@ fn couple_carry_rot_turns_the_pads_together() {
     };
     let draw = |cfg: &Config| draw_noise(cfg, 11, &sigma1, carry, 401);
     let free = draw(&cfg);
-    cfg.planner.couple_carry_rot = true;
+    cfg.planner.task.couple_carry_rot = true;
     let coupled = draw(&cfg);
     let mut gap_free = 0.0;
     let mut gap_coupled = 0.0;
@@ -1379,7 +1379,7 @@ fn couple_carry_rot_turns_the_pads_together() {
     // the independent draw (c, d).
     let dim = sigma1.len();
     let mut indep = cfg.clone();
-    indep.planner.couple_carry_rot = false;
+    indep.planner.task.couple_carry_rot = false;
     let density = |cfg: &Config, v: &[f64]| {
         log_density(&cfg.planner, &sigma1, carry.shape(&cfg.planner), v).unwrap()
     };
@@ -1517,7 +1517,7 @@ fn anchored_iteration_in(
     let mut cfg = small_cfg(PlannerKind::Ps);
     cfg.planner.anchor_m = anchor_m;
     cfg.planner.anchor_from = anchor_from;
-    cfg.planner.stall_anchor_m = stall_anchor_m;
+    cfg.planner.task.stall_anchor_m = stall_anchor_m;
     let core = PlantCore::new(&cfg, 0).unwrap();
     let mut s = setup(&cfg, 2);
     let mut start = singulate::eval::lockstep::hold_current_plan(&cfg, &core);

@@ -11,6 +11,7 @@
 //! The episode's referee (success, falls, AR, AH) is `crate::cell::referee`: the plant ends
 //! episodes on its own clock, whatever the planner thinks.
 
+pub mod config;
 pub mod phases;
 pub mod planning;
 pub mod proposals;
@@ -81,11 +82,11 @@ impl SingulationTask {
 
     fn take_flags(&mut self, cfg: &Config) {
         self.proposals = cfg.planner.proposals;
-        self.couple_carry = cfg.planner.couple_carry;
-        self.hold_sigma_scale = cfg.planner.hold_sigma_scale;
+        self.couple_carry = cfg.planner.task.couple_carry;
+        self.hold_sigma_scale = cfg.planner.task.hold_sigma_scale;
         self.goal_tolerance_m = cfg.episode.goal_tolerance_m;
-        self.stall.after_s = cfg.planner.stall_s;
-        self.stall_sigma_scale = cfg.planner.stall_sigma_scale;
+        self.stall.after_s = cfg.planner.task.stall_s;
+        self.stall_sigma_scale = cfg.planner.task.stall_sigma_scale;
         self.planner = cfg.planner.clone();
         self.bounds = workspace_bounds(&cfg.scene);
     }

@@ -67,13 +67,17 @@ impl SamplingState {
     ///   `planner.anchor_m` from the stage `planner.anchor_from` on, else 0.
     pub fn shape(&self, cfg: &PlannerConfig) -> SamplingShape {
         let sigma_scale = std::array::from_fn(|j| match (self.carrying, j % POSE_DIM) {
-            (true, 3..) => self.sigma_scale * cfg.carry_rot_scale,
-            (true, 0) => self.sigma_scale * cfg.carry_x_scale,
+            (true, 3..) => self.sigma_scale * cfg.task.carry_rot_scale,
+            (true, 0) => self.sigma_scale * cfg.task.carry_x_scale,
             _ => self.sigma_scale,
         });
-        let coords = if cfg.couple_carry_rot { POSE_DIM } else { 3 };
-        let anchor_m = if self.stalled && cfg.stall_anchor_m > 0.0 {
-            cfg.stall_anchor_m
+        let coords = if cfg.task.couple_carry_rot {
+            POSE_DIM
+        } else {
+            3
+        };
+        let anchor_m = if self.stalled && cfg.task.stall_anchor_m > 0.0 {
+            cfg.task.stall_anchor_m
         } else if self.reached(cfg.anchor_from) {
             cfg.anchor_m
         } else {

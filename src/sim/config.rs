@@ -2,7 +2,8 @@
 //! impedance controller, the plant thread and its model, the per-episode model mismatch, and
 //! the planner's view of the state, with their validation.
 
-use super::{bad, range, ConfigResult};
+use crate::config::check::{bad, range};
+use crate::config::ConfigResult;
 use serde::{Deserialize, Serialize};
 
 /// `[controller]`.
@@ -71,7 +72,7 @@ pub struct EstimateConfig {
 
 impl ControllerConfig {
     /// `[controller]`.
-    pub(super) fn validate(&self) -> ConfigResult<()> {
+    pub fn validate(&self) -> ConfigResult<()> {
         range("controller.stiffness_pos", self.stiffness_pos, 0.0, 1e5)?;
         range("controller.damping_pos", self.damping_pos, 0.0, 1e4)?;
         range("controller.stiffness_rot", self.stiffness_rot, 0.0, 1e4)?;
@@ -103,7 +104,7 @@ impl ControllerConfig {
 
 impl PlantConfig {
     /// `[plant]`, then `[plant.model]`.
-    pub(super) fn validate(&self) -> ConfigResult<()> {
+    pub fn validate(&self) -> ConfigResult<()> {
         range("plant.rate_hz", self.rate_hz, 1.0, 5000.0)?;
         range("plant.spin_s", self.spin_s, 0.0, 0.01)?;
         range("plant.rt_priority", self.rt_priority as f64, 0.0, 99.0)?;
@@ -138,7 +139,7 @@ impl PlantModelConfig {
 
 impl MismatchConfig {
     /// `[mismatch]`: each `[lo, hi]` with 0.1 <= lo <= hi <= 10.
-    pub(super) fn validate(&self) -> ConfigResult<()> {
+    pub fn validate(&self) -> ConfigResult<()> {
         for (k, [lo, hi]) in [
             ("mass_scale", self.mass_scale),
             ("friction_scale", self.friction_scale),
@@ -153,7 +154,7 @@ impl MismatchConfig {
 
 impl EstimateConfig {
     /// `[estimate]`.
-    pub(super) fn validate(&self) -> ConfigResult<()> {
+    pub fn validate(&self) -> ConfigResult<()> {
         range("estimate.pose_noise_m", self.pose_noise_m, 0.0, 0.1)?;
         range("estimate.pose_noise_rad", self.pose_noise_rad, 0.0, 1.0)?;
         range("estimate.delay_s", self.delay_s, 0.0, 1.0)?;

@@ -1,8 +1,10 @@
 //! `[planner]` and `[planner.robust]`: the sampling planner's kind, noise, horizon, margins,
 //! anchor, stall mode and robust scoring, with their serde defaults and validation.
 
-use super::{bad, range, ConfigResult};
+use crate::config::check::{bad, is_zero, range};
+use crate::config::ConfigResult;
 use crate::plan::spline::Interpolation;
+use crate::task::singulation::config::{MarginFrom, TaskSamplingKeys};
 use serde::{Deserialize, Serialize};
 
 /// Which sampling planner.
@@ -44,36 +46,6 @@ impl std::str::FromStr for PlannerKind {
     }
 }
 
-/// From which stage of the task Predictive Sampling's margin (`planner.ps_margin`) applies,
-/// and the warm-start anchor (`planner.anchor_from`).
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum MarginFrom {
-    /// Always.
-    #[default]
-    Start,
-    /// From the carry on (shaping phase 2, and the hold).
-    Carry,
-    /// Only while the focus box is held at the goal.
-    Hold,
-}
-
-fn is_start(v: &MarginFrom) -> bool {
-    *v == MarginFrom::Start
-}
-
-fn is_false(v: &bool) -> bool {
-    !*v
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
-}
-
-fn is_one(v: &f64) -> bool {
-    *v == 1.0
-}
-
 fn is_default_rollouts_min(v: &usize) -> bool {
     *v == DEFAULT_ROLLOUTS_MIN
 }
@@ -101,13 +73,10 @@ fn is_half(v: &f64) -> bool {
     *v == 0.5
 }
 
-fn one() -> f64 {
-    1.0
-}
-
 /// `[planner]`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
+// No deny_unknown_fields: serde does not support it with flatten; the merge over the
+// embedded defaults rejects an unknown key by name before serde sees it.
 #[allow(missing_docs)]
 pub struct PlannerConfig {
     pub kind: PlannerKind,
@@ -147,40 +116,11 @@ pub struct PlannerConfig {
     pub p_explore: f64,
     pub sigma_x_scale: f64,
     pub alternate_arms: bool,
-    pub couple_carry: bool,
-    /// With `couple_carry`, the two pads' rotation noise is coupled the same way as their
-    /// positions while carrying (a common turn and a `COUPLED_DIFFERENTIAL` share of a
-    /// differential one), so the clamp's pads turn together instead of independently and
-    /// stay nearly anti-parallel. false: rotations stay independent (not written at false).
-    #[serde(default, skip_serializing_if = "is_false")]
-    pub couple_carry_rot: bool,
-    pub hold_sigma_scale: f64,
-    /// While the singulation carries (`SamplingState::carrying`: shaping phase 2, a hold
-    /// in it included; not a hold without the phase switch), every rotation noise std is
-    /// scaled by this (1: unchanged; not written at 1). The traces of the proposal-free drops show the
-    /// clamp turning: each candidate turns both pads independently by σ_rot, the argmax takes
-    /// whichever turn the short horizon does not see, and the pinch drifts from the box's top
-    /// and bottom to its sides, where the box rolls out.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub carry_rot_scale: f64,
-    /// While the task reports carrying, the along-x position noise std of both pads (the
-    /// layer's depth, already `sigma_x_scale` of σ) is scaled by this as well (1: unchanged;
-    /// not written at 1). The traces of the proposal-free late drops show the clamp 4–9 cm
-    /// off the box's centre in x through the carry; x noise at 0.3 σ corrects it slowly.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub carry_x_scale: f64,
-    /// Stall mode (s): > 0 scales every noise std by `stall_sigma_scale`, and turns PS's
-    /// margin off, while the task reports no progress for this long (the singulation: the
-    /// focus box dragged less than 5 mm further outward in phase 1). 0: off (not written).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub stall_s: f64,
-    /// Scale on every noise std in stall mode (1: unchanged; not written at 1).
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub stall_sigma_scale: f64,
-    /// The warm-start anchor's radius in stall mode (m; 0: `anchor_m` as always; not
-    /// written at 0).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub stall_anchor_m: f64,
+    /// The `[planner]` keys only the task reads (`couple_carry`, `couple_carry_rot`,
+    /// `hold_sigma_scale`, `carry_*`, `stall_*`), declared by it; flattened, so users write
+    /// them under `[planner]` as before and the hash is the one from before the move.
+    #[serde(flatten)]
+    pub task: TaskSamplingKeys,
     /// Predictive Sampling keeps the nominal unless a candidate's cost is lower by this
     /// share of the nominal's (0: the plain argmax).
     pub ps_margin: f64,
@@ -205,7 +145,7 @@ pub struct PlannerConfig {
     /// `ps_margin_from`). `anchor_m` in every phase caps the drag's deep press; the carry's
     /// plans are wound up 10-44 cm past the pads (seed 201's traces), but anchoring them
     /// from the carry on lost the holds. Not written at start.
-    #[serde(default, skip_serializing_if = "is_start")]
+    #[serde(default, skip_serializing_if = "MarginFrom::is_start")]
     pub anchor_from: MarginFrom,
     pub proposals: bool,
     pub proposal_share: f64,
@@ -317,7 +257,7 @@ impl PlannerConfig {
 
 impl PlannerConfig {
     /// `[planner]`, then `[planner.robust]`.
-    pub(super) fn validate(&self) -> ConfigResult<()> {
+    pub fn validate(&self) -> ConfigResult<()> {
         range("planner.rollouts", self.rollouts as f64, 2.0, 4096.0)?;
         range("planner.target_hz", self.target_hz, 0.0, 1000.0)?;
         range(
@@ -405,17 +345,7 @@ impl PlannerConfig {
         range("planner.elite_frac", self.elite_frac, 0.0, 1.0)?;
         range("planner.sigma_min", self.sigma_min, 0.0, 1.0)?;
         range("planner.cem_smoothing", self.cem_smoothing, 0.0, 0.99)?;
-        range("planner.hold_sigma_scale", self.hold_sigma_scale, 0.01, 1.0)?;
-        range("planner.stall_s", self.stall_s, 0.0, 600.0)?;
-        range(
-            "planner.stall_sigma_scale",
-            self.stall_sigma_scale,
-            0.1,
-            10.0,
-        )?;
-        range("planner.carry_rot_scale", self.carry_rot_scale, 0.01, 1.0)?;
-        range("planner.carry_x_scale", self.carry_x_scale, 0.1, 10.0)?;
-        range("planner.stall_anchor_m", self.stall_anchor_m, 0.0, 1.0)?;
+        self.task.validate()?;
         range("planner.ps_margin", self.ps_margin, 0.0, 0.5)?;
         range("planner.ps_margin_spread", self.ps_margin_spread, 0.0, 10.0)?;
         range("planner.anchor_m", self.anchor_m, 0.0, 1.0)?;

@@ -1,7 +1,8 @@
-//! `[scene]`: what the MJCF generator builds (boxes, pallet, arms, pads, detector) and its
-//! validation.
+//! `[scene]` and `[episode]`: what the MJCF generator builds (boxes, pallet, arms, pads,
+//! detector) and the referee's rules for an episode, with their validation.
 
-use super::{finite3, range, ConfigResult};
+use crate::config::check::{bad, finite3, range};
+use crate::config::ConfigResult;
 use serde::{Deserialize, Serialize};
 
 /// `[scene]`: everything the MJCF generator needs.
@@ -34,7 +35,7 @@ pub struct SceneConfig {
 
 impl SceneConfig {
     /// `[scene]`.
-    pub(super) fn validate(&self) -> ConfigResult<()> {
+    pub fn validate(&self) -> ConfigResult<()> {
         range("scene.box_size_m", self.box_size_m, 0.02, 0.5)?;
         range("scene.box_mass_kg", self.box_mass_kg, 0.01, 20.0)?;
         range("scene.box_friction", self.box_friction, 0.01, 3.0)?;
@@ -67,6 +68,60 @@ impl SceneConfig {
             1.0,
             200.0,
         )?;
+        Ok(())
+    }
+}
+
+/// `[episode]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct EpisodeConfig {
+    pub duration_s: f64,
+    pub goal_tolerance_m: f64,
+    pub fall_height_m: f64,
+    pub auto_reset: bool,
+    pub scenario: usize,
+    /// The task the agent plans, by its name in `crate::task::TASKS`: `singulation` (the
+    /// paper's) or `push`. Left out of the hash at `singulation`.
+    #[serde(default = "singulation", skip_serializing_if = "is_singulation")]
+    pub task: String,
+}
+
+fn singulation() -> String {
+    "singulation".into()
+}
+
+fn is_singulation(v: &String) -> bool {
+    v == "singulation"
+}
+
+impl EpisodeConfig {
+    /// `[episode]`; `nbox` is the layer's box count (`scene.layer_rows × layer_cols`).
+    pub fn validate(&self, nbox: usize) -> ConfigResult<()> {
+        range("episode.duration_s", self.duration_s, 0.01, 86400.0)?;
+        range(
+            "episode.goal_tolerance_m",
+            self.goal_tolerance_m,
+            0.001,
+            1.0,
+        )?;
+        range("episode.fall_height_m", self.fall_height_m, -10.0, 10.0)?;
+        let name_ok = |c: char| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_';
+        if self.task.is_empty() || !self.task.chars().all(name_ok) {
+            return Err(bad(
+                "episode.task",
+                &self.task,
+                "must be a task's name (lower case, digits and _)",
+            ));
+        }
+        if self.scenario >= nbox {
+            return Err(bad(
+                "episode.scenario",
+                self.scenario,
+                &format!("must be < {nbox} (boxes in the layer)"),
+            ));
+        }
         Ok(())
     }
 }
