@@ -66,3 +66,58 @@ impl TimingConfig {
         )
     }
 }
+
+/// `[adapt]`: the online estimate of the focus box's mass, and the rollouts' model following
+/// it (`crate::agent::adapt`). Left out of the hash while every key is at its default, so
+/// `enabled = false` keeps every configuration's hash and behaviour.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptConfig {
+    /// Estimate the box's mass and plan with it.
+    pub enabled: bool,
+    /// The prior's standard deviation, as a share of the model's box mass.
+    pub prior_sigma_frac: f64,
+    /// One weighing's standard deviation (kg): the box's weight from the pads' commanded
+    /// vertical forces at one replan.
+    pub noise_kg: f64,
+    /// The box is weighed only while at least this far above where it rested (m).
+    pub min_lift_m: f64,
+    /// ... and while both pads move vertically slower than this (m/s): quasi-static.
+    pub max_speed_m_s: f64,
+    /// The rollouts' box mass follows the estimate once its standard deviation is below
+    /// this share of it ...
+    pub max_sigma_frac: f64,
+    /// ... and it differs from the mass the rollouts use by more than this share.
+    pub update_frac: f64,
+}
+
+impl Default for AdaptConfig {
+    fn default() -> Self {
+        AdaptConfig {
+            enabled: false,
+            prior_sigma_frac: 0.5,
+            noise_kg: 1.0,
+            min_lift_m: 0.03,
+            max_speed_m_s: 0.05,
+            max_sigma_frac: 0.15,
+            update_frac: 0.05,
+        }
+    }
+}
+
+impl AdaptConfig {
+    /// Every key at its default (the section is then left out of the hash).
+    pub fn is_default(&self) -> bool {
+        *self == AdaptConfig::default()
+    }
+
+    /// `[adapt]`.
+    pub fn validate(&self) -> ConfigResult<()> {
+        range("adapt.prior_sigma_frac", self.prior_sigma_frac, 0.01, 10.0)?;
+        range("adapt.noise_kg", self.noise_kg, 1e-4, 100.0)?;
+        range("adapt.min_lift_m", self.min_lift_m, 0.0, 1.0)?;
+        range("adapt.max_speed_m_s", self.max_speed_m_s, 1e-4, 10.0)?;
+        range("adapt.max_sigma_frac", self.max_sigma_frac, 1e-3, 10.0)?;
+        range("adapt.update_frac", self.update_frac, 0.0, 10.0)
+    }
+}

@@ -6,10 +6,12 @@
 //! noise), the task's transition on it, the planning iteration and its compute time
 //! ([`timing`]) are written here once.
 
+pub mod adapt;
 pub mod config;
 pub mod rate;
 pub mod timing;
 
+pub use adapt::{MassEstimator, MassView};
 pub use rate::{RateHolder, RateView};
 pub use timing::{hold_current_plan, modeled_compute_s};
 
@@ -20,7 +22,7 @@ use crate::mujoco::{Data, MjError};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::estimate::Estimator;
 use crate::sim::Snapshot;
-use crate::task::{Task, UnknownTask};
+use crate::task::{RolloutModel, Task, UnknownTask};
 use std::time::Instant;
 
 /// Why an agent could not be built.
@@ -70,6 +72,8 @@ pub struct Agent {
     probe: Data,
     /// `planner.target_hz` > 0: chooses each iteration's N.
     rate: Option<RateHolder>,
+    /// `[adapt]`: the focus box's estimated mass, which the rollouts' model follows.
+    adapt: Option<MassEstimator>,
 }
 
 impl Agent {
@@ -95,6 +99,13 @@ impl Agent {
             probe: Data::new(&scene.model)?,
             proposals: Vec::with_capacity(crate::mpc::MAX_PROPOSALS),
             rate: RateHolder::new(cfg),
+            adapt: MassEstimator::new(
+                &cfg.adapt,
+                &cfg.controller,
+                scene.index.clone(),
+                scene.model.nv(),
+                cfg.scene.box_mass_kg,
+            ),
             cfg: cfg.clone(),
             scene,
             task,
@@ -106,6 +117,19 @@ impl Agent {
     pub fn set_planner_config(&mut self, cfg: &Config) {
         self.planner.set_config(&cfg.planner);
         self.rate = RateHolder::new(cfg);
+        if cfg.adapt != self.cfg.adapt {
+            // `[adapt]` set live: a fresh estimate, and the rollouts on the model's box.
+            if self.adapt.is_some() {
+                self.planner.set_rollout_model(self.scene.model.clone());
+            }
+            self.adapt = MassEstimator::new(
+                &cfg.adapt,
+                &cfg.controller,
+                self.scene.index.clone(),
+                self.scene.model.nv(),
+                cfg.scene.box_mass_kg,
+            );
+        }
         self.cfg = cfg.clone();
     }
 
@@ -120,6 +144,17 @@ impl Agent {
     pub fn reset_task(&mut self, scenario: usize, goal: [f64; 3], qpos: &[f64]) {
         self.task.reset(scenario, goal, qpos);
         self.estimator = Estimator::new(&self.cfg, &self.scene.index);
+        if let Some(a) = &mut self.adapt {
+            if a.view().model_kg != self.cfg.scene.box_mass_kg {
+                self.planner.set_rollout_model(self.scene.model.clone());
+            }
+            a.reset();
+        }
+    }
+
+    /// `[adapt]`'s estimate of the focus box's mass (`None`: off).
+    pub fn mass(&self) -> Option<MassView> {
+        self.adapt.as_ref().map(MassEstimator::view)
     }
 
     /// The planner starts over from `plan` (its warm start, temperature and CEM variances).
@@ -168,6 +203,19 @@ impl Agent {
                 &self.scratch
             }
         };
+        if let Some(a) = &mut self.adapt {
+            self.seen.write_to(&mut self.probe);
+            if self.probe.forward().is_ok() {
+                a.observe(&self.seen, &mut self.probe, &self.scene.index);
+            }
+            if let Some(kg) = a.wanted_model_kg() {
+                let scale = kg / self.cfg.scene.box_mass_kg;
+                match self.scene.variant(&self.cfg, [scale, 1.0, 1.0]) {
+                    Ok(m) => self.planner.set_rollout_model(m),
+                    Err(e) => tracing::warn!("adapt: cannot build the {kg:.2} kg model: {e}"),
+                }
+            }
+        }
         prepare(
             &mut *self.task,
             &mut self.planner,

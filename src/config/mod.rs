@@ -15,7 +15,7 @@
 
 pub mod check;
 
-pub use crate::agent::config::{TimingConfig, TimingMode};
+pub use crate::agent::config::{AdaptConfig, TimingConfig, TimingMode};
 pub use crate::cell::config::{EpisodeConfig, SceneConfig};
 pub use crate::mpc::config::{PlannerConfig, PlannerKind, Risk, RobustConfig};
 pub use crate::plan::spline::Interpolation;
@@ -80,6 +80,9 @@ pub struct Config {
     pub viewer: ViewerConfig,
     pub mismatch: MismatchConfig,
     pub estimate: EstimateConfig,
+    /// `[adapt]`, last and left out of the hash at its defaults.
+    #[serde(default, skip_serializing_if = "AdaptConfig::is_default")]
+    pub adapt: AdaptConfig,
 }
 
 impl Default for Config {
@@ -262,7 +265,8 @@ impl Config {
             .validate(self.scene.layer_rows * self.scene.layer_cols)?;
         self.zenoh.validate(self.plant.rt_priority)?;
         self.fault.validate()?;
-        self.viewer.validate()
+        self.viewer.validate()?;
+        self.adapt.validate()
     }
 }
 

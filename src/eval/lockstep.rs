@@ -9,7 +9,7 @@ use crate::config::{Config, TimingMode};
 use crate::mpc::{IterationReport, Planner};
 use crate::mujoco::{Data, MjResult};
 use crate::plan::{Plan, KNOT_DIM};
-use crate::sim::episode::{EpisodeResult, RateFigures};
+use crate::sim::episode::{AdaptFigures, EpisodeResult, RateFigures};
 use crate::sim::estimate::DelayLine;
 use crate::sim::record::{EpisodeObserver, Iteration};
 use crate::sim::{PlantCore, Snapshot};
@@ -222,6 +222,14 @@ impl LockStep {
         let mut r = self.core.result(self.replans, mode.as_str(), wall_s);
         let log = std::mem::take(&mut self.rate_log);
         r.rate = RateFigures::of(&log.periods, &log.rollouts, log.degraded);
+        r.adapt = self.agent.mass().map(|m| AdaptFigures {
+            mass_kg: m.mean_kg,
+            sigma_kg: m.sigma_kg,
+            weighings: m.weighings,
+            model_kg: m.model_kg,
+            first_update_s: m.first_update_s,
+            true_kg: crate::sim::plant::plant_scene(&self.core.cfg).0.box_mass_kg,
+        });
         if let Some(mut o) = self.observer.take() {
             o.finish(&r);
         }

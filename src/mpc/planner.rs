@@ -220,6 +220,12 @@ impl SamplingPlanner {
         self.core.costs.len()
     }
 
+    /// The rollouts' nominal model from the next iteration on (see
+    /// [`RolloutPool::set_nominal_model`]).
+    pub fn set_rollout_model(&mut self, model: std::sync::Arc<crate::mujoco::Model>) {
+        self.core.pool.set_nominal_model(model);
+    }
+
     /// The rollout pool.
     pub fn pool(&self) -> &RolloutPool {
         &self.core.pool

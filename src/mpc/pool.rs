@@ -3,7 +3,7 @@
 //! candidate plans is rolled out from one plant snapshot and scored by the task's cost.
 
 use crate::config::{Config, ControllerConfig};
-use crate::mujoco::{Data, MjError, MjResult};
+use crate::mujoco::{Data, MjError, MjResult, Model};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::Pipeline;
 use crate::sim::snapshot::Snapshot;
@@ -21,6 +21,9 @@ struct Job {
     candidates: Vec<Plan>,
     cost: Arc<dyn RolloutCost>,
     pipeline: Option<ControllerConfig>,
+    /// The nominal model the lanes roll out on, and its generation: a lane whose data was
+    /// made for an older one remakes it before its next rollout.
+    nominal: (u64, Arc<Model>),
 }
 
 struct Shared {
@@ -47,6 +50,8 @@ struct Lane {
     data: Vec<Data>,
     pipe: Pipeline,
     dt: f64,
+    /// The generation of the nominal model `data[0]` was made for.
+    nominal: u64,
 }
 
 impl Lane {
@@ -55,6 +60,16 @@ impl Lane {
         let job = sh.job.read().unwrap_or_else(|e| e.into_inner());
         if let Some(c) = &job.pipeline {
             self.pipe.set_config(c, self.dt);
+        }
+        if job.nominal.0 != self.nominal {
+            match Data::new(&job.nominal.1) {
+                Ok(d) => {
+                    self.data[0] = d;
+                    self.nominal = job.nominal.0;
+                }
+                // Out of memory for one mjData: keep rolling out on the model it has.
+                Err(e) => tracing::warn!("rollout lane keeps its model: {e}"),
+            }
         }
         let n = sh.n.load(Ordering::Acquire);
         let k = job.slots.len();
@@ -197,6 +212,7 @@ impl RolloutPool {
                 candidates: vec![plan; max_candidates],
                 cost,
                 pipeline: None,
+                nominal: (0, source.model().clone()),
             }),
             next: AtomicUsize::new(0),
             costs: (0..max_candidates * k).map(|_| AtomicU64::new(0)).collect(),
@@ -212,6 +228,7 @@ impl RolloutPool {
                 data: models.iter().map(Data::new).collect::<MjResult<Vec<_>>>()?,
                 pipe: source.pipeline(&cfg.controller, pc.dt_s),
                 dt: pc.dt_s,
+                nominal: 0,
             })
         };
         let own = lane()?;
@@ -278,6 +295,14 @@ impl RolloutPool {
             .unwrap_or_else(|e| e.into_inner())
             .slots = slots;
         scales
+    }
+
+    /// Rolls out on `model` from the next batch on instead of the nominal it was built with
+    /// (the same scene with other parameters: `[adapt]`'s estimated box). Each lane remakes
+    /// its `mjData` for it once, before its next rollout.
+    pub fn set_nominal_model(&mut self, model: Arc<Model>) {
+        let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
+        job.nominal = (job.nominal.0 + 1, model);
     }
 
     /// Model variants each candidate is rolled out on (1 when robust sampling is off).

@@ -167,6 +167,41 @@ impl Impedance {
     }
 }
 
+/// The force arm `a`'s pad exerts on what it touches (N, world frame), from the joint
+/// torques in `data.ctrl` less `qfrc_bias`: the least-squares wrench `w` with `Jᵀ w = τ − b`
+/// at the pad site, as a robot estimates its end-effector wrench from joint torques (the
+/// torques' saturation included, the nullspace posture projected out). Quasi-static: the
+/// arm's own acceleration is not accounted for. Needs `mj_forward`'s Jacobian and bias;
+/// `jacp`/`jacr` are 3·nv buffers.
+pub fn pad_force(
+    data: &Data,
+    index: &SceneIndex,
+    a: usize,
+    jacp: &mut [f64],
+    jacr: &mut [f64],
+) -> Vector3<f64> {
+    let arm = &index.arms[a];
+    let nv = jacp.len() / 3;
+    data.jac_site(arm.pad_site, jacp, jacr);
+    let mut j = Jac::zeros();
+    for (c, &dof) in arm.dof.iter().enumerate() {
+        for r in 0..3 {
+            j[(r, c)] = jacp[r * nv + dof];
+            j[(r + 3, c)] = jacr[r * nv + dof];
+        }
+    }
+    let (ctrl, bias) = (data.ctrl(), data.qfrc_bias());
+    let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
+    let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * 1e-8;
+    match jjt.try_inverse() {
+        Some(inv) => {
+            let w = inv * (j * tau);
+            Vector3::new(w[0], w[1], w[2])
+        }
+        None => Vector3::zeros(),
+    }
+}
+
 /// Reads both pads' current poses as a 12-value target (what "hold still" means).
 pub fn current_targets(data: &Data, index: &SceneIndex) -> [f64; KNOT_DIM] {
     let mut out = [0.0; KNOT_DIM];

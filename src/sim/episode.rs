@@ -96,10 +96,31 @@ pub struct EpisodeResult {
     /// (absent in virtual time).
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub realtime: Option<RealtimeFigures>,
+    /// `[adapt]`: the focus box's estimated mass at the episode's end (absent when off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adapt: Option<AdaptFigures>,
     /// Hash of the full configuration.
     pub config_hash: String,
     /// Wall-clock seconds the episode took to compute.
     pub wall_s: f64,
+}
+
+/// `[adapt]`'s estimate at an episode's end, beside the plant's true box mass.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct AdaptFigures {
+    /// The estimated mass (kg).
+    pub mass_kg: f64,
+    /// Its standard deviation (kg).
+    pub sigma_kg: f64,
+    /// Weighings taken.
+    pub weighings: u32,
+    /// The box mass the rollouts used at the end (kg).
+    pub model_kg: f64,
+    /// Episode time of the first change of the rollouts' model (s; absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_update_s: Option<f64>,
+    /// The plant's box mass (kg), for the estimate's error; the planner never reads it.
+    pub true_kg: f64,
 }
 
 /// The replanning rate an episode planned at, and the N rate holding chose.

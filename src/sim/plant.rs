@@ -255,6 +255,7 @@ impl PlantCore {
                 (_, crate::config::Risk::Cvar) => format!("cvar{}", p.robust.alpha),
                 (_, r) => r.as_str().into(),
             },
+            adapt: None,
             config_hash: self.cfg.hash_hex(),
             wall_s,
         }

@@ -88,6 +88,7 @@ fn summary_percentages_add_up() {
         target_hz: 0.0,
         rate: None,
         realtime: None,
+        adapt: None,
         config_hash: String::new(),
         wall_s: 0.0,
     };

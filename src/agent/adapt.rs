@@ -1,0 +1,167 @@
+//! Knowing the box one holds (`[adapt]`): an online estimate of the focus box's mass from
+//! what a robot has, and the rollouts' model following it.
+//!
+//! The arm's joint torques are known: the impedance controller's on the plant's state as the
+//! planner receives it (the low-pass filter's target, which the snapshot carries, and the
+//! joints), saturation included. From them and the arm's Jacobian, the force each pad
+//! exerts (`sim::controller::pad_force`, the least-squares wrench as a robot estimates it
+//! from its torques). While the box is lifted clear of where it rested and both pads are
+//! still, the pads' vertical forces carry its weight alone, so `(F_z,left + F_z,right) / g`
+//! weighs it. One weighing per replan enters a scalar Kalman filter (a Gaussian prior around
+//! the model's mass, `prior_sigma_frac` of it; each weighing `noise_kg`); the estimate starts
+//! over with each episode. No simulator parameter is read: the box's pose is the planner's
+//! view of it (with `[estimate]`'s noise and delay), the pads' poses and targets the plant's
+//! state as the planner receives it.
+
+use crate::cell::scene::SceneIndex;
+use crate::cell::{box_pos, pad_pos};
+use crate::config::{AdaptConfig, ControllerConfig};
+use crate::mujoco::Data;
+use crate::sim::controller::{pad_force, Impedance};
+use crate::sim::Snapshot;
+use std::sync::Arc;
+
+/// Standard gravity (m/s²), as in the scene.
+const G: f64 = 9.81;
+
+/// What the estimate is now.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MassView {
+    /// The estimated mass (kg): the prior's mean until the first weighing.
+    pub mean_kg: f64,
+    /// Its standard deviation (kg).
+    pub sigma_kg: f64,
+    /// Weighings taken this episode.
+    pub weighings: u32,
+    /// The box mass the rollouts use now (kg).
+    pub model_kg: f64,
+    /// Episode time of the first change of the rollouts' model (s).
+    pub first_update_s: Option<f64>,
+}
+
+/// The estimator of one episode's focus box.
+#[derive(Debug, Clone)]
+pub struct MassEstimator {
+    cfg: AdaptConfig,
+    /// The plant's controller, recomputed on the planner's view for its torques.
+    imp: Impedance,
+    jacp: Vec<f64>,
+    jacr: Vec<f64>,
+    nominal_kg: f64,
+    mean: f64,
+    var: f64,
+    weighings: u32,
+    model_kg: f64,
+    first_update_s: Option<f64>,
+    /// The episode time of the last observation.
+    now_s: f64,
+    /// The focus box's height when the episode started (the planner's view).
+    rest_z: Option<f64>,
+    /// The previous observation: its time and both pads' heights.
+    last: Option<(f64, [f64; 2])>,
+}
+
+impl MassEstimator {
+    /// An estimator for a box the model says weighs `nominal_kg`, the plant's controller
+    /// `ctl` on the scene of `index` (`nv` dofs); `None` when `[adapt]` is off.
+    pub fn new(
+        cfg: &AdaptConfig,
+        ctl: &ControllerConfig,
+        index: Arc<SceneIndex>,
+        nv: usize,
+        nominal_kg: f64,
+    ) -> Option<Self> {
+        cfg.enabled.then(|| {
+            let sd = cfg.prior_sigma_frac * nominal_kg;
+            MassEstimator {
+                cfg: cfg.clone(),
+                imp: Impedance::new(ctl, index, nv),
+                jacp: vec![0.0; 3 * nv],
+                jacr: vec![0.0; 3 * nv],
+                nominal_kg,
+                mean: nominal_kg,
+                var: sd * sd,
+                weighings: 0,
+                model_kg: nominal_kg,
+                first_update_s: None,
+                now_s: 0.0,
+                rest_z: None,
+                last: None,
+            }
+        })
+    }
+
+    /// Starts over (a new episode, a new box): the prior again, the model's mass in use.
+    pub fn reset(&mut self) {
+        let sd = self.cfg.prior_sigma_frac * self.nominal_kg;
+        self.mean = self.nominal_kg;
+        self.var = sd * sd;
+        self.weighings = 0;
+        self.model_kg = self.nominal_kg;
+        self.first_update_s = None;
+        self.rest_z = None;
+        self.last = None;
+    }
+
+    /// The estimate now.
+    pub fn view(&self) -> MassView {
+        MassView {
+            mean_kg: self.mean,
+            sigma_kg: self.var.sqrt(),
+            weighings: self.weighings,
+            model_kg: self.model_kg,
+            first_update_s: self.first_update_s,
+        }
+    }
+
+    /// One observation: `snap` as the planner sees it and `data`, that state with
+    /// `mj_forward` done (its `ctrl` is overwritten). Weighs the box when it is lifted and
+    /// both pads are still; returns the weighing (kg) if one was taken.
+    pub fn observe(&mut self, snap: &Snapshot, data: &mut Data, index: &SceneIndex) -> Option<f64> {
+        let focus = snap.scenario.min(index.box_body.len().saturating_sub(1));
+        let bz = box_pos(data, index, focus).z;
+        let rest = *self.rest_z.get_or_insert(bz);
+        self.now_s = snap.episode_s;
+        let z = [pad_pos(data, index, 0).z, pad_pos(data, index, 1).z];
+        let last = self.last.replace((snap.time_s, z));
+        let (t0, z0) = last?;
+        let dt = snap.time_s - t0;
+        if !(1e-4..=0.5).contains(&dt) || bz - rest < self.cfg.min_lift_m {
+            return None;
+        }
+        let still = (0..2).all(|a| ((z[a] - z0[a]) / dt).abs() <= self.cfg.max_speed_m_s);
+        if !still {
+            return None;
+        }
+        self.imp.set_scenario(snap.scenario);
+        self.imp.control(data, &snap.filter);
+        let lift: f64 = (0..2)
+            .map(|a| pad_force(data, index, a, &mut self.jacp, &mut self.jacr).z)
+            .sum();
+        let y = lift / G;
+        tracing::debug!(t = snap.episode_s, y, lift_m = bz - rest, "adapt weighing");
+        if !y.is_finite() {
+            return None;
+        }
+        let r = self.cfg.noise_kg * self.cfg.noise_kg;
+        let gain = self.var / (self.var + r);
+        self.mean = (self.mean + gain * (y - self.mean))
+            .clamp(0.2 * self.nominal_kg, 5.0 * self.nominal_kg);
+        self.var *= 1.0 - gain;
+        self.weighings += 1;
+        Some(y)
+    }
+
+    /// The box mass the rollouts should use now, when it should change: the estimate, once
+    /// it is confident (`max_sigma_frac`) and differs from the mass in use by more than
+    /// `update_frac`. The caller rebuilds the rollouts' model with it.
+    pub fn wanted_model_kg(&mut self) -> Option<f64> {
+        let confident = self.var.sqrt() <= self.cfg.max_sigma_frac * self.mean;
+        let moved = (self.mean - self.model_kg).abs() > self.cfg.update_frac * self.model_kg;
+        (confident && moved).then(|| {
+            self.first_update_s.get_or_insert(self.now_s);
+            self.model_kg = self.mean;
+            self.mean
+        })
+    }
+}
