@@ -43,6 +43,8 @@ pub struct MassView {
 #[derive(Debug, Clone)]
 pub struct MassEstimator {
     cfg: AdaptConfig,
+    /// A pad farther than this from the box's centre does not touch it (the box's edge).
+    reach_m: f64,
     /// The plant's controller, recomputed on the planner's view for its torques.
     imp: Impedance,
     jacp: Vec<f64>,
@@ -63,18 +65,21 @@ pub struct MassEstimator {
 
 impl MassEstimator {
     /// An estimator for a box the model says weighs `nominal_kg`, the plant's controller
-    /// `ctl` on the scene of `index` (`nv` dofs); `None` when `[adapt]` is off.
+    /// `ctl` on the scene of `index` (`nv` dofs), boxes of edge `box_size_m`; `None` when
+    /// `[adapt]` is off.
     pub fn new(
         cfg: &AdaptConfig,
         ctl: &ControllerConfig,
         index: Arc<SceneIndex>,
         nv: usize,
         nominal_kg: f64,
+        box_size_m: f64,
     ) -> Option<Self> {
         cfg.enabled.then(|| {
             let sd = cfg.prior_sigma_frac * nominal_kg;
             MassEstimator {
                 cfg: cfg.clone(),
+                reach_m: box_size_m,
                 imp: Impedance::new(ctl, index, nv),
                 jacp: vec![0.0; 3 * nv],
                 jacr: vec![0.0; 3 * nv],
@@ -122,7 +127,9 @@ impl MassEstimator {
         let bz = box_pos(data, index, focus).z;
         let rest = *self.rest_z.get_or_insert(bz);
         self.now_s = snap.episode_s;
-        let z = [pad_pos(data, index, 0).z, pad_pos(data, index, 1).z];
+        let b = box_pos(data, index, focus);
+        let pads = [pad_pos(data, index, 0), pad_pos(data, index, 1)];
+        let z = [pads[0].z, pads[1].z];
         let last = self.last.replace((snap.time_s, z));
         let (t0, z0) = last?;
         let dt = snap.time_s - t0;
@@ -130,7 +137,9 @@ impl MassEstimator {
             return None;
         }
         let still = (0..2).all(|a| ((z[a] - z0[a]) / dt).abs() <= self.cfg.max_speed_m_s);
-        if !still {
+        // Both pads at the box (a box falling away, or resting on one pad, is not weighed).
+        let at_box = pads.iter().all(|p| (p - b).norm() <= self.reach_m);
+        if !still || !at_box {
             return None;
         }
         self.imp.set_scenario(snap.scenario);

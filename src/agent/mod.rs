@@ -105,6 +105,7 @@ impl Agent {
                 scene.index.clone(),
                 scene.model.nv(),
                 cfg.scene.box_mass_kg,
+                cfg.scene.box_size_m,
             ),
             cfg: cfg.clone(),
             scene,
@@ -128,6 +129,7 @@ impl Agent {
                 self.scene.index.clone(),
                 self.scene.model.nv(),
                 cfg.scene.box_mass_kg,
+                cfg.scene.box_size_m,
             );
         }
         self.cfg = cfg.clone();

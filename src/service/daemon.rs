@@ -389,6 +389,7 @@ impl Daemon {
         let json = self.reply_json(q);
         let live = &self.params.live;
         let stats = &self.threads.planner_stats;
+        let mass = *stats.mass.lock().unwrap_or_else(|e| e.into_inner());
         let m = proto::Status {
             version: env!("CARGO_PKG_VERSION").into(),
             uptime_s: self.started.elapsed().as_secs_f64(),
@@ -404,6 +405,9 @@ impl Daemon {
             target_hz: live.planner.target_hz,
             rollouts_now: stats.rollouts_now.load(Ordering::Relaxed) as u32,
             degraded: stats.degraded.load(Ordering::Relaxed),
+            mass_estimate_kg: mass.map_or(0.0, |m| m.mean_kg),
+            mass_sigma_kg: mass.map_or(0.0, |m| m.sigma_kg),
+            mass_model_kg: mass.map_or(0.0, |m| m.model_kg),
         };
         reply_to(q, &m, json).await;
     }

@@ -87,10 +87,14 @@ impl Topics {
 
 /// The `plan` message of an iteration.
 pub fn plan_message(p: &PlanInfo) -> proto::Plan {
+    let m = p.mass.unwrap_or_default();
     proto::Plan {
         best_cost: p.best_cost,
         compute_s: p.compute_s,
         rollouts: p.rollouts as u32,
+        mass_estimate_kg: m.mean_kg,
+        mass_sigma_kg: m.sigma_kg,
+        mass_model_kg: m.model_kg,
         ..super::record::plan_message(p.seq, p.start_s, &p.plan)
     }
 }

@@ -43,6 +43,8 @@ pub struct PlanInfo {
     pub terms: Vec<(&'static str, f64)>,
     /// The best few candidates of the iteration (only for the live view).
     pub candidates: Vec<Plan>,
+    /// `[adapt]`'s estimate of the focus box's mass after the iteration (`None`: off).
+    pub mass: Option<crate::agent::MassView>,
 }
 
 /// Counters the planner thread shares with the I/O loop.
@@ -58,6 +60,8 @@ pub struct PlannerStats {
     pub rollouts_now: AtomicU64,
     /// Rate holding cannot hold `planner.target_hz` (see [`crate::agent::RateView`]).
     pub degraded: AtomicBool,
+    /// `[adapt]`'s last estimate (`None`: off).
+    pub mass: Mutex<Option<crate::agent::MassView>>,
 }
 
 /// What the planner thread is connected to.
@@ -283,6 +287,7 @@ impl PlannerLoop {
             stage: self.agent.task.stage(),
             terms,
             candidates,
+            mass: self.agent.mass(),
         });
     }
 
@@ -338,6 +343,7 @@ impl PlannerLoop {
     fn report_rate(&self, rollouts: usize) {
         let st = &self.links.stats;
         st.rollouts_now.store(rollouts as u64, Ordering::Relaxed);
+        *st.mass.lock().unwrap_or_else(|e| e.into_inner()) = self.agent.mass();
         let Some(v) = self.agent.rate() else {
             st.degraded.store(false, Ordering::Relaxed);
             return;

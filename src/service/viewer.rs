@@ -4,7 +4,7 @@
 //!   pads, arm links) as primitives, the goal, the current plan's pad trajectories and the
 //!   best few candidates of the last iteration;
 //! - `/plots/planner` (JSON, per iteration): every cost term at the planner's state, η, λ,
-//!   best cost, compute time, stage; `/plots/plant` (JSON): replan rate, plan age, tick
+//!   best cost, compute time, stage, `[adapt]`'s mass estimate; `/plots/plant` (JSON): replan rate, plan age, tick
 //!   lateness; `/events` (JSON): episode results and errors;
 //! - the live-settable parameters in the Parameters panel: a set goes through the same
 //!   validation as the Zenoh `params` queryable; a refused one is shown with its reason.
@@ -346,6 +346,9 @@ pub fn plot_of(p: &PlanInfo) -> serde_json::Value {
         "stage": p.stage,
         "rollouts": p.rollouts,
         "terms": terms,
+        "mass_estimate_kg": p.mass.map(|m| m.mean_kg),
+        "mass_sigma_kg": p.mass.map(|m| m.sigma_kg),
+        "mass_model_kg": p.mass.map(|m| m.model_kg),
     })
 }
 
