@@ -305,6 +305,12 @@ impl RolloutPool {
         job.nominal = (job.nominal.0 + 1, model);
     }
 
+    /// The nominal model the next batch rolls out on.
+    pub fn nominal_model(&self) -> Arc<Model> {
+        let job = self.shared.job.read().unwrap_or_else(|e| e.into_inner());
+        job.nominal.1.clone()
+    }
+
     /// Model variants each candidate is rolled out on (1 when robust sampling is off).
     pub fn variants(&self) -> usize {
         self.robust.per_candidate()

@@ -300,4 +300,32 @@ mod tests {
         // After one time constant a first-order filter reaches 1 - 1/e ≈ 0.632.
         assert!((f.state()[0] - 0.632).abs() < 0.01, "{}", f.state()[0]);
     }
+
+    /// `pad_force` recovers a known force: torques `bias + Jᵀ (f, 0)` at some posture give
+    /// back `f` (and the other arm, with bias torques only, nothing).
+    #[test]
+    fn pad_force_recovers_a_known_force_from_the_torques() {
+        let cfg = crate::config::Config::default();
+        let scene = crate::cell::scene::Scene::build(&cfg.scene, 0.002).unwrap();
+        let mut d = Data::new(&scene.model).unwrap();
+        crate::cell::reset_to_start(&mut d, &scene.index, 0).unwrap();
+        d.forward().unwrap();
+        let nv = scene.model.nv();
+        let (mut jp, mut jr) = (vec![0.0; 3 * nv], vec![0.0; 3 * nv]);
+        let f = Vector3::new(1.5, -2.0, 7.25);
+        let arm = &scene.index.arms[0];
+        d.jac_site(arm.pad_site, &mut jp, &mut jr);
+        let bias = d.qfrc_bias().to_vec();
+        for (i, &dof) in arm.dof.iter().enumerate() {
+            let jt_f: f64 = (0..3).map(|r| jp[r * nv + dof] * f[r]).sum();
+            d.ctrl_mut()[arm.act[i]] = bias[dof] + jt_f;
+        }
+        let other = &scene.index.arms[1];
+        for (i, &dof) in other.dof.iter().enumerate() {
+            d.ctrl_mut()[other.act[i]] = bias[dof];
+        }
+        let got = pad_force(&d, &scene.index, 0, &mut jp, &mut jr);
+        assert!((got - f).norm() < 1e-5, "{got:?}");
+        assert!(pad_force(&d, &scene.index, 1, &mut jp, &mut jr).norm() < 1e-6);
+    }
 }

@@ -2,6 +2,7 @@
 //! time, the bench, tuner and shard commands, and the layout rules. One binary so CI links once;
 //! the tests that need a Zenoh daemon are in `tests/daemon`.
 
+mod adapt;
 mod anneal;
 mod bench_config;
 mod config_hash;

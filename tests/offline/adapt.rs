@@ -1,0 +1,90 @@
+//! `[adapt]`: the focus box weighed online from the arms' joint torques, and the rollouts'
+//! model following the estimate. Off, nothing changes; on, planning is unchanged until the
+//! box is first weighed confidently; a heavy box is weighed and the rollouts roll out on it.
+
+use singulate::config::{Config, TimingMode};
+use singulate::eval::lockstep::Agent;
+use singulate::sim::episode::EpisodeResult;
+
+fn cfg(sets: &[&str]) -> Config {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Config::load(None, &sets).unwrap()
+}
+
+fn episode(c: &Config, scenario: usize) -> (EpisodeResult, Agent) {
+    let mut a = Agent::new(c, scenario).unwrap();
+    let r = a.run_episode(TimingMode::Modeled, |_, _| {});
+    (r, a)
+}
+
+#[test]
+fn the_section_is_off_by_default_checked_and_out_of_the_hash_at_its_defaults() {
+    let d = Config::default();
+    assert!(!d.adapt.enabled);
+    // Any other setting names itself in the hash (a row says how its box was weighed).
+    assert_ne!(cfg(&["adapt.noise_kg=2.0"]).hash_hex(), d.hash_hex());
+    assert_ne!(cfg(&["adapt.enabled=true"]).hash_hex(), d.hash_hex());
+    for bad in [
+        "adapt.noise_kg=0",
+        "adapt.prior_sigma_frac=nan",
+        "adapt.max_speed_m_s=-1",
+    ] {
+        let key = bad.split('=').next().unwrap();
+        let e = Config::load(None, &[bad.into()]).unwrap_err();
+        assert!(e.to_string().contains(key), "{bad}: {e}");
+    }
+    let e = Config::load(None, &["adapt.enable=true".into()]).unwrap_err();
+    assert!(e.to_string().contains("adapt.enable"), "{e}");
+}
+
+/// Before the box is lifted nothing is weighed, and planning is the estimator-less planning
+/// bit for bit; the row says no weighing was taken.
+#[test]
+fn before_the_first_weighing_planning_is_unchanged() {
+    let off = cfg(&["episode.duration_s=1.5"]);
+    let on = cfg(&["episode.duration_s=1.5", "adapt.enabled=true"]);
+    let (a, _) = episode(&off, 0);
+    let (b, _) = episode(&on, 0);
+    assert_eq!(
+        (a.outcome, a.replans, a.max_lift_m, a.min_goal_dist_m),
+        (b.outcome, b.replans, b.max_lift_m, b.min_goal_dist_m)
+    );
+    assert!(a.adapt.is_none());
+    let m = b.adapt.expect("adapt figures in the row");
+    assert_eq!(m.weighings, 0);
+    assert_eq!((m.mass_kg, m.model_kg), (0.75, 0.75));
+}
+
+/// A box 1.6 times the model's: once lifted it is weighed again and again, the estimate's
+/// spread shrinks well below the prior's, and the rollouts roll out on a box of the mass the
+/// estimate reached (within `update_frac`). How close the estimate comes to the true mass
+/// is a measured figure (`results/adaptation/`), not asserted here.
+#[test]
+fn a_lifted_box_is_weighed_and_the_rollouts_follow_the_estimate() {
+    let c = cfg(&[
+        "episode.duration_s=12",
+        "mismatch.mass_scale=[1.6, 1.6]",
+        "adapt.enabled=true",
+    ]);
+    let (r, a) = episode(&c, 0);
+    assert!(r.max_lift_m > 0.05, "the box was not lifted: {r:?}");
+    let m = r.adapt.clone().unwrap();
+    let nominal = c.scene.box_mass_kg;
+    assert!((m.true_kg - 1.6 * nominal).abs() < 1e-9);
+    assert!(m.weighings >= 20, "{m:?}");
+    assert!(
+        m.sigma_kg < c.adapt.prior_sigma_frac * nominal / 3.0,
+        "{m:?}"
+    );
+    assert!(
+        m.first_update_s.is_some(),
+        "the rollouts' model never changed: {m:?}"
+    );
+    assert!(
+        (m.model_kg - m.mass_kg).abs() <= c.adapt.update_frac * m.model_kg + 1e-9,
+        "{m:?}"
+    );
+    let model = a.agent.planner.pool().nominal_model();
+    let b = a.plan_scene().index.box_body[0];
+    assert!((model.body_mass(b) - m.model_kg).abs() < 1e-6);
+}
