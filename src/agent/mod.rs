@@ -74,6 +74,8 @@ pub struct Agent {
     rate: Option<RateHolder>,
     /// `[adapt]`: the focus box's estimated mass, which the rollouts' model follows.
     adapt: Option<MassEstimator>,
+    /// N for the next iterations regardless of rate holding (a replay of recorded N).
+    pinned: Option<usize>,
 }
 
 impl Agent {
@@ -107,6 +109,7 @@ impl Agent {
                 cfg.scene.box_mass_kg,
                 cfg.scene.box_size_m,
             ),
+            pinned: None,
             cfg: cfg.clone(),
             scene,
             task,
@@ -133,6 +136,14 @@ impl Agent {
             );
         }
         self.cfg = cfg.clone();
+    }
+
+    /// Plans the next iterations with `n` candidates whatever rate holding would choose
+    /// (`None`: rate holding, or `planner.rollouts`, decides again). A replay of a recording
+    /// pins each iteration to the N it was recorded with: a realtime or measured recording's
+    /// N came from the wall clock, which a replay cannot re-measure.
+    pub fn pin_rollouts(&mut self, n: Option<usize>) {
+        self.pinned = n;
     }
 
     /// Rate holding's last decision (`None`: `planner.target_hz` is 0, N is fixed).
@@ -192,7 +203,9 @@ impl Agent {
         timing: TimingMode,
     ) -> Replanned {
         self.observe(snap);
-        if let Some(r) = &mut self.rate {
+        if let Some(n) = self.pinned {
+            self.planner.set_rollouts(n);
+        } else if let Some(r) = &mut self.rate {
             let n = r.next_rollouts(&self.cfg, timing);
             self.planner.set_rollouts(n);
         }
@@ -232,7 +245,7 @@ impl Agent {
             TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
             TimingMode::Modeled => modeled_compute_s(&self.cfg, self.planner.rollouts()),
         };
-        if let Some(r) = &mut self.rate {
+        if let (Some(r), None) = (&mut self.rate, self.pinned) {
             r.observe(self.planner.rollouts(), compute_s, timing);
         }
         Replanned {

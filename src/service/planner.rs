@@ -164,15 +164,22 @@ impl OfflinePlanner {
         self.lp.agent.sizes()
     }
 
-    /// One iteration from `snap`, with the configuration `cfg` if it changed before it;
+    /// One iteration from `snap`, with the configuration `cfg` if it changed before it and
+    /// `rollouts` candidates when given (the recorded N; see [`crate::agent::Agent::pin_rollouts`]);
     /// the plan it stores.
-    pub fn iterate(&mut self, snap: &Snapshot, cfg: Option<Config>) -> Plan {
+    pub fn iterate(
+        &mut self,
+        snap: &Snapshot,
+        cfg: Option<Config>,
+        rollouts: Option<usize>,
+    ) -> Plan {
         let changed = cfg.is_some();
         if let Some(mut c) = cfg {
             c.fault.stall_s = 0.0;
             c.fault.panic_worker = false;
             self.lp.cur = c;
         }
+        self.lp.agent.pin_rollouts(rollouts);
         self.lp.iterate(snap, changed);
         self.lp.links.slot.current.load().2.clone()
     }

@@ -335,7 +335,13 @@ pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay
             "iteration {}: the recorded input's sizes are not this model's",
             it.seq
         );
-        let got = planner.iterate(&snap, cfg);
+        // The N it was recorded with (0: a recording from before the field was written).
+        let n = it
+            .plan
+            .as_ref()
+            .map(|p| p.rollouts as usize)
+            .filter(|&n| n > 0);
+        let got = planner.iterate(&snap, cfg, n);
         let want = plan_of(
             it.plan
                 .as_ref()

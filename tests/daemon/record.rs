@@ -253,6 +253,48 @@ fn a_lock_step_episode_recording_replays_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A realtime daemon holding a rate (`planner.target_hz`) chooses each iteration's N from
+/// the wall clock; its recording replans to the recorded plan because the replay takes the
+/// N each iteration was recorded with, not the one its own timing model would choose (here
+/// made to choose the full `planner.rollouts` by a modeled machine 100 times as fast).
+#[test]
+fn a_rate_holding_recording_replans_with_the_recorded_rollouts() {
+    let path = tmp("rate.mcap");
+    let file = path.display().to_string();
+    let d = Daemon::start(17486, &["--record", &file, "--set", "planner.target_hz=60"]);
+    rt().block_on(async {
+        let s = session(&d).await;
+        let states = s.declare_subscriber(d.key("state")).await.unwrap();
+        wait_state(&states, Duration::from_secs(20), |st| st.tick > 1500).await;
+        s.close().await.unwrap();
+    });
+    assert!(d.interrupt().success());
+    let _machine = crate::common::exclusive();
+    let mut rec = Recording::read(&path).unwrap();
+    let full = rec.cfg.planner.rollouts as u32;
+    let ns: Vec<u32> = rec
+        .iterations
+        .iter()
+        .filter_map(|it| it.plan.as_ref().map(|p| p.rollouts))
+        .collect();
+    assert!(
+        ns.iter().any(|&n| n > 0 && n < full),
+        "rate holding never lowered N below {full}: {ns:?}"
+    );
+    rec.cfg.timing.steps_per_s *= 100.0;
+    let t = rec
+        .iterations
+        .last()
+        .unwrap()
+        .input
+        .as_ref()
+        .unwrap()
+        .time_s;
+    let rep = singulate::service::replay::replay_planner(&rec, t).unwrap();
+    assert!(rep.identical, "{rep:?}");
+    let _ = std::fs::remove_file(&path);
+}
+
 #[test]
 fn bad_recordings_and_paths_get_clear_errors() {
     // Every `singulate` this test runs holds the machine (the daemon below takes it itself).
