@@ -347,23 +347,7 @@ pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay
                 .as_ref()
                 .ok_or_else(|| anyhow!("iteration {}: no plan", it.seq))?,
         )?;
-        let identical = got.times.len() == want.times.len()
-            && got.values.len() == want.values.len()
-            && got.times.iter().zip(&want.times).all(|(a, b)| same(*a, *b))
-            && got
-                .values
-                .iter()
-                .zip(&want.values)
-                .all(|(a, b)| same(*a, *b));
-        let max_abs_diff = if got.values.len() == want.values.len() {
-            got.values
-                .iter()
-                .zip(&want.values)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
-        } else {
-            f64::INFINITY
-        };
+        let (identical, max_abs_diff) = compare_plans(&got, &want);
         if !identical && first_different.is_none() && k < target {
             first_different = Some(it.seq);
         }
@@ -380,6 +364,29 @@ pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay
         max_abs_diff: last.1,
         first_different,
     })
+}
+
+/// Whether two plans are equal bit for bit, and their largest knot difference (infinite
+/// when their shapes differ).
+fn compare_plans(got: &Plan, want: &Plan) -> (bool, f64) {
+    let identical = got.times.len() == want.times.len()
+        && got.values.len() == want.values.len()
+        && got.times.iter().zip(&want.times).all(|(a, b)| same(*a, *b))
+        && got
+            .values
+            .iter()
+            .zip(&want.values)
+            .all(|(a, b)| same(*a, *b));
+    let max_abs_diff = if got.values.len() == want.values.len() {
+        got.values
+            .iter()
+            .zip(&want.values)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    } else {
+        f64::INFINITY
+    };
+    (identical, max_abs_diff)
 }
 
 // Pictures of a recording (`singulate replay FILE --render DIR`).
