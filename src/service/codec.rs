@@ -213,6 +213,7 @@ pub fn live_settable(key: &str) -> Result<(), String> {
     let ok = key.starts_with("cost.")
         || key.starts_with("controller.")
         || key.starts_with("fault.")
+        || key.starts_with("adapt.")
         || (key.starts_with("planner.")
             && key != "planner.workers"
             && key != "planner.nice"
@@ -220,7 +221,7 @@ pub fn live_settable(key: &str) -> Result<(), String> {
     if ok {
         Ok(())
     } else {
-        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, planner.nice and planner.robust.*, controller.*, fault.*); restart with --set"))
+        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, planner.nice and planner.robust.*, controller.*, fault.*, adapt.*); restart with --set"))
     }
 }
 

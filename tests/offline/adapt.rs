@@ -88,3 +88,19 @@ fn a_lifted_box_is_weighed_and_the_rollouts_follow_the_estimate() {
     let b = a.plan_scene().index.box_body[0];
     assert!((model.body_mass(b) - m.model_kg).abs() < 1e-6);
 }
+
+/// `[adapt]` set live (the `params` path hands the agent a new configuration): the
+/// estimator starts, fresh, and goes when it is turned off.
+#[test]
+fn adapt_turns_on_and_off_live() {
+    let off = cfg(&["episode.duration_s=0.5"]);
+    let on = cfg(&["episode.duration_s=0.5", "adapt.enabled=true"]);
+    let mut a = Agent::new(&off, 0).unwrap();
+    assert!(a.agent.mass().is_none());
+    a.agent.set_planner_config(&on);
+    let m = a.agent.mass().expect("on after the live set");
+    assert_eq!((m.weighings, m.mean_kg), (0, on.scene.box_mass_kg));
+    a.agent.set_planner_config(&off);
+    assert!(a.agent.mass().is_none());
+    assert!(singulate::service::codec::live_settable("adapt.enabled").is_ok());
+}
