@@ -124,16 +124,15 @@ impl MassEstimator {
     /// both pads are still; returns the weighing (kg) if one was taken.
     pub fn observe(&mut self, snap: &Snapshot, data: &mut Data, index: &SceneIndex) -> Option<f64> {
         let focus = snap.scenario.min(index.box_body.len().saturating_sub(1));
-        let bz = box_pos(data, index, focus).z;
-        let rest = *self.rest_z.get_or_insert(bz);
-        self.now_s = snap.episode_s;
         let b = box_pos(data, index, focus);
+        let rest = *self.rest_z.get_or_insert(b.z);
+        self.now_s = snap.episode_s;
         let pads = [pad_pos(data, index, 0), pad_pos(data, index, 1)];
         let z = [pads[0].z, pads[1].z];
         let last = self.last.replace((snap.time_s, z));
         let (t0, z0) = last?;
         let dt = snap.time_s - t0;
-        if !(1e-4..=0.5).contains(&dt) || bz - rest < self.cfg.min_lift_m {
+        if !(1e-4..=0.5).contains(&dt) || b.z - rest < self.cfg.min_lift_m {
             return None;
         }
         let still = (0..2).all(|a| ((z[a] - z0[a]) / dt).abs() <= self.cfg.max_speed_m_s);
@@ -148,7 +147,7 @@ impl MassEstimator {
             .map(|a| pad_force(data, index, a, &mut self.jacp, &mut self.jacr).z)
             .sum();
         let y = lift / G;
-        tracing::debug!(t = snap.episode_s, y, lift_m = bz - rest, "adapt weighing");
+        tracing::debug!(t = snap.episode_s, y, lift_m = b.z - rest, "adapt weighing");
         if !y.is_finite() {
             return None;
         }

@@ -101,14 +101,7 @@ impl Agent {
             probe: Data::new(&scene.model)?,
             proposals: Vec::with_capacity(crate::mpc::MAX_PROPOSALS),
             rate: RateHolder::new(cfg),
-            adapt: MassEstimator::new(
-                &cfg.adapt,
-                &cfg.controller,
-                scene.index.clone(),
-                scene.model.nv(),
-                cfg.scene.box_mass_kg,
-                cfg.scene.box_size_m,
-            ),
+            adapt: mass_estimator(cfg, &scene),
             pinned: None,
             cfg: cfg.clone(),
             scene,
@@ -126,14 +119,7 @@ impl Agent {
             if self.adapt.is_some() {
                 self.planner.set_rollout_model(self.scene.model.clone());
             }
-            self.adapt = MassEstimator::new(
-                &cfg.adapt,
-                &cfg.controller,
-                self.scene.index.clone(),
-                self.scene.model.nv(),
-                cfg.scene.box_mass_kg,
-                cfg.scene.box_size_m,
-            );
+            self.adapt = mass_estimator(cfg, &self.scene);
         }
         self.cfg = cfg.clone();
     }
@@ -270,6 +256,18 @@ impl Agent {
         let m = &self.scene.model;
         (m.nq(), m.nv(), m.na())
     }
+}
+
+/// `[adapt]`'s estimator for `cfg` on `scene` (`None` when off).
+fn mass_estimator(cfg: &Config, scene: &Scene) -> Option<MassEstimator> {
+    MassEstimator::new(
+        &cfg.adapt,
+        &cfg.controller,
+        scene.index.clone(),
+        scene.model.nv(),
+        cfg.scene.box_mass_kg,
+        cfg.scene.box_size_m,
+    )
 }
 
 /// Runs the task's transition on `data` (kinematics computed) and hands the planner the
