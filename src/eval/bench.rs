@@ -1,6 +1,7 @@
 //! Evaluation sweeps in the paper's columns (S, AH, AR, F1, F2, T): configurations ×
 //! scenarios × episodes, parallel episodes, deterministic shards, JSON lines, merge.
 
+use crate::config::check::is_zero;
 use crate::config::{Config, PlannerKind, TimingMode};
 use crate::sim::episode::{quantile, EpisodeResult, Outcome, RateFigures, RealtimeFigures};
 use serde::{Deserialize, Serialize};
@@ -180,10 +181,6 @@ pub struct Summary {
     /// realtime timing).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate: Option<RateSummary>,
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
 }
 
 /// The rates an episode group planned at (medians over episodes of the per-episode

@@ -2,11 +2,8 @@
 //! figures with the configuration that produced them.
 
 pub use crate::cell::referee::{EpisodeTracker, Outcome};
+use crate::config::check::is_zero;
 use serde::{Deserialize, Serialize};
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
-}
 
 fn unit_scales() -> [f64; 2] {
     [1.0, 1.0]
