@@ -208,11 +208,14 @@ impl Daemon {
             }
         };
         tokio::pin!(until_deadline);
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .context("SIGTERM handler")?;
+        // Both listeners live across the loop: a `tokio::signal::ctrl_c()` made anew each
+        // turn misses a SIGINT that arrives while a branch's body runs (no listener then).
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut int = signal(SignalKind::interrupt()).context("SIGINT handler")?;
+        let mut term = signal(SignalKind::terminate()).context("SIGTERM handler")?;
         loop {
             tokio::select! {
-                _ = tokio::signal::ctrl_c() => {
+                _ = int.recv() => {
                     tracing::info!("SIGINT: shutting down");
                     break;
                 }
