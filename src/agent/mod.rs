@@ -12,7 +12,7 @@ pub mod rate;
 pub mod timing;
 
 pub use adapt::{MassEstimator, MassView};
-pub use rate::{RateHolder, RateView};
+pub use rate::{target_hz, RateHolder, RateView};
 pub use timing::{hold_current_plan, modeled_compute_s};
 
 use crate::cell::scene::Scene;

@@ -1,13 +1,16 @@
 //! Holding the replanning rate (`planner.target_hz`): the paper's finding is that the rate
 //! decides success, so when a replan would take longer than 1/target_hz the agent plans
 //! with fewer rollouts, down to `planner.rollouts_min`, instead of replanning more slowly.
+//! With `planner.hold_reference_rate` the target is the rate the configuration replans at
+//! with its full N on the modeled reference machine ([`super::timing::REFERENCE`]): the
+//! same episodes there, fewer rollouts on a slower or busier machine.
 //!
 //! The time of a replan is modeled as `overhead + per_rollout × N`. In `modeled` timing
 //! that is [`modeled_compute_s`] itself, so the choice is deterministic and the same on
 //! every host; in `measured` and `realtime` timing `per_rollout` is learned from the
 //! measured compute times (an exponential average), so a busy machine lowers N.
 
-use super::timing::modeled_compute_s;
+use super::timing::{modeled_compute_s, reference_compute_s};
 use crate::config::{Config, TimingMode};
 
 /// Weight of the newest measurement in the per-rollout average (measured timings).
@@ -38,6 +41,8 @@ pub struct RateView {
 /// Chooses each iteration's N so that a replan fits the target period.
 #[derive(Debug, Clone)]
 pub struct RateHolder {
+    /// The target period (s): 1/target_hz, or the reference machine's replan time.
+    period_s: f64,
     target_hz: f64,
     n_min: usize,
     n_max: usize,
@@ -49,23 +54,36 @@ pub struct RateHolder {
     pending: u32,
 }
 
+/// The replanning rate `cfg` holds (Hz; 0 when N is fixed): `planner.target_hz`, or the
+/// reference machine's rate under `planner.hold_reference_rate`.
+pub fn target_hz(cfg: &Config) -> f64 {
+    RateHolder::new(cfg).map_or(0.0, |r| r.target_hz)
+}
+
 impl RateHolder {
-    /// The holder `cfg` asks for, or `None` when `planner.target_hz` is 0 (N fixed).
+    /// The holder `cfg` asks for, or `None` when `planner.target_hz` is 0 and
+    /// `planner.hold_reference_rate` false (N fixed).
     pub fn new(cfg: &Config) -> Option<RateHolder> {
         let p = &cfg.planner;
-        if p.target_hz <= 0.0 {
-            return None;
-        }
+        let (period_s, target_hz) = match (p.target_hz > 0.0, p.hold_reference_rate) {
+            (true, _) => (1.0 / p.target_hz, p.target_hz),
+            (false, true) => {
+                let period_s = reference_compute_s(cfg, p.rollouts);
+                (period_s, 1.0 / period_s)
+            }
+            (false, false) => return None,
+        };
         let overhead_s = cfg.timing.overhead_s;
         let per_rollout_s = modeled_compute_s(cfg, 1) - overhead_s;
         Some(RateHolder {
-            target_hz: p.target_hz,
+            period_s,
+            target_hz,
             n_min: p.rollouts_min.min(p.rollouts),
             n_max: p.rollouts,
             overhead_s,
             per_rollout_s,
             last: RateView {
-                target_hz: p.target_hz,
+                target_hz,
                 rollouts: p.rollouts,
                 predicted_s: 0.0,
                 degraded: false,
@@ -77,7 +95,7 @@ impl RateHolder {
     /// N for the next iteration: the most rollouts in `[rollouts_min, rollouts]` whose
     /// predicted compute time fits 1/target_hz (`rollouts_min` when none does: degraded).
     pub fn next_rollouts(&mut self, cfg: &Config, timing: TimingMode) -> usize {
-        let period = 1.0 / self.target_hz;
+        let period = self.period_s;
         let predict = |n: usize| match timing {
             TimingMode::Modeled => modeled_compute_s(cfg, n),
             TimingMode::Measured | TimingMode::Realtime => {

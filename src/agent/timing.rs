@@ -2,7 +2,7 @@
 //! episodes and the daemon's planner thread share so that `modeled` timing is the same
 //! everywhere and never depends on the host.
 
-use crate::config::Config;
+use crate::config::{Config, TimingConfig};
 use crate::mpc::hold_plan;
 use crate::plan::Plan;
 use crate::sim::controller::current_targets;
@@ -12,10 +12,30 @@ use crate::sim::PlantCore;
 /// `timing.steps_per_s` × `timing.modeled_workers`, plus the per-replan overhead. It never
 /// depends on the host's cores or on `planner.workers`.
 pub fn modeled_compute_s(cfg: &Config, rollouts: usize) -> f64 {
+    compute_s_on(cfg, &cfg.timing, rollouts)
+}
+
+/// [`modeled_compute_s`] on the machine `timing` describes.
+fn compute_s_on(cfg: &Config, timing: &TimingConfig, rollouts: usize) -> f64 {
     let per = cfg.planner.robust.per_candidate();
     let steps = (rollouts * per * cfg.planner.horizon_steps()) as f64;
-    let workers = cfg.timing.modeled_workers.max(1) as f64;
-    steps / (cfg.timing.steps_per_s * workers) + cfg.timing.overhead_s
+    let workers = timing.modeled_workers.max(1) as f64;
+    steps / (timing.steps_per_s * workers) + timing.overhead_s
+}
+
+/// The modeled reference machine: the default `[timing]` (a 2-core host at the calibrated
+/// rollout speed). `planner.hold_reference_rate` holds the rate a configuration replans at
+/// on it, whatever machine `[timing]` (or the wall clock) describes.
+pub const REFERENCE: TimingConfig = TimingConfig {
+    mode: crate::config::TimingMode::Modeled,
+    steps_per_s: 9000.0,
+    overhead_s: 0.002,
+    modeled_workers: 2,
+};
+
+/// One replan's modeled compute time at `rollouts` on the [`REFERENCE`] machine.
+pub fn reference_compute_s(cfg: &Config, rollouts: usize) -> f64 {
+    compute_s_on(cfg, &REFERENCE, rollouts)
 }
 
 /// A plan that holds both effectors at their current poses.

@@ -222,6 +222,7 @@ impl LockStep {
         let mut r = self.core.result(self.replans, mode.as_str(), wall_s);
         let log = std::mem::take(&mut self.rate_log);
         r.rate = RateFigures::of(&log.periods, &log.rollouts, log.degraded);
+        r.target_hz = crate::agent::target_hz(&self.core.cfg);
         r.adapt = self.agent.mass().map(|m| AdaptFigures {
             mass_kg: m.mean_kg,
             sigma_kg: m.sigma_kg,

@@ -1,7 +1,7 @@
 //! `[planner]` and `[planner.robust]`: the sampling planner's kind, noise, horizon, margins,
 //! anchor, stall mode and robust scoring, with their serde defaults and validation.
 
-use crate::config::check::{bad, is_zero, range};
+use crate::config::check::{bad, is_false, is_zero, range};
 use crate::config::ConfigResult;
 use crate::plan::spline::Interpolation;
 use crate::task::singulation::config::{MarginFrom, TaskSamplingKeys};
@@ -87,6 +87,12 @@ pub struct PlannerConfig {
     /// N = `rollouts` always (not written at 0).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub target_hz: f64,
+    /// Rate holding at the reference rate: the target is the rate this configuration
+    /// replans at with N = `rollouts` on the modeled reference machine
+    /// (`agent::timing::REFERENCE`, the default `[timing]`), so on that machine nothing changes and a
+    /// slower or busier one lowers N. Exclusive with `target_hz` (not written when false).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub hold_reference_rate: bool,
     /// Annealed sampling ([`crate::mpc::anneal`]): passes per replan over the same N (1:
     /// the single-pass rule; not written at 1).
     #[serde(default = "one_usize", skip_serializing_if = "is_one_usize")]
@@ -260,6 +266,14 @@ impl PlannerConfig {
     pub fn validate(&self) -> ConfigResult<()> {
         range("planner.rollouts", self.rollouts as f64, 2.0, 4096.0)?;
         range("planner.target_hz", self.target_hz, 0.0, 1000.0)?;
+        if self.hold_reference_rate && self.target_hz > 0.0 {
+            return Err(bad(
+                "planner.hold_reference_rate",
+                "true",
+                "holds the reference machine's rate; set planner.target_hz = 0 with it (or \
+                 hold_reference_rate = false to hold target_hz)",
+            ));
+        }
         range(
             "planner.anneal_passes",
             self.anneal_passes as f64,

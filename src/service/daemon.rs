@@ -405,7 +405,7 @@ impl Daemon {
             errors: self.out.n_errors,
             rollouts: live.planner.rollouts as u32,
             replan_hz: self.out.replan_hz,
-            target_hz: live.planner.target_hz,
+            target_hz: crate::agent::target_hz(live),
             rollouts_now: stats.rollouts_now.load(Ordering::Relaxed) as u32,
             degraded: stats.degraded.load(Ordering::Relaxed),
             mass_estimate_kg: mass.map_or(0.0, |m| m.mean_kg),

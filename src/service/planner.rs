@@ -360,15 +360,15 @@ impl PlannerLoop {
         }
         let msg = match v.degraded {
             true => format!(
-                "degraded: planner.target_hz = {} cannot be held even at planner.rollouts_min = \
-                 {} (a replan takes {:.1} ms: {:.1} Hz)",
+                "degraded: the target rate {:.1} Hz cannot be held even at \
+                 planner.rollouts_min = {} (a replan takes {:.1} ms: {:.1} Hz)",
                 v.target_hz,
                 v.rollouts,
                 v.predicted_s * 1e3,
                 1.0 / v.predicted_s
             ),
             false => format!(
-                "holding planner.target_hz = {} again (N = {})",
+                "holding the target rate {:.1} Hz again (N = {})",
                 v.target_hz, v.rollouts
             ),
         };

@@ -122,3 +122,62 @@ fn a_target_the_full_n_meets_changes_nothing() {
     };
     assert_eq!(strip(fixed), strip(held));
 }
+
+#[test]
+fn the_reference_rate_is_the_full_n_on_the_reference_machine() {
+    // The default's reference rate: 13 × 60 steps / (9000 × 2) + 0.002 = 0.045333 s (22.06 Hz).
+    let c = Config::load(None, &["planner.hold_reference_rate=true".into()]).unwrap();
+    let hz = singulate::agent::target_hz(&c);
+    assert!(
+        (hz - 1.0 / (13.0 * 60.0 / 18000.0 + 0.002)).abs() < 1e-9,
+        "{hz}"
+    );
+    assert_eq!(singulate::agent::target_hz(&Config::default()), 0.0);
+    // The reference machine is the default [timing].
+    assert_eq!(
+        Config::default().timing,
+        singulate::agent::timing::REFERENCE
+    );
+    // On a machine modeled at half the speed the same target takes N = 6 (0.0453 s ≥
+    // 6 × 60 / 9000 + 0.002 = 0.042 s; 7 would take 0.0487 s).
+    let slow = Config::load(
+        None,
+        &[
+            "planner.hold_reference_rate=true".into(),
+            "timing.steps_per_s=4500".into(),
+        ],
+    )
+    .unwrap();
+    let mut r = RateHolder::new(&slow).unwrap();
+    assert_eq!(r.next_rollouts(&slow, TimingMode::Modeled), 6);
+    assert_eq!(r.view().target_hz, hz);
+    // Both a target in Hz and the reference: refused, naming the key.
+    let e = Config::load(
+        None,
+        &[
+            "planner.hold_reference_rate=true".into(),
+            "planner.target_hz=22".into(),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("planner.hold_reference_rate"), "{e}");
+}
+
+#[test]
+fn holding_the_reference_rate_on_the_reference_machine_changes_nothing() {
+    // Bit for bit: on the reference machine the full N fits the reference period exactly.
+    let fixed = episode(&[]);
+    let held = episode(&["planner.hold_reference_rate=true"]);
+    let rate = held.rate.clone().unwrap();
+    assert_eq!((rate.rollouts_p50, rate.rollouts_min), (13.0, 13));
+    assert!((held.target_hz - 22.06).abs() < 0.01, "{}", held.target_hz);
+    let strip = |mut e: singulate::sim::episode::EpisodeResult| {
+        e.rate = None;
+        e.target_hz = 0.0;
+        e.wall_s = 0.0;
+        e.config_hash.clear();
+        e
+    };
+    assert_eq!(strip(fixed), strip(held));
+}
