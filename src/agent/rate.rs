@@ -1,7 +1,7 @@
 //! Holding the replanning rate (`planner.target_hz`): the paper's finding is that the rate
 //! decides success, so when a replan would take longer than 1/target_hz the agent plans
 //! with fewer rollouts, down to `planner.rollouts_min`, instead of replanning more slowly.
-//! With `planner.hold_reference_rate` the target is the rate the configuration replans at
+//! With `planner.keep_reference_rate` the target is the rate the configuration replans at
 //! with its full N on the modeled reference machine ([`super::timing::REFERENCE`]): the
 //! same episodes there, fewer rollouts on a slower or busier machine.
 //!
@@ -55,17 +55,17 @@ pub struct RateHolder {
 }
 
 /// The replanning rate `cfg` holds (Hz; 0 when N is fixed): `planner.target_hz`, or the
-/// reference machine's rate under `planner.hold_reference_rate`.
+/// reference machine's rate under `planner.keep_reference_rate`.
 pub fn target_hz(cfg: &Config) -> f64 {
     RateHolder::new(cfg).map_or(0.0, |r| r.target_hz)
 }
 
 impl RateHolder {
     /// The holder `cfg` asks for, or `None` when `planner.target_hz` is 0 and
-    /// `planner.hold_reference_rate` false (N fixed).
+    /// `planner.keep_reference_rate` false (N fixed).
     pub fn new(cfg: &Config) -> Option<RateHolder> {
         let p = &cfg.planner;
-        let (period_s, target_hz) = match (p.target_hz > 0.0, p.hold_reference_rate) {
+        let (period_s, target_hz) = match (p.target_hz > 0.0, p.keep_reference_rate) {
             (true, _) => (1.0 / p.target_hz, p.target_hz),
             (false, true) => {
                 let period_s = reference_compute_s(cfg, p.rollouts);

@@ -24,7 +24,7 @@ fn compute_s_on(cfg: &Config, timing: &TimingConfig, rollouts: usize) -> f64 {
 }
 
 /// The modeled reference machine: the default `[timing]` (a 2-core host at the calibrated
-/// rollout speed). `planner.hold_reference_rate` holds the rate a configuration replans at
+/// rollout speed). `planner.keep_reference_rate` holds the rate a configuration replans at
 /// on it, whatever machine `[timing]` (or the wall clock) describes.
 pub const REFERENCE: TimingConfig = TimingConfig {
     mode: crate::config::TimingMode::Modeled,

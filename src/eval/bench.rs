@@ -388,7 +388,7 @@ fn rate_markdown(rows: &[Summary]) -> String {
     for (r, x) in rated {
         let target = match r.target_hz {
             0.0 => "off".to_string(),
-            t => format!("{t}"),
+            t => format!("{t:.1}"),
         };
         s += &format!(
             "| {} | {} | {target} | {} | {:.1} | {:.1} | {:.0} | {:.0} | {} | {} | {} |\n",

@@ -54,8 +54,9 @@ fn default_rollouts_min() -> usize {
     DEFAULT_ROLLOUTS_MIN
 }
 
-/// `planner.rollouts_min` when not given.
-pub const DEFAULT_ROLLOUTS_MIN: usize = 4;
+/// `planner.rollouts_min` when not given: below 8 candidates the default's drag over the
+/// pallet edge often never starts (results/realtime-rate/).
+pub const DEFAULT_ROLLOUTS_MIN: usize = 8;
 
 fn one_usize() -> usize {
     1
@@ -87,12 +88,13 @@ pub struct PlannerConfig {
     /// N = `rollouts` always (not written at 0).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub target_hz: f64,
-    /// Rate holding at the reference rate: the target is the rate this configuration
-    /// replans at with N = `rollouts` on the modeled reference machine
-    /// (`agent::timing::REFERENCE`, the default `[timing]`), so on that machine nothing changes and a
-    /// slower or busier one lowers N. Exclusive with `target_hz` (not written when false).
+    /// Rate holding at the reference rate (on by default): the target is the rate this
+    /// configuration replans at with N = `rollouts` on the modeled reference machine
+    /// (`agent::timing::REFERENCE`, the default `[timing]`), so on that machine nothing
+    /// changes and a slower or busier one lowers N. `target_hz` > 0 takes precedence. Not
+    /// written when false, so a fixed-N configuration keeps the hash it had before this key.
     #[serde(default, skip_serializing_if = "is_false")]
-    pub hold_reference_rate: bool,
+    pub keep_reference_rate: bool,
     /// Annealed sampling ([`crate::mpc::anneal`]): passes per replan over the same N (1:
     /// the single-pass rule; not written at 1).
     #[serde(default = "one_usize", skip_serializing_if = "is_one_usize")]
@@ -104,7 +106,8 @@ pub struct PlannerConfig {
     /// knot's scale is 1 − this; not written at 0).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub anneal_horizon: f64,
-    /// The fewest rollouts rate holding may use (not written at its default, 4).
+    /// The fewest rollouts rate holding may use (at most `rollouts`: the smaller of the two
+    /// is the floor; not written at its default, 8).
     #[serde(
         default = "default_rollouts_min",
         skip_serializing_if = "is_default_rollouts_min"
@@ -266,14 +269,6 @@ impl PlannerConfig {
     pub fn validate(&self) -> ConfigResult<()> {
         range("planner.rollouts", self.rollouts as f64, 2.0, 4096.0)?;
         range("planner.target_hz", self.target_hz, 0.0, 1000.0)?;
-        if self.hold_reference_rate && self.target_hz > 0.0 {
-            return Err(bad(
-                "planner.hold_reference_rate",
-                "true",
-                "holds the reference machine's rate; set planner.target_hz = 0 with it (or \
-                 hold_reference_rate = false to hold target_hz)",
-            ));
-        }
         range(
             "planner.anneal_passes",
             self.anneal_passes as f64,
@@ -292,7 +287,7 @@ impl PlannerConfig {
             "planner.rollouts_min",
             self.rollouts_min as f64,
             2.0,
-            self.rollouts as f64,
+            4096.0,
         )?;
         range("planner.horizon_s", self.horizon_s, 0.01, 10.0)?;
         range("planner.dt_s", self.dt_s, 1e-4, 0.05)?;

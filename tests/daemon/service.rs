@@ -279,6 +279,11 @@ fn malformed_payloads_are_reported_and_the_daemon_keeps_publishing() {
                 .unwrap();
             let m = proto::Error::decode(&*e.payload().to_bytes()).unwrap();
             assert!(!m.reason.is_empty());
+            // The planner's own reports (rate holding degraded on a busy machine) are not
+            // answers to these commands.
+            if m.key == "planner" {
+                continue;
+            }
             reasons.push(format!("{}: {}", m.key, m.reason));
         }
         assert!(reasons.iter().any(|r| r.contains("limit")), "{reasons:?}");

@@ -9,22 +9,66 @@ fn at(p: &str) -> Config {
     Config::load(Some(Path::new(p)), &[]).unwrap_or_else(|e| panic!("{p}: {e}"))
 }
 
-/// `Config::default()` and the shipped files hash to the values their result files carry.
+/// `Config::default()` and the shipped files hash as pinned; with rate holding off
+/// (`planner.keep_reference_rate = false`, N fixed) each hashes to the value the result files
+/// run before that default carry (the key is not written when false, and the floor
+/// `rollouts_min` is not written at its default).
 #[test]
 fn the_shipped_configs_hash_as_pinned() {
-    assert_eq!(Config::default().hash_hex(), "8c48214e1ab915ca", "default");
-    for (path, hash) in [
-        ("config/default.toml", "8c48214e1ab915ca"),
-        ("config/no_proposals.toml", "37e7f99da1a4565e"),
-        ("config/paper.toml", "fe2c680b33dba3fd"),
-        ("config/stiff.toml", "b4f17b1561403f6c"),
-        ("config/ladder/rung1_shaping.toml", "1e09bae3fc281327"),
-        ("config/ladder/rung2_phases.toml", "d87e92c015d36e64"),
-        ("config/ladder/rung3_sampling.toml", "e9513c938141dee8"),
-        ("config/ladder/rung4_mppi39.toml", "8520ba8f6ee9fa1f"),
-    ] {
-        assert_eq!(at(path).hash_hex(), hash, "{path}");
+    let mut stale = Vec::new();
+    let default = Config::default().hash_hex();
+    if default != "dee1340b1ec9950b" {
+        stale.push(format!("Config::default(): {default}"));
     }
+    let fixed = |p: &str| {
+        let mut c = at(p);
+        c.planner.keep_reference_rate = false;
+        c.hash_hex()
+    };
+    for (path, hash, fixed_n) in [
+        (
+            "config/default.toml",
+            "dee1340b1ec9950b",
+            "8c48214e1ab915ca",
+        ),
+        (
+            "config/no_proposals.toml",
+            "3a5b096d6194fd1f",
+            "37e7f99da1a4565e",
+        ),
+        ("config/paper.toml", "ff3199191d23d012", "fe2c680b33dba3fd"),
+        ("config/stiff.toml", "6ef0617487e0eccf", "b4f17b1561403f6c"),
+        (
+            "config/ladder/rung1_shaping.toml",
+            "df181935f93ae7b4",
+            "1e09bae3fc281327",
+        ),
+        (
+            "config/ladder/rung2_phases.toml",
+            "11aaa1d0d77b3499",
+            "d87e92c015d36e64",
+        ),
+        (
+            "config/ladder/rung3_sampling.toml",
+            "e287bf52df16bda5",
+            "e9513c938141dee8",
+        ),
+        (
+            "config/ladder/rung4_mppi39.toml",
+            "28055b1215702400",
+            "8520ba8f6ee9fa1f",
+        ),
+    ] {
+        let got = at(path).hash_hex();
+        if got != hash {
+            stale.push(format!("{path}: {got} (pinned {hash})"));
+        }
+        let got = fixed(path);
+        if got != fixed_n {
+            stale.push(format!("{path} with N fixed: {got} (pinned {fixed_n})"));
+        }
+    }
+    assert!(stale.is_empty(), "hashes changed: {stale:#?}");
 }
 
 /// The hash is the FNV-1a of `toml::to_string`, so the serialized text is pinned with it;

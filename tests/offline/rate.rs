@@ -15,6 +15,7 @@ fn hand_model(target_hz: f64) -> Config {
     c.planner.rollouts = 13;
     c.planner.rollouts_min = 2;
     c.planner.target_hz = target_hz;
+    c.planner.keep_reference_rate = false;
     c.timing.steps_per_s = 1000.0;
     c.timing.modeled_workers = 1;
     c.timing.overhead_s = 0.01;
@@ -78,10 +79,14 @@ fn episode(sets: &[&str]) -> singulate::sim::episode::EpisodeResult {
 fn on_a_slower_machine_n_falls_and_the_rate_holds() {
     // The default replans at 1/(13 × 60 / 18000 + 0.002) = 22.06 Hz. At half the speed a
     // fixed N = 13 replans at 11.5 Hz; holding 22 Hz takes N = 6 (0.042 s: 23.8 Hz).
-    let fixed = episode(&["timing.steps_per_s=4500"]);
+    let fixed = episode(&[
+        "timing.steps_per_s=4500",
+        "planner.keep_reference_rate=false",
+    ]);
     assert!(fixed.rate.is_none(), "no rate figures without rate holding");
     assert!((fixed.replan_hz - 11.54).abs() < 0.3, "{}", fixed.replan_hz);
-    let held = episode(&["timing.steps_per_s=4500", "planner.target_hz=22"]);
+    let floor4 = "planner.rollouts_min=4";
+    let held = episode(&["timing.steps_per_s=4500", "planner.target_hz=22", floor4]);
     let rate = held.rate.expect("rate holding reports its rates");
     assert_eq!(rate.rollouts_p50, 6.0);
     assert_eq!(rate.rollouts_min, 6);
@@ -94,7 +99,7 @@ fn on_a_slower_machine_n_falls_and_the_rate_holds() {
         held.replan_hz
     );
     // At a quarter of the speed even rollouts_min = 4 (0.0553 s: 18.1 Hz) misses 22 Hz.
-    let slow = episode(&["timing.steps_per_s=2250", "planner.target_hz=22"]);
+    let slow = episode(&["timing.steps_per_s=2250", "planner.target_hz=22", floor4]);
     let rate = slow.rate.unwrap();
     assert_eq!((rate.rollouts_p50, rate.rollouts_min), (4.0, 4));
     // All but the first four iterations (the report waits for five in a row).
@@ -109,7 +114,7 @@ fn on_a_slower_machine_n_falls_and_the_rate_holds() {
 #[test]
 fn a_target_the_full_n_meets_changes_nothing() {
     // 22 Hz on the calibrated machine fits N = 13: the episode is the fixed-N episode.
-    let fixed = episode(&[]);
+    let fixed = episode(&["planner.keep_reference_rate=false"]);
     let held = episode(&["planner.target_hz=22"]);
     let rate = held.rate.clone().unwrap();
     assert_eq!((rate.rollouts_p50, rate.degraded_frac), (13.0, 0.0));
@@ -124,51 +129,58 @@ fn a_target_the_full_n_meets_changes_nothing() {
 }
 
 #[test]
-fn the_reference_rate_is_the_full_n_on_the_reference_machine() {
+fn the_default_holds_the_reference_rate_the_full_n_there() {
     // The default's reference rate: 13 × 60 steps / (9000 × 2) + 0.002 = 0.045333 s (22.06 Hz).
-    let c = Config::load(None, &["planner.hold_reference_rate=true".into()]).unwrap();
-    let hz = singulate::agent::target_hz(&c);
+    let hz = singulate::agent::target_hz(&Config::default());
     assert!(
         (hz - 1.0 / (13.0 * 60.0 / 18000.0 + 0.002)).abs() < 1e-9,
         "{hz}"
     );
-    assert_eq!(singulate::agent::target_hz(&Config::default()), 0.0);
+    let off = Config::load(None, &["planner.keep_reference_rate=false".into()]).unwrap();
+    assert_eq!(singulate::agent::target_hz(&off), 0.0);
     // The reference machine is the default [timing].
     assert_eq!(
         Config::default().timing,
         singulate::agent::timing::REFERENCE
     );
+    let at = |sets: &[&str]| {
+        Config::load(
+            None,
+            &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+        )
+        .unwrap()
+    };
     // On a machine modeled at half the speed the same target takes N = 6 (0.0453 s ≥
-    // 6 × 60 / 9000 + 0.002 = 0.042 s; 7 would take 0.0487 s).
-    let slow = Config::load(
-        None,
-        &[
-            "planner.hold_reference_rate=true".into(),
-            "timing.steps_per_s=4500".into(),
-        ],
-    )
-    .unwrap();
+    // 6 × 60 / 9000 + 0.002 = 0.042 s; 7 would take 0.0487 s) with a floor of 4; the
+    // default floor of 8 (0.0553 s) cannot hold it: degraded from the fifth iteration.
+    let slow = at(&["timing.steps_per_s=4500", "planner.rollouts_min=4"]);
     let mut r = RateHolder::new(&slow).unwrap();
     assert_eq!(r.next_rollouts(&slow, TimingMode::Modeled), 6);
     assert_eq!(r.view().target_hz, hz);
-    // Both a target in Hz and the reference: refused, naming the key.
-    let e = Config::load(
-        None,
-        &[
-            "planner.hold_reference_rate=true".into(),
-            "planner.target_hz=22".into(),
-        ],
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("planner.hold_reference_rate"), "{e}");
+    let slow8 = at(&["timing.steps_per_s=4500"]);
+    let mut r = RateHolder::new(&slow8).unwrap();
+    for i in 1..=5 {
+        assert_eq!(r.next_rollouts(&slow8, TimingMode::Modeled), 8);
+        assert_eq!(r.view().degraded, i == 5, "iteration {i}");
+    }
+    // A floor above N is N: a configuration of 6 rollouts plans with 6.
+    let small = at(&["planner.rollouts=6", "timing.steps_per_s=4500"]);
+    assert_eq!(
+        RateHolder::new(&small)
+            .unwrap()
+            .next_rollouts(&small, TimingMode::Modeled),
+        6
+    );
+    // A target in Hz takes precedence over the reference.
+    let both = at(&["planner.target_hz=9"]);
+    assert_eq!(singulate::agent::target_hz(&both), 9.0);
 }
 
 #[test]
 fn holding_the_reference_rate_on_the_reference_machine_changes_nothing() {
     // Bit for bit: on the reference machine the full N fits the reference period exactly.
-    let fixed = episode(&[]);
-    let held = episode(&["planner.hold_reference_rate=true"]);
+    let fixed = episode(&["planner.keep_reference_rate=false"]);
+    let held = episode(&[]);
     let rate = held.rate.clone().unwrap();
     assert_eq!((rate.rollouts_p50, rate.rollouts_min), (13.0, 13));
     assert!((held.target_hz - 22.06).abs() < 0.01, "{}", held.target_hz);
