@@ -70,7 +70,11 @@ impl Outbox {
     pub async fn error(&mut self, key: &str, reason: String, cmd_id: u64) {
         self.n_errors += 1;
         self.seq_err += 1;
-        tracing::warn!(key = %key, "rejected: {reason}");
+        // The daemon's own parts report faults and states, not refusals of a request.
+        match key {
+            "planner" | "plant" | "viewer" => tracing::warn!(key = %key, "{reason}"),
+            _ => tracing::warn!(key = %key, "rejected: {reason}"),
+        }
         let m = proto::Error {
             header: header(self.seq_err, 0.0),
             key: key.to_string(),
