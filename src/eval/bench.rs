@@ -174,7 +174,7 @@ pub struct Summary {
     pub replan_hz: f64,
     /// Mean max lift of the focus box (m).
     pub max_lift_m: f64,
-    /// `planner.target_hz` of the episodes (0: N fixed; not written at 0).
+    /// The rate the episodes held (their `target_hz`; 0: N fixed; not written at 0).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub target_hz: f64,
     /// The replanning rates and N, where the episodes measured them (rate holding or

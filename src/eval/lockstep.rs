@@ -75,7 +75,8 @@ impl LockStep {
     /// Like [`LockStep::new`] with `threads` rollout threads; plans do not depend on the
     /// thread count, nor does the modeled compute time.
     pub fn with_threads(cfg: &Config, scenario: usize, threads: usize) -> AgentResult<LockStep> {
-        let core = PlantCore::new(cfg, scenario)?;
+        let mut core = PlantCore::new(cfg, scenario)?;
+        core.target_hz = crate::agent::target_hz(cfg);
         let goal = core.tracker.goal;
         let start = hold_current_plan(cfg, &core);
         let capacity = cfg.planner.rollouts.max(2);
@@ -222,7 +223,6 @@ impl LockStep {
         let mut r = self.core.result(self.replans, mode.as_str(), wall_s);
         let log = std::mem::take(&mut self.rate_log);
         r.rate = RateFigures::of(&log.periods, &log.rollouts, log.degraded);
-        r.target_hz = crate::agent::target_hz(&self.core.cfg);
         r.adapt = self.agent.mass().map(|m| AdaptFigures {
             mass_kg: m.mean_kg,
             sigma_kg: m.sigma_kg,

@@ -70,7 +70,6 @@ pub fn run_episode(cfg: &Config, scenario: usize, seed: u64) -> anyhow::Result<E
         .map_err(|_| anyhow!("the plant thread panicked"))?;
     let mut r = result?;
     r.rate = RateFigures::of(&log.periods(), &log.rollouts, log.degraded);
-    r.target_hz = crate::agent::target_hz(cfg);
     let late = Duration::from_secs_f64(LATE_TICK_MS * 1e-3);
     r.realtime = Some(RealtimeFigures {
         replan_hz_p10: r.rate.as_ref().map_or(0.0, |x| x.replan_hz_p10),

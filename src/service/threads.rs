@@ -43,7 +43,8 @@ pub(super) fn start_threads(
     record: Option<&std::path::Path>,
     watched: bool,
 ) -> anyhow::Result<Threads> {
-    let core = PlantCore::new(cfg, cfg.episode.scenario)?;
+    let mut core = PlantCore::new(cfg, cfg.episode.scenario)?;
+    core.target_hz = crate::agent::target_hz(cfg);
     let model = core.scene.model.clone();
     let (plant_rec, recorder) = match record {
         None => (None, None),

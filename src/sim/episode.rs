@@ -82,10 +82,11 @@ pub struct EpisodeResult {
     /// `planner.robust`: the aggregation (`mean`, `worst`, `cvar0.5`; empty when off).
     #[serde(default)]
     pub robust_risk: String,
-    /// `planner.target_hz` (0: rate holding off; not written at 0).
+    /// The rate held (`planner.target_hz`, or the reference rate under
+    /// `planner.keep_reference_rate`; 0: N fixed; not written at 0).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub target_hz: f64,
-    /// Rate holding (`planner.target_hz` > 0): the rates and N it planned at (absent when
+    /// Rate holding (on unless N is fixed): the rates and N it planned at (absent when
     /// off).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate: Option<RateFigures>,

@@ -115,6 +115,10 @@ pub struct PlantCore {
     pub tracking: [TrackingError; 2],
     /// This plant's `[mismatch]` draw: (mass scale, friction scale).
     pub mismatch: [f64; 2],
+    /// The replanning rate the planner holds, for the episode rows (Hz; 0: N fixed). The
+    /// layer that builds the agent sets it (`crate::agent::target_hz`); `planner.target_hz`
+    /// until then.
+    pub target_hz: f64,
 }
 
 /// The plant's model: `[scene]` with the `[plant.model]` overrides and the `[mismatch]`
@@ -178,6 +182,7 @@ impl PlantCore {
             faults: 0,
             tracking: Default::default(),
             mismatch,
+            target_hz: cfg.planner.target_hz,
         };
         p.reset(scenario)?;
         Ok(p)
@@ -246,7 +251,7 @@ impl PlantCore {
                 [e.pose_noise_m, e.pose_noise_rad, e.delay_s]
             },
             estimate_rate_hz: self.cfg.estimate.rate_hz,
-            target_hz: p.target_hz,
+            target_hz: self.target_hz,
             rate: None,
             realtime: None,
             robust_variants: p.robust.variants,

@@ -5,6 +5,7 @@
 use singulate::agent::RateHolder;
 use singulate::config::{Config, TimingMode};
 use singulate::eval::lockstep::{modeled_compute_s, LockStep};
+use singulate::sim::episode::EpisodeResult;
 
 /// A timing model whose numbers are easy by hand: 30 horizon steps, one worker at 1000
 /// steps/s, 10 ms overhead: a replan of n rollouts takes 0.03 n + 0.01 s.
@@ -65,14 +66,30 @@ fn measured_timing_learns_the_cost_of_a_rollout() {
     assert_eq!(m.next_rollouts(&c, TimingMode::Measured), 3);
 }
 
+/// The default configuration with `sets`.
+fn config(sets: &[&str]) -> Config {
+    let over: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Config::load(None, &over).unwrap()
+}
+
 /// A 4 s episode of scenario 0 on the default configuration with `sets`.
-fn episode(sets: &[&str]) -> singulate::sim::episode::EpisodeResult {
-    let mut over: Vec<String> = vec!["episode.duration_s=4".into(), "planner.workers=2".into()];
-    over.extend(sets.iter().map(|s| s.to_string()));
-    let cfg = Config::load(None, &over).unwrap();
+fn episode(sets: &[&str]) -> EpisodeResult {
+    let mut over = vec!["episode.duration_s=4", "planner.workers=2"];
+    over.extend_from_slice(sets);
+    let cfg = config(&over);
     let mut run = LockStep::new(&cfg, 0).unwrap();
     run.reset(0, 1).unwrap();
     run.run_episode(TimingMode::Modeled, |_, _| {})
+}
+
+/// `e` without what rate holding adds to a row (its figures, its target), the wall time
+/// and the hash: what must equal the same episode with N fixed.
+fn without_rate_figures(mut e: EpisodeResult) -> EpisodeResult {
+    e.rate = None;
+    e.target_hz = 0.0;
+    e.wall_s = 0.0;
+    e.config_hash.clear();
+    e
 }
 
 #[test]
@@ -118,14 +135,7 @@ fn a_target_the_full_n_meets_changes_nothing() {
     let held = episode(&["planner.target_hz=22"]);
     let rate = held.rate.clone().unwrap();
     assert_eq!((rate.rollouts_p50, rate.degraded_frac), (13.0, 0.0));
-    let strip = |mut e: singulate::sim::episode::EpisodeResult| {
-        e.rate = None;
-        e.target_hz = 0.0;
-        e.wall_s = 0.0;
-        e.config_hash.clear();
-        e
-    };
-    assert_eq!(strip(fixed), strip(held));
+    assert_eq!(without_rate_figures(fixed), without_rate_figures(held));
 }
 
 #[test]
@@ -136,35 +146,28 @@ fn the_default_holds_the_reference_rate_the_full_n_there() {
         (hz - 1.0 / (13.0 * 60.0 / 18000.0 + 0.002)).abs() < 1e-9,
         "{hz}"
     );
-    let off = Config::load(None, &["planner.keep_reference_rate=false".into()]).unwrap();
+    let off = config(&["planner.keep_reference_rate=false"]);
     assert_eq!(singulate::agent::target_hz(&off), 0.0);
     // The reference machine is the default [timing].
     assert_eq!(
         Config::default().timing,
         singulate::agent::timing::REFERENCE
     );
-    let at = |sets: &[&str]| {
-        Config::load(
-            None,
-            &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
-        )
-        .unwrap()
-    };
     // On a machine modeled at half the speed the same target takes N = 6 (0.0453 s ≥
     // 6 × 60 / 9000 + 0.002 = 0.042 s; 7 would take 0.0487 s) with a floor of 4; the
     // default floor of 8 (0.0553 s) cannot hold it: degraded from the fifth iteration.
-    let slow = at(&["timing.steps_per_s=4500", "planner.rollouts_min=4"]);
+    let slow = config(&["timing.steps_per_s=4500", "planner.rollouts_min=4"]);
     let mut r = RateHolder::new(&slow).unwrap();
     assert_eq!(r.next_rollouts(&slow, TimingMode::Modeled), 6);
     assert_eq!(r.view().target_hz, hz);
-    let slow8 = at(&["timing.steps_per_s=4500"]);
+    let slow8 = config(&["timing.steps_per_s=4500"]);
     let mut r = RateHolder::new(&slow8).unwrap();
     for i in 1..=5 {
         assert_eq!(r.next_rollouts(&slow8, TimingMode::Modeled), 8);
         assert_eq!(r.view().degraded, i == 5, "iteration {i}");
     }
     // A floor above N is N: a configuration of 6 rollouts plans with 6.
-    let small = at(&["planner.rollouts=6", "timing.steps_per_s=4500"]);
+    let small = config(&["planner.rollouts=6", "timing.steps_per_s=4500"]);
     assert_eq!(
         RateHolder::new(&small)
             .unwrap()
@@ -172,7 +175,7 @@ fn the_default_holds_the_reference_rate_the_full_n_there() {
         6
     );
     // A target in Hz takes precedence over the reference.
-    let both = at(&["planner.target_hz=9"]);
+    let both = config(&["planner.target_hz=9"]);
     assert_eq!(singulate::agent::target_hz(&both), 9.0);
 }
 
@@ -184,12 +187,5 @@ fn holding_the_reference_rate_on_the_reference_machine_changes_nothing() {
     let rate = held.rate.clone().unwrap();
     assert_eq!((rate.rollouts_p50, rate.rollouts_min), (13.0, 13));
     assert!((held.target_hz - 22.06).abs() < 0.01, "{}", held.target_hz);
-    let strip = |mut e: singulate::sim::episode::EpisodeResult| {
-        e.rate = None;
-        e.target_hz = 0.0;
-        e.wall_s = 0.0;
-        e.config_hash.clear();
-        e
-    };
-    assert_eq!(strip(fixed), strip(held));
+    assert_eq!(without_rate_figures(fixed), without_rate_figures(held));
 }
