@@ -570,40 +570,45 @@ fn measure_rounds(
         let pb = did.replay(&mut scratch, &start, 0.0);
         let pp = did.replay_parallel(&plan_scene, &start, workers, 0.0)?;
         planning_load = did.load;
-        let w = workers as f64;
         cols.push(
-            [
-                b,
-                bp,
-                par,
-                w1,
-                wa,
-                it,
-                wa / (b * w),
-                par / (b * w),
-                wa / par,
-            ],
-            [
-                sb,
-                sr,
-                sp,
-                sr / sb,
-                sp / (sb * w),
-                sa,
-                sa / sp,
-                sa / (sb * w),
-                busy,
-            ],
-            [pb, pp, wa / (pb * w), wa / pp, pp / (pb * w)],
+            &Round {
+                bare: b,
+                bare_plant_dt: bp,
+                bare_parallel: par,
+                pool_one: w1,
+                pool: wa,
+                replans_per_s: it,
+                same_bare: sb,
+                same_rollouts: sr,
+                same_parallel: sp,
+                same_pool: sa,
+                same_busy: busy,
+                planning_bare: pb,
+                planning_parallel: pp,
+            },
+            workers as f64,
         );
     }
     let br = breakdown(&plan_scene, cfg, &start, slice)?;
+    let loads = [bare_load(&plan_scene, &start)?, planning_load];
+    Ok(report(cols, br, loads, cfg, workers))
+}
+
+/// The report's figures: each column's median over the rounds (a ratio is the median of the
+/// rounds' ratios, not the ratio of the medians).
+fn report(
+    cols: Columns,
+    br: StepBreakdown,
+    [still_load, planning_load]: [StepLoad; 2],
+    cfg: &Config,
+    workers: usize,
+) -> PerfReport {
     let [b, bp, par, w1, wa, it, eff, scal, vs_par] = cols.general.map(|mut c| median(&mut c));
     let [same_bare, same_roll, same_par, same_ratio, same_scal, same_pool, same_pool_par, same_pool_eff, busy] =
         cols.same.map(|mut c| median(&mut c));
     let [plan_bare, plan_par, plan_eff, plan_vs_par, plan_scal] =
         cols.planning.map(|mut c| median(&mut c));
-    Ok(PerfReport {
+    PerfReport {
         bare_steps_per_s: b,
         bare_steps_per_s_plant_dt: bp,
         rollout_steps_per_s_per_worker: w1,
@@ -627,7 +632,7 @@ fn measure_rounds(
         machine_scaling_planning_states: plan_scal,
         pool_efficiency_planning_states: plan_eff,
         pool_vs_parallel_bare_planning_states: plan_vs_par,
-        step_load_still_arms: bare_load(&plan_scene, &start)?,
+        step_load_still_arms: still_load,
         step_load_planning_states: planning_load,
         workers,
         rollouts: cfg.planner.rollouts,
@@ -636,7 +641,25 @@ fn measure_rounds(
         calibrated_steps_per_s: wa / workers as f64,
         calibrated_modeled_workers: workers,
         host_cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
-    })
+    }
+}
+
+/// What one round measured, each in steps (or replans) per second of wall time; `same_busy`
+/// is the fixed batch's busy fraction.
+struct Round {
+    bare: f64,
+    bare_plant_dt: f64,
+    bare_parallel: f64,
+    pool_one: f64,
+    pool: f64,
+    replans_per_s: f64,
+    same_bare: f64,
+    same_rollouts: f64,
+    same_parallel: f64,
+    same_pool: f64,
+    same_busy: f64,
+    planning_bare: f64,
+    planning_parallel: f64,
 }
 
 /// Every round's figures, for medians over the rounds.
@@ -648,7 +671,32 @@ struct Columns {
 }
 
 impl Columns {
-    fn push(&mut self, general: [f64; 9], same: [f64; 9], planning: [f64; 5]) {
+    /// One round's figures and the ratios made of them, with `w` workers.
+    fn push(&mut self, r: &Round, w: f64) {
+        let general = [
+            r.bare,
+            r.bare_plant_dt,
+            r.bare_parallel,
+            r.pool_one,
+            r.pool,
+            r.replans_per_s,
+            r.pool / (r.bare * w),
+            r.bare_parallel / (r.bare * w),
+            r.pool / r.bare_parallel,
+        ];
+        let same = [
+            r.same_bare,
+            r.same_rollouts,
+            r.same_parallel,
+            r.same_rollouts / r.same_bare,
+            r.same_parallel / (r.same_bare * w),
+            r.same_pool,
+            r.same_pool / r.same_parallel,
+            r.same_pool / (r.same_bare * w),
+            r.same_busy,
+        ];
+        let (pb, pp) = (r.planning_bare, r.planning_parallel);
+        let planning = [pb, pp, r.pool / (pb * w), r.pool / pp, pp / (pb * w)];
         for (c, v) in self.general.iter_mut().zip(general) {
             c.push(v);
         }
@@ -769,10 +817,97 @@ mod tests {
                 assert!(x.is_finite() && x > 0.0, "{k} = {x}");
             }
         }
-        let w = r.workers as f64;
-        let eff = r.rollout_steps_per_s_pool / (r.bare_steps_per_s_planning_states * w);
-        assert!((eff - r.pool_efficiency_planning_states).abs() < 1e-9);
         assert_eq!(r.rollouts, cfg.planner.rollouts);
         assert!(r.step_load_still_arms.nefc > 0.0);
+    }
+
+    fn round(bare: f64, pool: f64) -> Round {
+        Round {
+            bare,
+            bare_plant_dt: 5000.0,
+            bare_parallel: 17000.0,
+            pool_one: 7000.0,
+            pool,
+            replans_per_s: 20.0,
+            same_bare: 9000.0,
+            same_rollouts: 8100.0,
+            same_parallel: 14400.0,
+            same_pool: 12600.0,
+            same_busy: 0.6,
+            planning_bare: 12000.0,
+            planning_parallel: 22800.0,
+        }
+    }
+
+    /// The ratios on hand-picked figures, worked out by hand, with two workers.
+    #[test]
+    fn the_ratios_are_the_documented_ones_on_known_figures() {
+        let mut cols = Columns::default();
+        cols.push(&round(10000.0, 15000.0), 2.0);
+        let r = report(
+            cols,
+            StepBreakdown::default(),
+            Default::default(),
+            &Config::default(),
+            2,
+        );
+        let near = |a: f64, b: f64, what: &str| assert!((a - b).abs() < 1e-12, "{what}: {a} ≠ {b}");
+        near(r.bare_steps_per_s, 10000.0, "bare");
+        near(
+            r.bare_steps_per_s_plant_dt,
+            5000.0,
+            "bare at the plant's dt",
+        );
+        near(r.rollout_steps_per_s_per_worker, 7000.0, "one worker");
+        near(r.rollout_steps_per_s_pool, 15000.0, "pool");
+        near(r.replans_per_s, 20.0, "replans");
+        near(r.pool_efficiency, 0.75, "15000 / (10000 × 2)");
+        near(r.machine_scaling, 0.85, "17000 / (10000 × 2)");
+        near(r.pool_vs_parallel_bare, 15.0 / 17.0, "15000 / 17000");
+        near(r.rollout_vs_bare_same_states, 0.9, "8100 / 9000");
+        near(r.machine_scaling_same_states, 0.8, "14400 / (9000 × 2)");
+        near(r.pool_vs_parallel_bare_same_states, 0.875, "12600 / 14400");
+        near(r.pool_efficiency_fixed_batch, 0.7, "12600 / (9000 × 2)");
+        near(r.pool_busy_fixed_batch, 0.6, "busy");
+        near(
+            r.pool_efficiency_planning_states,
+            0.625,
+            "15000 / (12000 × 2)",
+        );
+        near(
+            r.machine_scaling_planning_states,
+            0.95,
+            "22800 / (12000 × 2)",
+        );
+        near(
+            r.pool_vs_parallel_bare_planning_states,
+            15.0 / 22.8,
+            "15000 / 22800",
+        );
+        near(r.calibrated_steps_per_s, 7500.0, "15000 / 2 workers");
+    }
+
+    /// Over rounds, a ratio is the median of the rounds' ratios: efficiencies 0.75, 0.4
+    /// and 0.9 give 0.75, where the medians' ratio would be 14400 / (10000 × 2) = 0.72.
+    #[test]
+    fn a_ratio_over_rounds_is_the_median_of_the_rounds_ratios() {
+        let mut cols = Columns::default();
+        for (bare, pool) in [(10000.0, 15000.0), (12000.0, 9600.0), (8000.0, 14400.0)] {
+            cols.push(&round(bare, pool), 2.0);
+        }
+        let r = report(
+            cols,
+            StepBreakdown::default(),
+            Default::default(),
+            &Config::default(),
+            2,
+        );
+        assert!(
+            (r.pool_efficiency - 0.75).abs() < 1e-12,
+            "{}",
+            r.pool_efficiency
+        );
+        assert!((r.rollout_steps_per_s_pool - 14400.0).abs() < 1e-9);
+        assert!((r.bare_steps_per_s - 10000.0).abs() < 1e-9);
     }
 }

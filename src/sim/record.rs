@@ -15,8 +15,10 @@ use std::sync::Arc;
 
 /// Ticks per batch (0.1 s at 500 Hz).
 pub const BATCH_TICKS: usize = 50;
-/// Batches in flight between the plant and the writer (0.8 s of states at 500 Hz).
-pub const BATCHES: usize = 8;
+/// Batches in flight between the plant and the writer: 6.4 s of states at 500 Hz (about
+/// 3 MB preallocated for the default scene), so a writer thread starved by a busy machine
+/// for a few seconds loses nothing.
+pub const BATCHES: usize = 64;
 /// Applied commands queued to the writer.
 pub const APPLIED_QUEUE: usize = 1024;
 

@@ -1,10 +1,10 @@
 //! Access control with Zenoh's own mechanisms (user/password authentication + ACL): a
 //! `viewer` reads state but cannot move the robot; an `operator` can.
 
-use crate::common::{rt, session_as, wait_state, Daemon};
+use crate::common::{next_state, query, rt, session_as, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 #[test]
 fn a_viewer_cannot_send_commands_but_an_operator_can() {
@@ -16,7 +16,10 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
         // The viewer reads state.
         let st = wait_state(&vstates, Duration::from_secs(10), |_| true).await;
         assert!(st.tick > 0);
-        // The viewer's goal is dropped by the daemon's ACL: it is never applied.
+        // The viewer's goal is dropped by the daemon's ACL: it is never applied. The viewer's
+        // status query after it travels the same link, so when its answer is back the goal has
+        // reached the daemon (if the ACL let it in); in the states of the next second of plant
+        // time (500 ticks), a goal that got in would have been applied and shown.
         let g = proto::Goal {
             header: None,
             id: 77,
@@ -27,8 +30,15 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
             .put(d.key("cmd/goal"), g.encode_to_vec())
             .await
             .unwrap();
-        // The operator's goal goes through; until it shows, and for 50 states after it,
-        // no state carries the viewer's command (counted in states, not in wall time).
+        let _: proto::Status = query(&viewer, &d.key("status"), None).await;
+        let first = next_state(&vstates, Instant::now() + Duration::from_secs(10)).await;
+        wait_state(&vstates, Duration::from_secs(20), |st| {
+            assert_ne!(st.last_cmd_id, 77, "the viewer moved the goal");
+            assert_ne!(st.goal, vec![0.0, 0.3, 1.0], "the viewer moved the goal");
+            st.tick > first.tick + 500
+        })
+        .await;
+        // The operator's goal goes through, and the viewer's never shows.
         let g = proto::Goal {
             header: None,
             id: 78,
@@ -39,15 +49,9 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
             .put(d.key("cmd/goal"), g.encode_to_vec())
             .await
             .unwrap();
-        let mut after = 0;
         wait_state(&vstates, Duration::from_secs(20), |st| {
             assert_ne!(st.last_cmd_id, 77, "the viewer moved the goal");
-            assert_ne!(st.goal, vec![0.0, 0.3, 1.0]);
-            if st.last_cmd_id == 78 {
-                assert_eq!(st.goal, vec![0.0, 0.25, 0.95]);
-                after += 1;
-            }
-            after > 50
+            st.last_cmd_id == 78 && st.goal == vec![0.0, 0.25, 0.95]
         })
         .await;
         viewer.close().await.unwrap();

@@ -7,6 +7,7 @@ use singulate::cell::scene::Scene;
 use singulate::config::{Config, MarginFrom, PlannerKind};
 use singulate::mpc::{
     adapt_temperature, cost_spread, mppi_weights, ps_choice, Planner, RolloutPool, SamplingPlanner,
+    DIVERGED_COST,
 };
 use singulate::mujoco::Data;
 use singulate::plan::pose::{PadTarget, KNOT_DIM, POSE_DIM};
@@ -263,7 +264,29 @@ fn ps_margin_spread_ignores_a_constant_added_to_every_cost() {
         assert_eq!(by_spread(&lifted, k, &mut scratch), 0, "k {k}");
     }
 
-    // The planner applies it: with ps_margin_spread k its margin is k × spread / |nominal|
+    // The rule on known figures: k spreads over |nominal cost|, 2 × 0.5 / 4 = 0.25 (the sign
+    // of the nominal aside); 0 for a diverged nominal or a shape without the margin;
+    // `ps_margin` itself when k = 0.
+    let mut pc = Config::default().planner;
+    pc.ps_margin = 0.3;
+    pc.ps_margin_spread = 2.0;
+    let on = SamplingShape::default();
+    let off = SamplingShape {
+        ps_margin: false,
+        ..on
+    };
+    assert!((singulate::mpc::ps::margin(&pc, on, &[4.0, 3.0], 0.5) - 0.25).abs() < 1e-15);
+    assert!((singulate::mpc::ps::margin(&pc, on, &[-4.0, 3.0], 0.5) - 0.25).abs() < 1e-15);
+    assert_eq!(
+        singulate::mpc::ps::margin(&pc, on, &[DIVERGED_COST, 3.0], 0.5),
+        0.0
+    );
+    assert_eq!(singulate::mpc::ps::margin(&pc, off, &[4.0, 3.0], 0.5), 0.0);
+    pc.ps_margin_spread = 0.0;
+    assert_eq!(singulate::mpc::ps::margin(&pc, on, &[4.0, 3.0], 0.5), 0.3);
+
+    // The planner applies it with its own costs (wiring, not the rule: the rule's answers are
+    // the known ones above): with ps_margin_spread k its margin is k × spread / |nominal|
     // and ps_margin is unused; the report carries the spread it used.
     let mut cfg = small_cfg(PlannerKind::Ps);
     cfg.planner.ps_margin = 0.3;
