@@ -7,27 +7,26 @@ use crate::common::Daemon;
 fn one_short_catch_runs_against_the_daemon() {
     // The plain daemon (protobuf, its default): the script decodes it with singulate_client.
     let d = Daemon::start(17496, &["--set", "episode.duration_s=12"]);
-    let out = std::process::Command::new("python3")
-        .args([
-            "examples/python/catch.py",
-            "--connect",
-            &d.endpoint,
-            "--prefix",
-            &d.prefix,
-        ])
-        .args([
-            "--releases",
-            "1",
-            "--hold-s",
-            "1.5",
-            "--window",
-            "3",
-            "--timeout",
-            "30",
-        ])
-        .args(["--allow-arm-contact", "true"])
-        .output()
-        .expect("python3 with eclipse-zenoh (scripts/setup-debian.sh)");
+    let mut cmd = std::process::Command::new("python3");
+    cmd.args([
+        "examples/python/catch.py",
+        "--connect",
+        &d.endpoint,
+        "--prefix",
+        &d.prefix,
+    ])
+    .args([
+        "--releases",
+        "1",
+        "--hold-s",
+        "1.5",
+        "--window",
+        "3",
+        "--timeout",
+        "30",
+    ])
+    .args(["--allow-arm-contact", "true"]);
+    let out = crate::common::output_within(&mut cmd, crate::common::SCRIPT_DEADLINE);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "catch.py failed:\n{stdout}\n{stderr}");
@@ -45,10 +44,13 @@ fn one_short_catch_runs_against_the_daemon() {
     // Measured, not commanded: the box stood above the arms when it was let go...
     let held_z = r["held_z"].as_f64().unwrap();
     assert!(held_z > 0.95, "released above the arms: {r}");
-    // ... and came down after it (onto the arms, or further): the release happened. A run
-    // whose episode ended before the script saw a state after the release says so.
+    // ... and came down after it (onto the arms, or further): the release happened. The
+    // script releases at least 0.12 m above the goal, and a released box came down 0.20 m and
+    // more in the runs measured; one held by a pose reset every state dips about 0.01 m
+    // between resets, so half the lowest release height tells the two apart. A run whose
+    // episode ended before the script saw a state after the release says so.
     match r["lowest_z"].as_f64() {
-        Some(lowest_z) => assert!(lowest_z < held_z - 0.01, "{r}"),
+        Some(lowest_z) => assert!(lowest_z < held_z - 0.06, "came down: {r}"),
         None => assert_eq!(r["episode_ended"], true, "no state after the release: {r}"),
     }
     // A fall is the daemon's own verdict (its episode message).

@@ -230,13 +230,69 @@ pub fn python_probe(args: &[&str]) -> serde_json::Value {
     python_json("tests/python/probe.py", args)
 }
 
+/// How long a script or a `singulate` command a test runs may take before it is killed and
+/// the test fails (its own timeouts are shorter; this bounds a hang).
+pub const SCRIPT_DEADLINE: Duration = Duration::from_secs(180);
+
+/// `cmd`'s output, like [`Command::output`], but killed and failed after `within`.
+pub fn output_within(cmd: &mut Command, within: Duration) -> std::process::Output {
+    use std::io::Read;
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{cmd:?}: {e} (scripts/setup-debian.sh installs python3)"));
+    let drain = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut v = Vec::new();
+            let _ = r.read_to_end(&mut v);
+            v
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().unwrap()));
+    let err = drain(Box::new(child.stderr.take().unwrap()));
+    let deadline = Instant::now() + within;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if Instant::now() >= deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            let (o, e) = (out.join().unwrap(), err.join().unwrap());
+            panic!(
+                "{cmd:?} still running after {within:?}: killed\n{}\n{}",
+                String::from_utf8_lossy(&o),
+                String::from_utf8_lossy(&e)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::process::Output {
+        status,
+        stdout: out.join().unwrap(),
+        stderr: err.join().unwrap(),
+    }
+}
+
+/// [`output_within`] as a method, with [`SCRIPT_DEADLINE`].
+pub trait OutputWithin {
+    fn output_within(&mut self) -> std::process::Output;
+}
+
+impl OutputWithin for Command {
+    fn output_within(&mut self) -> std::process::Output {
+        output_within(self, SCRIPT_DEADLINE)
+    }
+}
+
 /// Runs a script of `tests/python/` and parses the one JSON object it prints.
 pub fn python_json(script: &str, args: &[&str]) -> serde_json::Value {
-    let out = Command::new("python3")
-        .arg(script)
-        .args(args)
-        .output()
-        .expect("python3 (scripts/setup-debian.sh installs it with eclipse-zenoh)");
+    let out = output_within(
+        Command::new("python3").arg(script).args(args),
+        SCRIPT_DEADLINE,
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),

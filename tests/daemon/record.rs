@@ -4,6 +4,7 @@
 //! replay notices a recording that was tampered with; bad files get clear errors.
 
 use crate::common;
+use crate::common::OutputWithin;
 
 use crate::common::{rt, session, wait_state, Daemon};
 use prost::Message;
@@ -27,8 +28,7 @@ fn replay(args: &[&str]) -> (bool, serde_json::Value, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_singulate"))
         .arg("replay")
         .args(args)
-        .output()
-        .unwrap();
+        .output_within();
     let stdout = String::from_utf8_lossy(&out.stdout).to_string();
     // What a replay that succeeded prints on stdout is JSON (a render prints nothing there);
     // only a failed one may print something else.
@@ -211,8 +211,7 @@ fn a_lock_step_episode_recording_replays_bit_for_bit() {
             "--record",
             &dir.display().to_string(),
         ])
-        .output()
-        .unwrap();
+        .output_within();
     assert!(
         out.status.success(),
         "{}",
@@ -351,8 +350,7 @@ fn bad_recordings_and_paths_get_clear_errors() {
             "/nonexistent/dir/run.mcap",
         ])
         .args(["--listen", "tcp/127.0.0.1:17483"])
-        .output()
-        .unwrap();
+        .output_within();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(err.contains("/nonexistent/dir/run.mcap"), "{err}");

@@ -33,6 +33,8 @@ fn state_and_plan_streams_goal_and_perturbations() {
         let plan = proto::Plan::decode(&*p.payload().to_bytes()).unwrap();
         assert_eq!(plan.knot_values.len(), plan.knot_times.len() * 12);
         assert!(plan.rollouts >= 2 && plan.compute_s > 0.0);
+        // Read once: undeclared, so its queue does not fill while the rest runs.
+        plans.undeclare().await.unwrap();
 
         // A goal changes the planner's goal, echoed in state.
         let g = proto::Goal {
@@ -360,8 +362,8 @@ fn python_example_runs_against_the_daemon() {
         let s = session(&d).await; // waits until alive
         s.close().await.unwrap();
     });
-    let out = Command::new("python3")
-        .args([
+    let out = common::output_within(
+        Command::new("python3").args([
             "examples/python/client.py",
             "--connect",
             &d.endpoint,
@@ -369,9 +371,9 @@ fn python_example_runs_against_the_daemon() {
             &d.prefix,
             "--count",
             "10",
-        ])
-        .output()
-        .unwrap();
+        ]),
+        common::SCRIPT_DEADLINE,
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),

@@ -3,6 +3,7 @@
 //! queryable, unknown keys apart from keys that cannot change live, and a quiet CLI.
 
 use crate::common;
+use crate::common::OutputWithin;
 
 use crate::common::{rt, session, wait_error, wait_state, Daemon};
 use prost::Message;
@@ -158,8 +159,7 @@ fn the_client_prints_only_its_answer_and_one_line_when_it_fails() {
         Command::new(env!("CARGO_BIN_EXE_singulate"))
             .args(["client", "status", "--connect", endpoint])
             .args(["--set", &format!("zenoh.prefix=\"{}\"", d.prefix)])
-            .output()
-            .unwrap()
+            .output_within()
     };
     let ok = client(&d.endpoint);
     assert!(

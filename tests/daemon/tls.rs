@@ -4,6 +4,7 @@
 //! identity (a `viewer` cannot send commands, an `operator` can).
 
 use crate::common;
+use crate::common::OutputWithin;
 
 use crate::common::{rt, wait_state, Daemon};
 use prost::Message;
@@ -19,8 +20,7 @@ fn certs(test: &str) -> PathBuf {
     let _machine = crate::common::exclusive();
     let out = std::process::Command::new("scripts/make-test-ca.sh")
         .arg(&dir)
-        .output()
-        .expect("scripts/make-test-ca.sh (needs openssl)");
+        .output_within();
     assert!(
         out.status.success(),
         "{}",
@@ -133,11 +133,16 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
             .put(d.key("cmd/goal"), goal(91, vec![0.0, 0.3, 1.0]))
             .await
             .unwrap();
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_secs(1) {
-            let st = common::next_state(&vstates, Instant::now() + Duration::from_secs(2)).await;
+        // The viewer's status query travels the same link after its goal: once answered,
+        // a goal the ACL let in has reached the daemon, and would show within the next
+        // second of plant time (500 ticks, counted on the daemon's clock).
+        let _: proto::Status = common::query(&viewer, &d.key("status"), None).await;
+        let first = common::next_state(&vstates, Instant::now() + Duration::from_secs(10)).await;
+        wait_state(&vstates, Duration::from_secs(20), |st| {
             assert_ne!(st.last_cmd_id, 91, "the viewer moved the goal");
-        }
+            st.tick > first.tick + 500
+        })
+        .await;
         operator
             .put(d.key("cmd/goal"), goal(92, vec![0.0, 0.25, 0.95]))
             .await

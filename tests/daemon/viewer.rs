@@ -4,6 +4,7 @@
 //! reason. A viewer port already in use is reported and the daemon runs on without it.
 
 use crate::common;
+use crate::common::OutputWithin;
 
 use crate::common::{rt, session, Daemon};
 
@@ -64,8 +65,7 @@ fn a_viewer_port_in_use_is_reported_and_the_daemon_runs_on() {
             "--set",
             "zenoh.config=\"/nonexistent\"",
         ])
-        .output()
-        .unwrap();
+        .output_within();
     drop(taken);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -163,8 +163,18 @@ fn a_shard_waiting_on_one_that_never_comes_gives_up_at_its_limit() {
     let dir = tmp("alone");
     let mut s = spec(&dir, 3, (0, 2), &base);
     s.wait_limit = Some(std::time::Duration::from_millis(500));
-    let f = |c: &Config| Ok(sphere(&s.header.space, c));
-    match tune::run(&s, &base, f, |_, _| {}).unwrap() {
+    // On its own thread, so that a shard which never gives up fails the test (30 s) instead
+    // of hanging the suite.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let b = base.clone();
+    std::thread::spawn(move || {
+        let f = |c: &Config| Ok(sphere(&s.header.space, c));
+        let _ = tx.send(tune::run(&s, &b, f, |_, _| {}).unwrap());
+    });
+    let finish = rx
+        .recv_timeout(std::time::Duration::from_secs(30))
+        .expect("the lone shard did not give up within 30 s");
+    match finish {
         Finish::Incomplete {
             generation,
             missing,
