@@ -16,6 +16,7 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
         // The viewer reads state.
         let st = wait_state(&vstates, Duration::from_secs(10), |_| true).await;
         assert!(st.tick > 0);
+        let before: proto::Status = query(&viewer, &d.key("status"), None).await;
         // The viewer's goal is dropped by the daemon's ACL: it is never applied. The viewer's
         // status query after it travels the same link, so when its answer is back the goal has
         // reached the daemon (if the ACL let it in); in the states of the next second of plant
@@ -38,6 +39,12 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
             st.tick > first.tick + 500
         })
         .await;
+        // And not in the daemon's own count of commands received (no timing involved).
+        let after: proto::Status = query(&viewer, &d.key("status"), None).await;
+        assert_eq!(
+            after.commands, before.commands,
+            "the daemon received the viewer's goal"
+        );
         // The operator's goal goes through, and the viewer's never shows.
         let g = proto::Goal {
             header: None,

@@ -242,13 +242,19 @@ pub fn output_within(cmd: &mut Command, within: Duration) -> std::process::Outpu
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap_or_else(|e| panic!("{cmd:?}: {e} (scripts/setup-debian.sh installs python3)"));
+        .unwrap_or_else(|e| {
+            panic!("{cmd:?}: {e} (scripts/setup-debian.sh installs what it needs)")
+        });
+    // Each pipe read to its end on its own thread; the result comes over a channel, so that a
+    // grandchild still holding a pipe after the kill cannot hold the test past the deadline.
     let drain = |mut r: Box<dyn Read + Send>| {
+        let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
             let mut v = Vec::new();
             let _ = r.read_to_end(&mut v);
-            v
-        })
+            let _ = tx.send(v);
+        });
+        move |within: Duration| rx.recv_timeout(within).unwrap_or_default()
     };
     let out = drain(Box::new(child.stdout.take().unwrap()));
     let err = drain(Box::new(child.stderr.take().unwrap()));
@@ -260,7 +266,7 @@ pub fn output_within(cmd: &mut Command, within: Duration) -> std::process::Outpu
         if Instant::now() >= deadline {
             let _ = child.kill();
             let _ = child.wait();
-            let (o, e) = (out.join().unwrap(), err.join().unwrap());
+            let (o, e) = (out(Duration::from_secs(5)), err(Duration::from_secs(5)));
             panic!(
                 "{cmd:?} still running after {within:?}: killed\n{}\n{}",
                 String::from_utf8_lossy(&o),
@@ -271,8 +277,8 @@ pub fn output_within(cmd: &mut Command, within: Duration) -> std::process::Outpu
     };
     std::process::Output {
         status,
-        stdout: out.join().unwrap(),
-        stderr: err.join().unwrap(),
+        stdout: out(within),
+        stderr: err(within),
     }
 }
 

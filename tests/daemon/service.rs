@@ -348,10 +348,12 @@ fn unsafe_free_kill(pid: u32) {
 fn python_example_runs_against_the_daemon() {
     let has_zenoh = {
         let _machine = crate::common::exclusive();
-        Command::new("python3")
-            .args(["-c", "import zenoh"])
-            .status()
-            .is_ok_and(|s| s.success())
+        common::output_within(
+            Command::new("python3").args(["-c", "import zenoh"]),
+            common::SCRIPT_DEADLINE,
+        )
+        .status
+        .success()
     };
     if !has_zenoh {
         panic!("python3 with eclipse-zenoh is required (scripts/setup-debian.sh installs it)");

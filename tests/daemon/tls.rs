@@ -118,8 +118,8 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
         // The ACL per identity: the viewer reads but cannot move the goal.
         let viewer = open(&dir, port, "ca.pem", Some("viewer")).await.unwrap();
         let vstates = viewer.declare_subscriber(d.key("state")).await.unwrap();
-        let ostates = operator.declare_subscriber(d.key("state")).await.unwrap();
         wait_state(&vstates, Duration::from_secs(10), |_| true).await;
+        let before: proto::Status = common::query(&viewer, &d.key("status"), None).await;
         let goal = |id, pos: Vec<f64>| {
             proto::Goal {
                 header: None,
@@ -135,7 +135,8 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
             .unwrap();
         // The viewer's status query travels the same link after its goal: once answered,
         // a goal the ACL let in has reached the daemon, and would show within the next
-        // second of plant time (500 ticks, counted on the daemon's clock).
+        // second of plant time (500 ticks, counted on the daemon's clock); and the daemon's
+        // count of commands received stays where it was.
         let _: proto::Status = common::query(&viewer, &d.key("status"), None).await;
         let first = common::next_state(&vstates, Instant::now() + Duration::from_secs(10)).await;
         wait_state(&vstates, Duration::from_secs(20), |st| {
@@ -143,6 +144,12 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
             st.tick > first.tick + 500
         })
         .await;
+        let after: proto::Status = common::query(&viewer, &d.key("status"), None).await;
+        assert_eq!(
+            after.commands, before.commands,
+            "the daemon received the viewer's goal"
+        );
+        let ostates = operator.declare_subscriber(d.key("state")).await.unwrap();
         operator
             .put(d.key("cmd/goal"), goal(92, vec![0.0, 0.25, 0.95]))
             .await

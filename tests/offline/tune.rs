@@ -169,11 +169,12 @@ fn a_shard_waiting_on_one_that_never_comes_gives_up_at_its_limit() {
     let b = base.clone();
     std::thread::spawn(move || {
         let f = |c: &Config| Ok(sphere(&s.header.space, c));
-        let _ = tx.send(tune::run(&s, &b, f, |_, _| {}).unwrap());
+        let _ = tx.send(tune::run(&s, &b, f, |_, _| {}).map_err(|e| format!("{e:#}")));
     });
     let finish = rx
         .recv_timeout(std::time::Duration::from_secs(30))
-        .expect("the lone shard did not give up within 30 s");
+        .expect("the lone shard did not give up within 30 s")
+        .unwrap_or_else(|e| panic!("tune::run failed: {e}"));
     match finish {
         Finish::Incomplete {
             generation,
