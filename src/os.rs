@@ -167,8 +167,14 @@ mod tests {
         .join()
         .unwrap();
         if parent != libc::SCHED_FIFO {
-            // Nothing to test without the privilege: say so rather than pass silently.
-            eprintln!("skipped: SCHED_FIFO refused (no privilege)");
+            // Nothing to test without the privilege: say so rather than pass silently. Written
+            // to the process's stderr itself, past the harness's capture (which hides what a
+            // passing test prints through `eprintln!`), so the CI log shows the skip.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "os::tests: skipped: SCHED_FIFO refused (no privilege)"
+            );
             return;
         }
         assert_eq!(child, parent, "a new thread inherits its creator's policy");
