@@ -33,10 +33,23 @@ fn a_stalled_planner_leaves_the_plant_holding_and_is_reported() {
         let s = session(&d).await;
         let states = s.declare_subscriber(d.key("state")).await.unwrap();
         let errors = s.declare_subscriber(d.key("errors")).await.unwrap();
+        let episodes = s.declare_subscriber(d.key("episode")).await.unwrap();
         wait_state(&states, Duration::from_secs(10), |st| st.plan_seq > 2).await;
         set(&s, &d, "fault.stall_s=3.0").await;
         let why = wait_error(&errors, Duration::from_secs(5), "holding the pads still").await;
-        assert!(why.contains("max_plan_age_s"), "{why}");
+        if !why.contains("max_plan_age_s") {
+            // An episode that ended meanwhile (once seen in 20 soak runs): say which.
+            let mut ended = Vec::new();
+            while let Ok(Some(e)) = episodes.try_recv() {
+                let e = proto::Episode::decode(&*e.payload().to_bytes()).unwrap_or_default();
+                ended.push(format!(
+                    "{} (scenario {}): {}",
+                    e.outcome, e.scenario, e.json
+                ));
+            }
+            panic!("{why}; episodes ended: {ended:?}");
+        }
+        episodes.undeclare().await.unwrap();
         // The plant keeps stepping and publishing on the old plan / the hold: the plan in
         // use grows older than the bound, and the plant's tick keeps rising.
         wait_state(&states, Duration::from_secs(5), |st| st.plan_age_s > 1.0).await;
