@@ -1,10 +1,10 @@
 //! Access control with Zenoh's own mechanisms (user/password authentication + ACL): a
 //! `viewer` reads state but cannot move the robot; an `operator` can.
 
-use crate::common::{next_state, query, rt, session_as, wait_state, Daemon};
+use crate::common::{assert_put_refused, rt, session_as, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[test]
 fn a_viewer_cannot_send_commands_but_an_operator_can() {
@@ -16,35 +16,23 @@ fn a_viewer_cannot_send_commands_but_an_operator_can() {
         // The viewer reads state.
         let st = wait_state(&vstates, Duration::from_secs(10), |_| true).await;
         assert!(st.tick > 0);
-        let before: proto::Status = query(&viewer, &d.key("status"), None).await;
-        // The viewer's goal is dropped by the daemon's ACL: it is never applied. The viewer's
-        // status query after it travels the same link, so when its answer is back the goal has
-        // reached the daemon (if the ACL let it in); in the states of the next second of plant
-        // time (500 ticks), a goal that got in would have been applied and shown.
+        // The viewer's goal is dropped by the daemon's ACL: it is never received or applied.
         let g = proto::Goal {
             header: None,
             id: 77,
             pos: vec![0.0, 0.3, 1.0],
             at_episode_s: None,
         };
-        viewer
-            .put(d.key("cmd/goal"), g.encode_to_vec())
-            .await
-            .unwrap();
-        let _: proto::Status = query(&viewer, &d.key("status"), None).await;
-        let first = next_state(&vstates, Instant::now() + Duration::from_secs(10)).await;
-        wait_state(&vstates, Duration::from_secs(20), |st| {
-            assert_ne!(st.last_cmd_id, 77, "the viewer moved the goal");
-            assert_ne!(st.goal, vec![0.0, 0.3, 1.0], "the viewer moved the goal");
-            st.tick > first.tick + 500
-        })
+        let goal = ("cmd/goal", g.encode_to_vec());
+        assert_put_refused(
+            &viewer,
+            &vstates,
+            &d,
+            goal,
+            "the viewer moved the goal",
+            |st| st.last_cmd_id == 77 || st.goal == vec![0.0, 0.3, 1.0],
+        )
         .await;
-        // And not in the daemon's own count of commands received (no timing involved).
-        let after: proto::Status = query(&viewer, &d.key("status"), None).await;
-        assert_eq!(
-            after.commands, before.commands,
-            "the daemon received the viewer's goal"
-        );
         // The operator's goal goes through, and the viewer's never shows.
         let g = proto::Goal {
             header: None,

@@ -203,6 +203,39 @@ pub async fn query<T: Message + Default>(
     T::decode(&*reply.result().unwrap().payload().to_bytes()).unwrap()
 }
 
+/// `s` puts `payload` on the daemon's `key` and the ACL must drop it. A status query on the
+/// same link follows it (once answered, the put has reached the daemon if it got in); over
+/// the next 500 plant ticks no state may show it (`shows`, failing with `what`), and the
+/// daemon's count of commands received must not move (which involves no timing).
+pub async fn assert_put_refused(
+    s: &zenoh::Session,
+    states: &Sub,
+    d: &Daemon,
+    (key, payload): (&str, Vec<u8>),
+    what: &str,
+    shows: impl Fn(&proto::State) -> bool,
+) {
+    let before: proto::Status = query(s, &d.key("status"), None).await;
+    s.put(d.key(key), payload).await.unwrap();
+    let _: proto::Status = query(s, &d.key("status"), None).await;
+    let first = next_state(states, Instant::now() + Duration::from_secs(10)).await;
+    wait_state(states, Duration::from_secs(20), |st| {
+        assert!(
+            !shows(st),
+            "{what}: last_cmd_id {}, goal {:?}",
+            st.last_cmd_id,
+            st.goal
+        );
+        st.tick > first.tick + 500
+    })
+    .await;
+    let after: proto::Status = query(s, &d.key("status"), None).await;
+    assert_eq!(
+        after.commands, before.commands,
+        "{what}: the daemon received it"
+    );
+}
+
 /// The reason of the next error on `errors` that contains `needle`, within `within`; the
 /// payload read as JSON or protobuf by its encoding. Panics if none comes.
 pub async fn wait_error(errors: &Sub, within: Duration, needle: &str) -> String {

@@ -119,7 +119,6 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
         let viewer = open(&dir, port, "ca.pem", Some("viewer")).await.unwrap();
         let vstates = viewer.declare_subscriber(d.key("state")).await.unwrap();
         wait_state(&vstates, Duration::from_secs(10), |_| true).await;
-        let before: proto::Status = common::query(&viewer, &d.key("status"), None).await;
         let goal = |id, pos: Vec<f64>| {
             proto::Goal {
                 header: None,
@@ -129,26 +128,16 @@ fn mutual_tls_accepts_certified_clients_refuses_others_and_keeps_the_acl() {
             }
             .encode_to_vec()
         };
-        viewer
-            .put(d.key("cmd/goal"), goal(91, vec![0.0, 0.3, 1.0]))
-            .await
-            .unwrap();
-        // The viewer's status query travels the same link after its goal: once answered,
-        // a goal the ACL let in has reached the daemon, and would show within the next
-        // second of plant time (500 ticks, counted on the daemon's clock); and the daemon's
-        // count of commands received stays where it was.
-        let _: proto::Status = common::query(&viewer, &d.key("status"), None).await;
-        let first = common::next_state(&vstates, Instant::now() + Duration::from_secs(10)).await;
-        wait_state(&vstates, Duration::from_secs(20), |st| {
-            assert_ne!(st.last_cmd_id, 91, "the viewer moved the goal");
-            st.tick > first.tick + 500
-        })
+        let refused = ("cmd/goal", goal(91, vec![0.0, 0.3, 1.0]));
+        common::assert_put_refused(
+            &viewer,
+            &vstates,
+            &d,
+            refused,
+            "the viewer moved the goal",
+            |st| st.last_cmd_id == 91,
+        )
         .await;
-        let after: proto::Status = common::query(&viewer, &d.key("status"), None).await;
-        assert_eq!(
-            after.commands, before.commands,
-            "the daemon received the viewer's goal"
-        );
         let ostates = operator.declare_subscriber(d.key("state")).await.unwrap();
         operator
             .put(d.key("cmd/goal"), goal(92, vec![0.0, 0.25, 0.95]))
