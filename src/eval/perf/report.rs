@@ -235,63 +235,66 @@ mod tests {
             &Config::default(),
             2,
         );
-        let near = |a: f64, b: f64, what: &str| assert!((a - b).abs() < 1e-12, "{what}: {a} ≠ {b}");
-        near(r.bare_steps_per_s, 10000.0, "bare");
-        near(
-            r.bare_steps_per_s_plant_dt,
-            5000.0,
-            "bare at the plant's dt",
-        );
-        near(r.rollout_steps_per_s_per_worker, 7000.0, "one worker");
-        near(r.rollout_steps_per_s_pool, 15000.0, "pool");
-        near(r.replans_per_s, 20.0, "replans");
-        near(r.bare_steps_per_s_parallel, 17000.0, "bare, parallel");
-        near(r.bare_steps_per_s_same_states, 9000.0, "bare, same states");
-        near(
-            r.rollout_steps_per_s_same_states,
-            8100.0,
-            "rollouts, same states",
-        );
-        near(
-            r.bare_steps_per_s_same_states_parallel,
-            14400.0,
-            "bare, same states, parallel",
-        );
-        near(r.pool_steps_per_s_same_states, 12600.0, "pool, same states");
-        near(
-            r.bare_steps_per_s_planning_states,
-            12000.0,
-            "bare, planning states",
-        );
-        near(
-            r.bare_steps_per_s_planning_states_parallel,
-            22800.0,
-            "parallel, planning states",
-        );
-        near(r.pool_efficiency, 0.75, "15000 / (10000 × 2)");
-        near(r.machine_scaling, 0.85, "17000 / (10000 × 2)");
-        near(r.pool_vs_parallel_bare, 15.0 / 17.0, "15000 / 17000");
-        near(r.rollout_vs_bare_same_states, 0.9, "8100 / 9000");
-        near(r.machine_scaling_same_states, 0.8, "14400 / (9000 × 2)");
-        near(r.pool_vs_parallel_bare_same_states, 0.875, "12600 / 14400");
-        near(r.pool_efficiency_fixed_batch, 0.7, "12600 / (9000 × 2)");
-        near(r.pool_busy_fixed_batch, 0.6, "busy");
-        near(
-            r.pool_efficiency_planning_states,
-            0.625,
-            "15000 / (12000 × 2)",
-        );
-        near(
-            r.machine_scaling_planning_states,
-            0.95,
-            "22800 / (12000 × 2)",
-        );
-        near(
-            r.pool_vs_parallel_bare_planning_states,
-            15.0 / 22.8,
-            "15000 / 22800",
-        );
-        near(r.calibrated_steps_per_s, 7500.0, "15000 / 2 workers");
+        for (got, want, what) in [
+            (r.bare_steps_per_s, 10000.0, "bare"),
+            (
+                r.bare_steps_per_s_plant_dt,
+                5000.0,
+                "bare at the plant's dt",
+            ),
+            (r.rollout_steps_per_s_per_worker, 7000.0, "one worker"),
+            (r.rollout_steps_per_s_pool, 15000.0, "pool"),
+            (r.replans_per_s, 20.0, "replans"),
+            (r.bare_steps_per_s_parallel, 17000.0, "bare, parallel"),
+            (r.bare_steps_per_s_same_states, 9000.0, "bare, same states"),
+            (
+                r.rollout_steps_per_s_same_states,
+                8100.0,
+                "rollouts, same states",
+            ),
+            (
+                r.bare_steps_per_s_same_states_parallel,
+                14400.0,
+                "bare, same states, parallel",
+            ),
+            (r.pool_steps_per_s_same_states, 12600.0, "pool, same states"),
+            (
+                r.bare_steps_per_s_planning_states,
+                12000.0,
+                "bare, planning states",
+            ),
+            (
+                r.bare_steps_per_s_planning_states_parallel,
+                22800.0,
+                "parallel, planning states",
+            ),
+            (r.pool_efficiency, 0.75, "15000 / (10000 × 2)"),
+            (r.machine_scaling, 0.85, "17000 / (10000 × 2)"),
+            (r.pool_vs_parallel_bare, 15.0 / 17.0, "15000 / 17000"),
+            (r.rollout_vs_bare_same_states, 0.9, "8100 / 9000"),
+            (r.machine_scaling_same_states, 0.8, "14400 / (9000 × 2)"),
+            (r.pool_vs_parallel_bare_same_states, 0.875, "12600 / 14400"),
+            (r.pool_efficiency_fixed_batch, 0.7, "12600 / (9000 × 2)"),
+            (r.pool_busy_fixed_batch, 0.6, "busy"),
+            (
+                r.pool_efficiency_planning_states,
+                0.625,
+                "15000 / (12000 × 2)",
+            ),
+            (
+                r.machine_scaling_planning_states,
+                0.95,
+                "22800 / (12000 × 2)",
+            ),
+            (
+                r.pool_vs_parallel_bare_planning_states,
+                15.0 / 22.8,
+                "15000 / 22800",
+            ),
+            (r.calibrated_steps_per_s, 7500.0, "15000 / 2 workers"),
+        ] {
+            assert!((got - want).abs() < 1e-12, "{what}: {got} ≠ {want}");
+        }
     }
 
     /// Over rounds, a ratio is the median of the rounds' ratios: efficiencies 0.75, 0.4
