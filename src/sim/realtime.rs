@@ -163,7 +163,7 @@ pub fn spawn_realtime(
         window: Histogram::default(),
         start: Instant::now(),
         tick: 0,
-        holding: false,
+        hold: Hold::Following,
         owed: 0,
         opts,
         scheduled: Vec::with_capacity(MAX_SCHEDULED),
@@ -194,6 +194,26 @@ pub fn follows(raw_age: f64, max_age_s: f64) -> bool {
     raw_age >= -1e-9 && raw_age.max(0.0) <= max_age_s
 }
 
+/// Whether the plant follows the plan in use or holds the pads still, and why.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Hold {
+    Following,
+    /// The plan lies in the future of the episode's clock: it predates a reset.
+    Reset,
+    /// The plan is older than `plant.max_plan_age_s`.
+    Stale,
+}
+
+impl Hold {
+    fn of(follows: bool, raw_age: f64) -> Hold {
+        match (follows, raw_age < 0.0) {
+            (true, _) => Hold::Following,
+            (false, true) => Hold::Reset,
+            (false, false) => Hold::Stale,
+        }
+    }
+}
+
 /// The scenario an episode that just ended restarts on: the next one if `advance`.
 pub fn next_scenario(core: &PlantCore, advance: bool) -> usize {
     if advance {
@@ -218,8 +238,8 @@ struct PlantLoop {
     window: Histogram,
     start: Instant,
     tick: u64,
-    /// Whether the pads are held still because the plan is stale.
-    holding: bool,
+    /// Whether the pads follow the plan in use, or hold still and why.
+    hold: Hold,
     /// Lock-step: the plan in use, and the ticks still owed to it before switching.
     active: Arc<(u64, f64, Plan)>,
     owed: u64,
@@ -405,9 +425,10 @@ impl PlantLoop {
             .plan_age_ns
             .store((age * 1e9) as u64, Ordering::Relaxed);
         let use_plan = follows(raw_age, self.opts.max_plan_age_s);
-        if use_plan == self.holding {
-            self.holding = !use_plan;
-            self.report_staleness(seq, age, raw_age);
+        let hold = Hold::of(use_plan, raw_age);
+        if hold != self.hold {
+            self.hold = hold;
+            self.report_staleness(seq, age);
         }
         match self.core.step(use_plan.then_some(plan)) {
             Ok(Some(_)) => self.end_episode(seq, self.opts.auto_reset),
@@ -423,16 +444,16 @@ impl PlantLoop {
         (seq, age)
     }
 
-    fn report_staleness(&self, seq: u64, age: f64, raw_age: f64) {
-        let msg = if self.holding && raw_age < 0.0 {
-            format!("plan {seq} predates the episode reset: holding the pads still")
-        } else if self.holding {
-            format!(
+    /// Reports each change of [`Hold`]: a plan from before a reset that then grows too old
+    /// is reported twice, once for each reason.
+    fn report_staleness(&self, seq: u64, age: f64) {
+        let msg = match self.hold {
+            Hold::Reset => format!("plan {seq} predates the episode reset: holding the pads still"),
+            Hold::Stale => format!(
                 "plan {seq} is {age:.3} s old (> plant.max_plan_age_s {}): holding the pads still",
                 self.opts.max_plan_age_s
-            )
-        } else {
-            format!("fresh plan {seq}: following plans again")
+            ),
+            Hold::Following => format!("fresh plan {seq}: following plans again"),
         };
         let _ = self.events.try_send(PlantEvent::Fault(msg));
     }

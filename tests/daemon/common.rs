@@ -239,19 +239,26 @@ pub async fn assert_put_refused(
 /// The reason of the next error on `errors` that contains `needle`, within `within`; the
 /// payload read as JSON or protobuf by its encoding. Panics if none comes.
 pub async fn wait_error(errors: &Sub, within: Duration, needle: &str) -> String {
+    next_error(errors, within, needle)
+        .await
+        .unwrap_or_else(|| panic!("no error containing `{needle}`"))
+}
+
+/// The first error report containing `needle` within `within`, or `None`.
+pub async fn next_error(errors: &Sub, within: Duration, needle: &str) -> Option<String> {
     let deadline = Instant::now() + within;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
         let e = tokio::time::timeout(left, errors.recv_async())
             .await
-            .unwrap_or_else(|_| panic!("no error containing `{needle}`"))
+            .ok()?
             .unwrap();
         let json = *e.encoding() == zenoh::bytes::Encoding::APPLICATION_JSON;
         let m: proto::Error =
             singulate::service::codec::decode(&e.payload().to_bytes(), json).unwrap();
         eprintln!("errors: {}: {}", m.key, m.reason);
         if m.reason.contains(needle) {
-            return m.reason;
+            return Some(m.reason);
         }
     }
 }

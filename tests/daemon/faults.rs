@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use crate::common::{rt, session, still_publishing, wait_error, wait_state, Daemon};
+use crate::common::{next_error, rt, session, still_publishing, wait_error, wait_state, Daemon};
 use prost::Message;
 use singulate::service::proto;
 use std::time::Duration;
@@ -36,9 +36,11 @@ fn a_stalled_planner_leaves_the_plant_holding_and_is_reported() {
         let episodes = s.declare_subscriber(d.key("episode")).await.unwrap();
         wait_state(&states, Duration::from_secs(10), |st| st.plan_seq > 2).await;
         set(&s, &d, "fault.stall_s=3.0").await;
-        let why = wait_error(&errors, Duration::from_secs(5), "holding the pads still").await;
-        if !why.contains("max_plan_age_s") {
-            // An episode that ended meanwhile (once seen in 20 soak runs): say which.
+        // Skips the reports of an episode reset (a plan predating it is held too, for that
+        // reason): the stall's own report names the age bound.
+        let stale = next_error(&errors, Duration::from_secs(5), "max_plan_age_s").await;
+        if stale.is_none() {
+            // An episode that ended in the one second before the age report: say which.
             let mut ended = Vec::new();
             while let Ok(Some(e)) = episodes.try_recv() {
                 let e = proto::Episode::decode(&*e.payload().to_bytes()).unwrap_or_default();
@@ -47,8 +49,9 @@ fn a_stalled_planner_leaves_the_plant_holding_and_is_reported() {
                     e.outcome, e.scenario, e.json
                 ));
             }
-            panic!("{why}; episodes ended: {ended:?}");
+            panic!("no stale-plan report within 5 s; episodes ended: {ended:?}");
         }
+        assert!(stale.unwrap().contains("holding the pads still"));
         episodes.undeclare().await.unwrap();
         // The plant keeps stepping and publishing on the old plan / the hold: the plan in
         // use grows older than the bound, and the plant's tick keeps rising.
