@@ -7,8 +7,13 @@
 //! exerts (`sim::controller::pad_force`, the least-squares wrench as a robot estimates it
 //! from its torques). While the box is lifted clear of where it rested and both pads are
 //! still, the pads' vertical forces carry its weight alone, so `(F_z,left + F_z,right) / g`
-//! weighs it. One weighing per replan enters a scalar Kalman filter (a Gaussian prior around
-//! the model's mass, `prior_sigma_frac` of it; each weighing `noise_kg`); the estimate starts
+//! weighs it. The weighings are heavy-tailed: the box bounces in the clamp (a damped
+//! oscillation of about 0.45 s that one weighing per replan samples), and in the first seconds
+//! of a hold many read negative (the pads press the box down while they settle; seen on an
+//! exact-model episode, median −1.3 kg one second after the goal). So the estimate is the
+//! prior (a Gaussian around the model's mass, `prior_sigma_frac` of it) combined with the
+//! *median* of the weighings, whose variance is π/2 · `noise_kg`² / n; a mean would follow
+//! the tails (on the exact model a mean-based filter ended 9 % low at the median). It starts
 //! over with each episode. No simulator parameter is read: the box's pose is the planner's
 //! view of it (with `[estimate]`'s noise and delay), the pads' poses and targets the plant's
 //! state as the planner receives it.
@@ -23,6 +28,9 @@ use std::sync::Arc;
 
 /// Standard gravity (m/s²), as in the scene.
 const G: f64 = 9.81;
+
+/// Weighings kept for the median: the last 1024 (51 s at 20 Hz; an episode is 30 s).
+const KEPT: usize = 1024;
 
 /// What the estimate is now.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -53,6 +61,9 @@ pub struct MassEstimator {
     mean: f64,
     var: f64,
     weighings: u32,
+    /// The last [`KEPT`] weighings (kg), and a scratch copy for their median.
+    kept: Vec<f64>,
+    scratch: Vec<f64>,
     model_kg: f64,
     first_update_s: Option<f64>,
     /// The episode time of the last observation.
@@ -87,6 +98,8 @@ impl MassEstimator {
                 mean: nominal_kg,
                 var: sd * sd,
                 weighings: 0,
+                kept: Vec::with_capacity(KEPT),
+                scratch: Vec::with_capacity(KEPT),
                 model_kg: nominal_kg,
                 first_update_s: None,
                 now_s: 0.0,
@@ -102,6 +115,7 @@ impl MassEstimator {
         self.mean = self.nominal_kg;
         self.var = sd * sd;
         self.weighings = 0;
+        self.kept.clear();
         self.model_kg = self.nominal_kg;
         self.first_update_s = None;
         self.rest_z = None;
@@ -151,13 +165,28 @@ impl MassEstimator {
         if !y.is_finite() {
             return None;
         }
-        let r = self.cfg.noise_kg * self.cfg.noise_kg;
-        let gain = self.var / (self.var + r);
-        self.mean = (self.mean + gain * (y - self.mean))
-            .clamp(0.2 * self.nominal_kg, 5.0 * self.nominal_kg);
-        self.var *= 1.0 - gain;
-        self.weighings += 1;
+        self.weigh(y);
         Some(y)
+    }
+
+    /// Enters one weighing `y` (kg): the estimate becomes the prior combined with the
+    /// median of the kept weighings (see the module's text).
+    pub fn weigh(&mut self, y: f64) {
+        if self.kept.len() == KEPT {
+            self.kept.remove(0);
+        }
+        self.kept.push(y);
+        self.weighings += 1;
+        self.scratch.clear();
+        self.scratch.extend_from_slice(&self.kept);
+        let n = self.scratch.len();
+        let median = median_of(&mut self.scratch);
+        let sd0 = self.cfg.prior_sigma_frac * self.nominal_kg;
+        let prior = 1.0 / (sd0 * sd0);
+        let data = n as f64 / (std::f64::consts::FRAC_PI_2 * self.cfg.noise_kg.powi(2));
+        self.var = 1.0 / (prior + data);
+        self.mean = ((self.nominal_kg * prior + median * data) * self.var)
+            .clamp(0.2 * self.nominal_kg, 5.0 * self.nominal_kg);
     }
 
     /// The box mass the rollouts should use now, when it should change: the estimate, once
@@ -171,5 +200,30 @@ impl MassEstimator {
             self.model_kg = self.mean;
             self.mean
         })
+    }
+}
+
+/// The median of `v` (reordered; the mean of the two middle values when even; `v` not
+/// empty).
+fn median_of(v: &mut [f64]) -> f64 {
+    let n = v.len();
+    let (_, hi, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let hi = *hi;
+    if n % 2 == 1 {
+        return hi;
+    }
+    let lo = v[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    0.5 * (lo + hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median_of;
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median_of(&mut [3.0, -1.0, 2.0]), 2.0);
+        assert_eq!(median_of(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(median_of(&mut [7.0]), 7.0);
     }
 }

@@ -77,8 +77,8 @@ pub struct AdaptConfig {
     pub enabled: bool,
     /// The prior's standard deviation, as a share of the model's box mass.
     pub prior_sigma_frac: f64,
-    /// One weighing's standard deviation (kg): the box's weight from the pads' commanded
-    /// vertical forces at one replan.
+    /// One weighing's spread (kg): the box's weight from the pads' commanded vertical
+    /// forces at one replan. The median of n weighings counts with variance π/2 · this² / n.
     pub noise_kg: f64,
     /// The box is weighed only while at least this far above where it rested (m).
     pub min_lift_m: f64,

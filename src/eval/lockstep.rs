@@ -53,7 +53,12 @@ pub struct LockStep {
     ticks: u64,
     /// Rate holding's iterations in this episode.
     rate_log: RateLog,
+    /// `[adapt]`'s estimate (kg) when the box had been held [`HELD_MARKS_S`] s.
+    held_marks: [Option<f64>; 3],
 }
+
+/// The held times (s) at which the rows record `[adapt]`'s estimate.
+pub const HELD_MARKS_S: [f64; 3] = [1.0, 2.0, 5.0];
 
 /// Each iteration's period and N under rate holding, for [`RateFigures`].
 #[derive(Debug, Default)]
@@ -95,6 +100,7 @@ impl LockStep {
             observer: None,
             ticks: 0,
             rate_log: RateLog::default(),
+            held_marks: [None; 3],
         })
     }
 
@@ -122,6 +128,7 @@ impl LockStep {
         self.replans = 0;
         self.ticks = 0;
         self.rate_log = RateLog::default();
+        self.held_marks = [None; 3];
         self.delay = DelayLine::start(&self.core.cfg, &self.core);
         Ok(())
     }
@@ -158,9 +165,21 @@ impl LockStep {
             self.rate_log.degraded += v.degraded as usize;
         }
         let ended = self.run_plant(r.compute_s);
+        self.mark_held();
         self.active.assign(self.agent.planner.plan());
         self.replans += 1;
         (r.report, ended)
+    }
+
+    /// Records `[adapt]`'s estimate at the first replan after each of [`HELD_MARKS_S`].
+    fn mark_held(&mut self) {
+        let Some(m) = self.agent.mass() else { return };
+        let held = self.core.tracker.held_s;
+        for (mark, at) in self.held_marks.iter_mut().zip(HELD_MARKS_S) {
+            if mark.is_none() && held >= at {
+                *mark = Some(m.mean_kg);
+            }
+        }
     }
 
     /// The plant runs `compute_s` on the active plan; true when the episode ended.
@@ -229,6 +248,7 @@ impl LockStep {
             weighings: m.weighings,
             model_kg: m.model_kg,
             first_update_s: m.first_update_s,
+            held_kg: self.held_marks,
             true_kg: crate::sim::plant::plant_scene(&self.core.cfg).0.box_mass_kg,
         });
         if let Some(mut o) = self.observer.take() {

@@ -117,6 +117,10 @@ pub struct AdaptFigures {
     /// Episode time of the first change of the rollouts' model (s; absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_update_s: Option<f64>,
+    /// The estimate (kg) once the box had been held 1, 2 and 5 s in all (`null`: not held
+    /// that long).
+    #[serde(default)]
+    pub held_kg: [Option<f64>; 3],
     /// The plant's box mass (kg), for the estimate's error; the planner never reads it.
     pub true_kg: f64,
 }

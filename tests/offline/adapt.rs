@@ -104,3 +104,61 @@ fn adapt_turns_on_and_off_live() {
     assert!(a.agent.mass().is_none());
     assert!(singulate::service::codec::live_settable("adapt.enabled").is_ok());
 }
+
+fn estimator(c: &Config) -> singulate::agent::MassEstimator {
+    let scene = singulate::cell::scene::Scene::build(&c.scene, c.scene.timestep_s).unwrap();
+    singulate::agent::MassEstimator::new(
+        &c.adapt,
+        &c.controller,
+        scene.index.clone(),
+        scene.model.nv(),
+        c.scene.box_mass_kg,
+        c.scene.box_size_m,
+    )
+    .unwrap()
+}
+
+/// One weighing, worked by hand: prior 0.75 ± 0.375 kg (precision 7.111), a 2.0 kg weighing
+/// at `noise_kg = 1` (the median of one: precision 1 / (π/2) = 0.6366), so the variance is
+/// 1 / 7.748 = 0.12907 and the mean (0.75 × 7.111 + 2.0 × 0.6366) × 0.12907 = 0.85271 kg.
+#[test]
+fn one_weighing_moves_the_prior_by_the_worked_amount() {
+    let c = cfg(&["adapt.enabled=true"]);
+    let mut e = estimator(&c);
+    e.weigh(2.0);
+    let v = e.view();
+    assert!((v.mean_kg - 0.852_710_7).abs() < 1e-6, "{v:?}");
+    assert!((v.sigma_kg - 0.129_070_05_f64.sqrt()).abs() < 1e-6, "{v:?}");
+    assert_eq!(v.weighings, 1);
+}
+
+/// Hand-built weighings of a 1.2 kg box as the hold produces them: a damped bounce (±60 %,
+/// period 9.8 weighings, decaying over 40) and every fifth weighing a −2 kg outlier (the pads
+/// pressing down). After 200 weighings (10 s at 20 Hz) the estimate is within 3 % of 1.2 kg
+/// (2.7 % low: the median is 1.191, and the prior pulls it toward 0.75) and confident;
+/// the mean of the same weighings is 53 % low (0.563 kg), which is why the estimate is a
+/// median.
+#[test]
+fn heavy_tailed_weighings_converge_to_the_known_mass() {
+    let c = cfg(&["adapt.enabled=true"]);
+    let mut e = estimator(&c);
+    let truth = 1.2;
+    let ys: Vec<f64> = (0..200)
+        .map(|k| {
+            let k = k as f64;
+            if k as usize % 5 == 4 {
+                -2.0
+            } else {
+                truth * (1.0 + 0.6 * (-k / 40.0).exp() * (std::f64::consts::TAU * k / 9.8).cos())
+            }
+        })
+        .collect();
+    for &y in &ys {
+        e.weigh(y);
+    }
+    let v = e.view();
+    assert!((v.mean_kg - truth).abs() <= 0.03 * truth, "{v:?}");
+    assert!(v.sigma_kg <= c.adapt.max_sigma_frac * v.mean_kg, "{v:?}");
+    let mean = ys.iter().sum::<f64>() / ys.len() as f64;
+    assert!(mean < 0.6 * truth, "the outliers pull a mean down: {mean}");
+}
