@@ -26,7 +26,7 @@ pub fn thread_policy() -> i32 {
 /// Puts the calling thread on the normal scheduler at niceness `nice`: it leaves SCHED_FIFO
 /// if it inherited it (threads inherit their creator's policy, and the daemon's service
 /// threads run on SCHED_FIFO, see [`set_realtime_priority`]). Raising niceness needs no
-/// privileges; a failure is logged, never fatal.
+/// privileges, lowering it below 0 CAP_SYS_NICE; a failure is logged, never fatal.
 pub fn set_thread_nice(nice: i32) {
     #[cfg(target_os = "linux")]
     {
@@ -51,7 +51,8 @@ pub fn set_thread_nice(nice: i32) {
         let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, current_tid(), nice) };
         if r != 0 {
             tracing::warn!(
-                "planner.nice = {nice}: setpriority failed ({}); rollouts keep nice 0",
+                "planner.nice = {nice}: setpriority failed ({}); rollouts keep nice 0 \
+                 (a negative niceness needs CAP_SYS_NICE or a nice limit, see `ulimit -e`)",
                 std::io::Error::last_os_error()
             );
         }
@@ -179,5 +180,35 @@ mod tests {
         }
         assert_eq!(child, parent, "a new thread inherits its creator's policy");
         assert_eq!(after, libc::SCHED_OTHER);
+    }
+
+    /// A negative niceness (`planner.nice < 0`) is taken where the process may lower it
+    /// (CAP_SYS_NICE, as root) and refused otherwise, the thread left as it was; either way
+    /// only the calling thread changes. Which case ran is written past the capture.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_negative_niceness_is_taken_with_the_privilege_and_refused_without() {
+        let before = super::thread_nice();
+        let inside = std::thread::spawn(|| {
+            super::set_thread_nice(-3);
+            super::thread_nice()
+        })
+        .join()
+        .unwrap();
+        // SAFETY: geteuid takes no arguments and cannot fail.
+        let root = unsafe { libc::geteuid() } == 0;
+        use std::io::Write;
+        if root {
+            assert_eq!(inside, -3);
+        } else {
+            // Refused (or granted by a capability held without root).
+            assert!(inside == before || inside == -3, "{inside}");
+            let _ = writeln!(
+                std::io::stderr(),
+                "os::tests: not root: negative niceness {}",
+                if inside == -3 { "granted" } else { "refused" }
+            );
+        }
+        assert_eq!(super::thread_nice(), before);
     }
 }

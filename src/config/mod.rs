@@ -336,7 +336,7 @@ mod tests {
         assert!(e.to_string().contains("planner.rollouts"), "{e}");
         let e = Config::load(None, &["scene.box_size_m=nan".into()]).unwrap_err();
         assert!(e.to_string().contains("scene.box_size_m"), "{e}");
-        let e = Config::load(None, &["planner.nice=-5".into()]).unwrap_err();
+        let e = Config::load(None, &["planner.nice=-21".into()]).unwrap_err();
         assert!(e.to_string().contains("planner.nice"), "{e}");
         let e = Config::load(None, &["zenoh.rt_priority=40".into()]).unwrap_err();
         assert!(

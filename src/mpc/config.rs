@@ -173,8 +173,9 @@ pub struct PlannerConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub cem_smoothing: f64,
     pub workers: usize,
-    /// Niceness (0–19) of the rollout threads: the 500 Hz plant thread (nice 0) preempts
-    /// them when they share a core.
+    /// Niceness (−20–19) of the rollout threads: above 0 the 500 Hz plant thread (nice 0)
+    /// preempts them when they share a core; below 0 (with CAP_SYS_NICE) they win the cores
+    /// from other programs.
     pub nice: i32,
     pub seed: u64,
     /// `[planner.robust]`: candidates scored over model variants.
@@ -368,7 +369,7 @@ impl PlannerConfig {
             ));
         }
         range("planner.workers", self.workers as f64, 0.0, 256.0)?;
-        range("planner.nice", self.nice as f64, 0.0, 19.0)?;
+        range("planner.nice", self.nice as f64, -20.0, 19.0)?;
         self.robust.validate()
     }
 }
