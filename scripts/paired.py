@@ -15,6 +15,7 @@ Usage: python3 scripts/paired.py results/robustness/mismatch_default_s1.jsonl \
 """
 import json
 import math
+import statistics
 import sys
 
 
@@ -23,14 +24,18 @@ def episodes(paths):
     for path in paths.split(","):
         for line in open(path):
             r = json.loads(line)
-            if not r.get("summary"):
-                out[(r["scenario"], r["seed"])] = r
+            if r.get("summary"):
+                continue
+            key = (r["scenario"], r["seed"])
+            if key in out:
+                sys.exit(f"{path}: scenario {key[0]} seed {key[1]} twice (one configuration per arm)")
+            out[key] = r
     return out
 
 
 def wilson(k, n, z=1.96):
     if n == 0:
-        return (0.0, 0.0)
+        return (0.0, 100.0)
     p = k / n
     d = 1 + z * z / n
     c = (p + z * z / (2 * n)) / d
@@ -52,8 +57,9 @@ def arm(name, e):
 
 
 def quantile(v, q):
+    """Nearest rank: the smallest value with at least a share q of the values at or below it."""
     v = sorted(v)
-    return v[min(len(v) - 1, int(q * len(v)))]
+    return v[max(0, math.ceil(q * len(v)) - 1)]
 
 
 def errors(e):
@@ -69,7 +75,7 @@ def errors(e):
             if m is not None:
                 errs.append(m / a["true_kg"] - 1)
         if errs:
-            med = quantile(errs, 0.5)
+            med = statistics.median(errs)
             p90 = quantile([abs(x) for x in errs], 0.9)
             out.append(f"{label}: median {100 * med:+.0f} %, |error| p90 {100 * p90:.0f} % (n {len(errs)})")
     print("  mass estimate: " + "; ".join(out))

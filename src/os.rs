@@ -182,9 +182,9 @@ mod tests {
         assert_eq!(after, libc::SCHED_OTHER);
     }
 
-    /// A negative niceness (`planner.nice < 0`) is taken where the process may lower it
-    /// (CAP_SYS_NICE, as root) and refused otherwise, the thread left as it was; either way
-    /// only the calling thread changes. Which case ran is written past the capture.
+    /// A negative niceness (`planner.nice < 0`) is taken where the thread may lower it
+    /// (CAP_SYS_NICE in its effective set, or an RLIMIT_NICE that allows it) and refused
+    /// otherwise, the thread left as it was; either way only the calling thread changes.
     #[cfg(target_os = "linux")]
     #[test]
     fn a_negative_niceness_is_taken_with_the_privilege_and_refused_without() {
@@ -195,20 +195,22 @@ mod tests {
         })
         .join()
         .unwrap();
-        // SAFETY: geteuid takes no arguments and cannot fail.
-        let root = unsafe { libc::geteuid() } == 0;
-        use std::io::Write;
-        if root {
-            assert_eq!(inside, -3);
-        } else {
-            // Refused (or granted by a capability held without root).
-            assert!(inside == before || inside == -3, "{inside}");
-            let _ = writeln!(
-                std::io::stderr(),
-                "os::tests: not root: negative niceness {}",
-                if inside == -3 { "granted" } else { "refused" }
-            );
-        }
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        let cap_eff = status
+            .lines()
+            .find_map(|l| l.strip_prefix("CapEff:"))
+            .map(|h| u64::from_str_radix(h.trim(), 16).unwrap())
+            .unwrap();
+        const CAP_SYS_NICE: u32 = 23;
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: `lim` is a valid rlimit the call writes.
+        assert_eq!(unsafe { libc::getrlimit(libc::RLIMIT_NICE, &mut lim) }, 0);
+        // RLIMIT_NICE allows niceness down to 20 - rlim_cur.
+        let may = cap_eff >> CAP_SYS_NICE & 1 == 1 || lim.rlim_cur >= 23;
+        assert_eq!(inside, if may { -3 } else { before }, "may lower: {may}");
         assert_eq!(super::thread_nice(), before);
     }
 }

@@ -24,6 +24,7 @@ use crate::config::{AdaptConfig, ControllerConfig};
 use crate::mujoco::Data;
 use crate::sim::controller::{pad_force, Impedance};
 use crate::sim::Snapshot;
+use std::collections::VecDeque;
 use std::sync::Arc;
 
 /// Standard gravity (m/s²), as in the scene.
@@ -62,7 +63,7 @@ pub struct MassEstimator {
     var: f64,
     weighings: u32,
     /// The last [`KEPT`] weighings (kg), and a scratch copy for their median.
-    kept: Vec<f64>,
+    kept: VecDeque<f64>,
     scratch: Vec<f64>,
     model_kg: f64,
     first_update_s: Option<f64>,
@@ -98,7 +99,7 @@ impl MassEstimator {
                 mean: nominal_kg,
                 var: sd * sd,
                 weighings: 0,
-                kept: Vec::with_capacity(KEPT),
+                kept: VecDeque::with_capacity(KEPT),
                 scratch: Vec::with_capacity(KEPT),
                 model_kg: nominal_kg,
                 first_update_s: None,
@@ -173,12 +174,12 @@ impl MassEstimator {
     /// median of the kept weighings (see the module's text).
     pub fn weigh(&mut self, y: f64) {
         if self.kept.len() == KEPT {
-            self.kept.remove(0);
+            self.kept.pop_front();
         }
-        self.kept.push(y);
+        self.kept.push_back(y);
         self.weighings += 1;
         self.scratch.clear();
-        self.scratch.extend_from_slice(&self.kept);
+        self.scratch.extend(self.kept.iter());
         let n = self.scratch.len();
         let median = median_of(&mut self.scratch);
         let sd0 = self.cfg.prior_sigma_frac * self.nominal_kg;

@@ -444,8 +444,10 @@ impl PlantLoop {
         (seq, age)
     }
 
-    /// Reports each change of [`Hold`]: a plan from before a reset that then grows too old
-    /// is reported twice, once for each reason.
+    /// Reports each change of [`Hold`]. A plan from before a reset that the planner never
+    /// replaces goes Reset, then (once the new episode's clock reaches its time) Following
+    /// for up to `max_plan_age_s`, then Stale: the rule is by plan time, as replay's is, so
+    /// in that window the plant follows the old episode's plan.
     fn report_staleness(&self, seq: u64, age: f64) {
         let msg = match self.hold {
             Hold::Reset => format!("plan {seq} predates the episode reset: holding the pads still"),

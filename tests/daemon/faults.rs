@@ -35,6 +35,8 @@ fn a_stalled_planner_leaves_the_plant_holding_and_is_reported() {
         let errors = s.declare_subscriber(d.key("errors")).await.unwrap();
         let episodes = s.declare_subscriber(d.key("episode")).await.unwrap();
         wait_state(&states, Duration::from_secs(10), |st| st.plan_seq > 2).await;
+        // A stale report from start-up (a slow first replan) must not stand in for the stall's.
+        while let Ok(Some(_)) = errors.try_recv() {}
         set(&s, &d, "fault.stall_s=3.0").await;
         // Skips the reports of an episode reset (a plan predating it is held too, for that
         // reason): the stall's own report names the age bound.
