@@ -174,6 +174,7 @@ pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
     let mut cmds = rec.applied.iter().peekable();
     let (mut ticks, mut commands, mut used) = (0u64, 0usize, std::collections::HashSet::new());
     let mut expect = 1u64;
+    let (mut last_t, mut stale_to) = (core.data.time(), None);
     for b in &rec.states {
         if b.first_tick != expect || b.dropped_before > 0 {
             let why = format!(
@@ -220,8 +221,14 @@ pub fn replay_plant(rec: &Recording) -> anyhow::Result<PlantReplay> {
                 .ok_or_else(|| anyhow!("tick {tick}: plan {seq} is not in the recording"))?;
             used.insert(seq);
             // A lock-step episode follows every plan and ends at its end; the daemon's
-            // plant holds stale plans still and restarts episodes.
-            let use_plan = episode || follows(core.data.time() - t_plan, cfg.plant.max_plan_age_s);
+            // plant holds stale plans still and restarts episodes (time going backwards: the
+            // plan in use and those before it predate the reset).
+            if core.data.time() < last_t {
+                stale_to = Some(seq);
+            }
+            last_t = core.data.time();
+            let raw_age = core.data.time() - t_plan;
+            let use_plan = episode || follows(seq, stale_to, raw_age, cfg.plant.max_plan_age_s);
             match (core.step(use_plan.then_some(plan)), episode) {
                 (_, true) | (Ok(None), false) => {}
                 (Ok(Some(_)), false) => core.reset(next_scenario(&core, cfg.episode.auto_reset))?,

@@ -150,6 +150,7 @@ pub fn spawn_realtime(
         delay,
         active: plans.current.load_full(),
         seq0: plans.current.load().0,
+        stale_to: None,
         last_t: core.data.time(),
         core,
         plans,
@@ -186,12 +187,18 @@ pub fn spawn_realtime(
     })
 }
 
-/// Whether the plant follows a plan `raw_age` s old (simulation time since it was
-/// computed): not once it is older than `max_age_s`, nor when it predates an episode reset
-/// (it then lies in the future of the new episode's clock; the pads hold still until a plan
-/// for the new episode arrives). Replay applies the same rule.
-pub fn follows(raw_age: f64, max_age_s: f64) -> bool {
-    raw_age >= -1e-9 && raw_age.max(0.0) <= max_age_s
+/// Whether the plant follows plan `seq`, `raw_age` s old (simulation time since it was
+/// computed): not when it predates the latest episode reset (`seq <= stale_to`, the plan in
+/// use when the reset came; or lying in the future of the episode's clock), nor once it is
+/// older than `max_age_s`. The pads hold still until a plan for the new episode arrives.
+/// Replay applies the same rule.
+pub fn follows(seq: u64, stale_to: Option<u64>, raw_age: f64, max_age_s: f64) -> bool {
+    !predates_reset(seq, stale_to, raw_age) && raw_age.max(0.0) <= max_age_s
+}
+
+/// Whether plan `seq` (`raw_age` s old) was made before the latest episode reset.
+fn predates_reset(seq: u64, stale_to: Option<u64>, raw_age: f64) -> bool {
+    stale_to.is_some_and(|s| seq <= s) || raw_age < -1e-9
 }
 
 /// Whether the plant follows the plan in use or holds the pads still, and why.
@@ -205,8 +212,8 @@ enum Hold {
 }
 
 impl Hold {
-    fn of(follows: bool, raw_age: f64) -> Hold {
-        match (follows, raw_age < 0.0) {
+    fn of(follows: bool, predates_reset: bool) -> Hold {
+        match (follows, predates_reset) {
             (true, _) => Hold::Following,
             (false, true) => Hold::Reset,
             (false, false) => Hold::Stale,
@@ -246,6 +253,9 @@ struct PlantLoop {
     /// Replans in the current episode: plan sequence numbers since its start (time going
     /// backwards marks a reset, by command or automatic).
     seq0: u64,
+    /// The plan in use when the latest episode reset came: it and every earlier plan
+    /// predate the reset (`None` before the first reset).
+    stale_to: Option<u64>,
     last_t: f64,
     /// The states the planner is handed `estimate.delay_s` late (fixed at start); `None`:
     /// it gets the newest.
@@ -417,6 +427,7 @@ impl PlantLoop {
         let (seq, t_plan, ref plan) = **guard;
         if self.core.data.time() < self.last_t {
             self.seq0 = seq;
+            self.stale_to = Some(seq);
         }
         self.last_t = self.core.data.time();
         let raw_age = self.core.data.time() - t_plan;
@@ -424,8 +435,8 @@ impl PlantLoop {
         self.stats
             .plan_age_ns
             .store((age * 1e9) as u64, Ordering::Relaxed);
-        let use_plan = follows(raw_age, self.opts.max_plan_age_s);
-        let hold = Hold::of(use_plan, raw_age);
+        let use_plan = follows(seq, self.stale_to, raw_age, self.opts.max_plan_age_s);
+        let hold = Hold::of(use_plan, predates_reset(seq, self.stale_to, raw_age));
         if hold != self.hold {
             self.hold = hold;
             self.report_staleness(seq, age);
@@ -444,10 +455,8 @@ impl PlantLoop {
         (seq, age)
     }
 
-    /// Reports each change of [`Hold`]. A plan from before a reset that the planner never
-    /// replaces goes Reset, then (once the new episode's clock reaches its time) Following
-    /// for up to `max_plan_age_s`, then Stale: the rule is by plan time, as replay's is, so
-    /// in that window the plant follows the old episode's plan.
+    /// Reports each change of [`Hold`] (a plan from before a reset is held for that reason
+    /// however old it grows).
     fn report_staleness(&self, seq: u64, age: f64) {
         let msg = match self.hold {
             Hold::Reset => format!("plan {seq} predates the episode reset: holding the pads still"),

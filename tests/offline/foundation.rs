@@ -272,3 +272,27 @@ fn detectors_do_not_change_the_trajectory() {
     let b = run(&without_m, &without_i);
     assert_eq!(a, b, "bit-identical with and without detectors");
 }
+
+/// The plant's rule for following a plan: fresh enough, and not from before the latest
+/// episode reset, even when the new episode's clock has reached the old plan's time (the
+/// case a rule by plan time alone got wrong).
+#[test]
+fn the_plant_follows_fresh_plans_of_the_current_episode_only() {
+    use singulate::sim::realtime::follows;
+    assert!(follows(5, None, 0.1, 1.0));
+    assert!(follows(5, None, -1e-10, 1.0), "a plan stamped this tick");
+    assert!(!follows(5, None, 1.5, 1.0), "older than max_plan_age_s");
+    assert!(
+        !follows(5, None, -0.5, 1.0),
+        "ahead of the clock: before a reset"
+    );
+    assert!(
+        !follows(7, Some(7), 0.1, 1.0),
+        "the plan in use at the reset"
+    );
+    assert!(!follows(3, Some(7), 0.1, 1.0), "an earlier one");
+    assert!(
+        follows(8, Some(7), 0.1, 1.0),
+        "the new episode's first plan"
+    );
+}
