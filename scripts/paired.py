@@ -11,7 +11,7 @@ of its size, over the episodes held that long.
 Several files per arm are joined with commas: A1.jsonl,A2.jsonl B1.jsonl,B2.jsonl.
 
 Usage: python3 scripts/paired.py results/robustness/mismatch_default_s1.jsonl \
-           results/adaptation/mismatch_adapt_s1.jsonl
+           results/adaptation/median_mm_s1.jsonl
 """
 import json
 import math
