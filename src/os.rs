@@ -23,6 +23,29 @@ pub fn thread_policy() -> i32 {
     unsafe { libc::sched_getscheduler(current_tid() as libc::pid_t) }
 }
 
+/// Lowers the niceness of the process's autogroup to `nice` (Linux with
+/// `kernel.sched_autogroup_enabled`): there a thread's niceness only ranks it within its
+/// session's group, and the groups share the CPUs evenly, so a planner at nice −10 would
+/// still get only half of a machine shared with another session's program. Needs
+/// CAP_SYS_NICE; without autogroups or the privilege, a debug or warning line and nothing
+/// else.
+pub fn set_autogroup_nice(nice: i32) {
+    #[cfg(target_os = "linux")]
+    {
+        let path = "/proc/self/autogroup";
+        if !std::path::Path::new(path).exists() {
+            tracing::debug!("no {path}: no autogroups to lower");
+            return;
+        }
+        if let Err(e) = std::fs::write(path, nice.to_string()) {
+            tracing::warn!(
+                "planner.nice = {nice}: lowering the session's autogroup failed ({e}); \
+                 other sessions' programs keep an even share of the CPUs"
+            );
+        }
+    }
+}
+
 /// Puts the calling thread on the normal scheduler at niceness `nice`: it leaves SCHED_FIFO
 /// if it inherited it (threads inherit their creator's policy, and the daemon's service
 /// threads run on SCHED_FIFO, see [`set_realtime_priority`]). Raising niceness needs no
@@ -131,6 +154,27 @@ pub fn lock_memory() -> std::io::Result<()> {
 
 #[cfg(test)]
 mod tests {
+    /// Whether this process may lower a niceness to `nice` (< 0): CAP_SYS_NICE in its
+    /// effective set, or an RLIMIT_NICE that allows it (down to 20 − rlim_cur), as the
+    /// kernel's `can_nice` decides.
+    #[cfg(target_os = "linux")]
+    fn may_lower_nice_to(nice: i32) -> bool {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        let cap_eff = status
+            .lines()
+            .find_map(|l| l.strip_prefix("CapEff:"))
+            .map(|h| u64::from_str_radix(h.trim(), 16).unwrap())
+            .unwrap();
+        const CAP_SYS_NICE: u32 = 23;
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: `lim` is a valid rlimit the call writes.
+        assert_eq!(unsafe { libc::getrlimit(libc::RLIMIT_NICE, &mut lim) }, 0);
+        cap_eff >> CAP_SYS_NICE & 1 == 1 || lim.rlim_cur as i64 >= 20 - nice as i64
+    }
+
     /// The niceness applies to the calling thread only, not to the process.
     #[cfg(target_os = "linux")]
     #[test]
@@ -195,22 +239,32 @@ mod tests {
         })
         .join()
         .unwrap();
-        let status = std::fs::read_to_string("/proc/self/status").unwrap();
-        let cap_eff = status
-            .lines()
-            .find_map(|l| l.strip_prefix("CapEff:"))
-            .map(|h| u64::from_str_radix(h.trim(), 16).unwrap())
-            .unwrap();
-        const CAP_SYS_NICE: u32 = 23;
-        let mut lim = libc::rlimit {
-            rlim_cur: 0,
-            rlim_max: 0,
-        };
-        // SAFETY: `lim` is a valid rlimit the call writes.
-        assert_eq!(unsafe { libc::getrlimit(libc::RLIMIT_NICE, &mut lim) }, 0);
-        // RLIMIT_NICE allows niceness down to 20 - rlim_cur.
-        let may = cap_eff >> CAP_SYS_NICE & 1 == 1 || lim.rlim_cur >= 23;
+        let may = may_lower_nice_to(-3);
         assert_eq!(inside, if may { -3 } else { before }, "may lower: {may}");
         assert_eq!(super::thread_nice(), before);
+    }
+
+    /// The session's autogroup takes a lower niceness where the privilege allows it (read
+    /// back from `/proc/self/autogroup`), and is restored after.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn the_autogroup_takes_a_negative_niceness_with_the_privilege() {
+        let path = "/proc/self/autogroup";
+        let Ok(before) = std::fs::read_to_string(path) else {
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "os::tests: skipped: no autogroups");
+            return;
+        };
+        let nice_of = |s: &str| -> i32 { s.rsplit(' ').next().unwrap().trim().parse().unwrap() };
+        super::set_autogroup_nice(-1);
+        let after = std::fs::read_to_string(path).unwrap();
+        if may_lower_nice_to(-1) && nice_of(&before) != -1 {
+            assert_eq!(nice_of(&after), -1, "{after}");
+        }
+        let _ = std::fs::write(path, nice_of(&before).to_string());
+        assert_eq!(
+            nice_of(&std::fs::read_to_string(path).unwrap()),
+            nice_of(&before)
+        );
     }
 }

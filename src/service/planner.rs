@@ -93,6 +93,9 @@ pub fn run(cfg: Config, timing: TimingMode, links: PlannerLinks) -> anyhow::Resu
     // planner.workers = 0: every core, in realtime too. The 500 Hz plant thread needs ~3 %
     // of a core and preempts the rollout threads from SCHED_FIFO (plant.rt_priority); the
     // rollouts (this thread included) run at `planner.nice`.
+    if cfg.planner.nice < 0 {
+        crate::os::set_autogroup_nice(cfg.planner.nice);
+    }
     crate::os::set_thread_nice(cfg.planner.nice);
     let mut lp = PlannerLoop::new(cfg, timing, links)?;
     // A configuration that arrives while no snapshot does is kept for the next iteration.
