@@ -259,7 +259,7 @@ impl Agent {
 }
 
 /// `[adapt]`'s estimator for `cfg` on `scene` (`None` when off).
-fn mass_estimator(cfg: &Config, scene: &Scene) -> Option<MassEstimator> {
+pub fn mass_estimator(cfg: &Config, scene: &Scene) -> Option<MassEstimator> {
     MassEstimator::new(
         &cfg.adapt,
         &cfg.controller,

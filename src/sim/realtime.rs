@@ -193,30 +193,28 @@ pub fn spawn_realtime(
 /// older than `max_age_s`. The pads hold still until a plan for the new episode arrives.
 /// Replay applies the same rule.
 pub fn follows(seq: u64, stale_to: Option<u64>, raw_age: f64, max_age_s: f64) -> bool {
-    !predates_reset(seq, stale_to, raw_age) && raw_age.max(0.0) <= max_age_s
-}
-
-/// Whether plan `seq` (`raw_age` s old) was made before the latest episode reset.
-fn predates_reset(seq: u64, stale_to: Option<u64>, raw_age: f64) -> bool {
-    stale_to.is_some_and(|s| seq <= s) || raw_age < -1e-9
+    Hold::of(seq, stale_to, raw_age, max_age_s) == Hold::Following
 }
 
 /// Whether the plant follows the plan in use or holds the pads still, and why.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Hold {
     Following,
-    /// The plan lies in the future of the episode's clock: it predates a reset.
+    /// The plan predates the latest episode reset (see [`follows`]).
     Reset,
     /// The plan is older than `plant.max_plan_age_s`.
     Stale,
 }
 
 impl Hold {
-    fn of(follows: bool, predates_reset: bool) -> Hold {
-        match (follows, predates_reset) {
-            (true, _) => Hold::Following,
-            (false, true) => Hold::Reset,
-            (false, false) => Hold::Stale,
+    /// The rule of [`follows`], with the reason when the plan is not followed.
+    fn of(seq: u64, stale_to: Option<u64>, raw_age: f64, max_age_s: f64) -> Hold {
+        if stale_to.is_some_and(|s| seq <= s) || raw_age < -1e-9 {
+            Hold::Reset
+        } else if raw_age.max(0.0) > max_age_s {
+            Hold::Stale
+        } else {
+            Hold::Following
         }
     }
 }
@@ -435,8 +433,8 @@ impl PlantLoop {
         self.stats
             .plan_age_ns
             .store((age * 1e9) as u64, Ordering::Relaxed);
-        let use_plan = follows(seq, self.stale_to, raw_age, self.opts.max_plan_age_s);
-        let hold = Hold::of(use_plan, predates_reset(seq, self.stale_to, raw_age));
+        let hold = Hold::of(seq, self.stale_to, raw_age, self.opts.max_plan_age_s);
+        let use_plan = hold == Hold::Following;
         if hold != self.hold {
             self.hold = hold;
             self.report_staleness(seq, age);

@@ -107,15 +107,7 @@ fn adapt_turns_on_and_off_live() {
 
 fn estimator(c: &Config) -> singulate::agent::MassEstimator {
     let scene = singulate::cell::scene::Scene::build(&c.scene, c.scene.timestep_s).unwrap();
-    singulate::agent::MassEstimator::new(
-        &c.adapt,
-        &c.controller,
-        scene.index.clone(),
-        scene.model.nv(),
-        c.scene.box_mass_kg,
-        c.scene.box_size_m,
-    )
-    .unwrap()
+    singulate::agent::mass_estimator(c, &scene).unwrap()
 }
 
 /// One weighing, worked by hand: prior 0.75 ± 0.375 kg (precision 7.111), a 2.0 kg weighing
