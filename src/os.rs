@@ -33,8 +33,10 @@ pub fn set_autogroup_nice(nice: i32) {
     #[cfg(target_os = "linux")]
     {
         let path = "/proc/self/autogroup";
-        if !std::path::Path::new(path).exists() {
-            tracing::debug!("no {path}: no autogroups to lower");
+        if autogroup_nice().is_none() {
+            // No file without autogroups; an empty one where the process sits in a
+            // cgroup of its own (a container), which the autogroup does not rank.
+            tracing::debug!("{path}: the process is in no autogroup to lower");
             return;
         }
         if let Err(e) = std::fs::write(path, nice.to_string()) {
@@ -44,6 +46,24 @@ pub fn set_autogroup_nice(nice: i32) {
             );
         }
     }
+}
+
+/// The niceness of the process's autogroup, read from `/proc/self/autogroup`
+/// (`/autogroup-716 nice 0`): `None` without autogroups, and where the file is empty
+/// because the process belongs to another task group (a container's cgroup).
+pub fn autogroup_nice() -> Option<i32> {
+    #[cfg(target_os = "linux")]
+    {
+        parse_autogroup(&std::fs::read_to_string("/proc/self/autogroup").ok()?)
+    }
+    #[cfg(not(target_os = "linux"))]
+    None
+}
+
+/// The niceness in the text of `/proc/<pid>/autogroup`; `None` for any other text.
+fn parse_autogroup(text: &str) -> Option<i32> {
+    let (_, nice) = text.trim().rsplit_once(" nice ")?;
+    nice.parse().ok()
 }
 
 /// Puts the calling thread on the normal scheduler at niceness `nice`: it leaves SCHED_FIFO
@@ -244,27 +264,36 @@ mod tests {
         assert_eq!(super::thread_nice(), before);
     }
 
+    /// The autogroup file's niceness, and no niceness from an empty file (a process in a
+    /// container's cgroup, which failed CI at stop 47) or any other text.
+    #[test]
+    fn the_autogroup_text_gives_its_niceness_or_none() {
+        assert_eq!(super::parse_autogroup("/autogroup-716 nice 0\n"), Some(0));
+        assert_eq!(super::parse_autogroup("/autogroup-3 nice -10\n"), Some(-10));
+        assert_eq!(super::parse_autogroup(""), None);
+        assert_eq!(super::parse_autogroup("/autogroup-3 nice \n"), None);
+        assert_eq!(super::parse_autogroup("/autogroup-3\n"), None);
+    }
+
     /// The session's autogroup takes a lower niceness where the privilege allows it (read
     /// back from `/proc/self/autogroup`), and is restored after.
     #[cfg(target_os = "linux")]
     #[test]
     fn the_autogroup_takes_a_negative_niceness_with_the_privilege() {
-        let path = "/proc/self/autogroup";
-        let Ok(before) = std::fs::read_to_string(path) else {
+        let Some(before) = super::autogroup_nice() else {
             use std::io::Write;
-            let _ = writeln!(std::io::stderr(), "os::tests: skipped: no autogroups");
+            let _ = writeln!(
+                std::io::stderr(),
+                "os::tests: skipped: the process is in no autogroup"
+            );
             return;
         };
-        let nice_of = |s: &str| -> i32 { s.rsplit(' ').next().unwrap().trim().parse().unwrap() };
         super::set_autogroup_nice(-1);
-        let after = std::fs::read_to_string(path).unwrap();
-        if may_lower_nice_to(-1) && nice_of(&before) != -1 {
-            assert_eq!(nice_of(&after), -1, "{after}");
+        let after = super::autogroup_nice().expect("the autogroup is still readable");
+        if may_lower_nice_to(-1) && before != -1 {
+            assert_eq!(after, -1);
         }
-        let _ = std::fs::write(path, nice_of(&before).to_string());
-        assert_eq!(
-            nice_of(&std::fs::read_to_string(path).unwrap()),
-            nice_of(&before)
-        );
+        let _ = std::fs::write("/proc/self/autogroup", before.to_string());
+        assert_eq!(super::autogroup_nice(), Some(before));
     }
 }
