@@ -121,3 +121,40 @@ impl AdaptConfig {
         range("adapt.update_frac", self.update_frac, 0.0, 10.0)
     }
 }
+
+/// `[observer]`: the planner's filter of the boxes' measured poses
+/// (`crate::agent::observer`). Left out of the hash while every key is at its default, so
+/// `enabled = false` keeps every configuration's hash and behaviour.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverConfig {
+    /// Filter every box's measured pose before planning from it.
+    pub enabled: bool,
+    /// The share of each new frame's residual from the prediction taken into the estimate.
+    pub gain: f64,
+    /// A frame this long after the last (s), or earlier than it, restarts the filter.
+    pub max_gap_s: f64,
+}
+
+impl Default for ObserverConfig {
+    fn default() -> Self {
+        ObserverConfig {
+            enabled: false,
+            gain: 0.2,
+            max_gap_s: 0.5,
+        }
+    }
+}
+
+impl ObserverConfig {
+    /// Every key at its default (the section is then left out of the hash).
+    pub fn is_default(&self) -> bool {
+        *self == ObserverConfig::default()
+    }
+
+    /// `[observer]`.
+    pub fn validate(&self) -> ConfigResult<()> {
+        range("observer.gain", self.gain, 1e-3, 1.0)?;
+        range("observer.max_gap_s", self.max_gap_s, 1e-3, 60.0)
+    }
+}

@@ -10,6 +10,7 @@ mod episode;
 mod foundation;
 mod fuzz;
 mod layout;
+mod observer;
 mod pages;
 mod pinned;
 mod planners;
