@@ -9,7 +9,8 @@
 //! as a rotation vector). `[estimate]` noises the poses only, so the velocities come exact;
 //! the rollouts start from them too. The estimate's error variance is then gain / (2 − gain)
 //! of the frames' for a still box and for one in steady motion alike, with no lag. A frame held
-//! over (`estimate.rate_hz` slower than the replans) only advances the prediction.
+//! over (`estimate.rate_hz` slower than the replans) only advances the prediction. With an
+//! exact view (no pose noise, no frame rate) there is nothing to filter, and it is not run.
 
 use crate::cell::scene::SceneIndex;
 use crate::config::{Config, ObserverConfig};
@@ -69,9 +70,13 @@ pub struct PoseFilter {
 }
 
 impl PoseFilter {
-    /// The filter for `cfg.observer` over `index`'s boxes, or `None` when it is off.
+    /// The filter for `cfg.observer` over `index`'s boxes, or `None` when it is off or
+    /// there is nothing to filter: with no pose noise and no frame rate (`[estimate]`) the
+    /// planner sees every box exactly, and the filter would only add its prediction's error.
     pub fn new(cfg: &Config, index: &SceneIndex) -> Option<PoseFilter> {
-        cfg.observer.enabled.then(|| PoseFilter {
+        let e = &cfg.estimate;
+        let measured = e.pose_noise_m > 0.0 || e.pose_noise_rad > 0.0 || e.rate_hz > 0.0;
+        (cfg.observer.enabled && measured).then(|| PoseFilter {
             cfg: cfg.observer.clone(),
             box_qpos: index.box_qpos.clone(),
             box_dof: index.box_dof.clone(),

@@ -57,8 +57,8 @@ impl EpisodeObserver for Errors {
     fn finish(&mut self, _result: &EpisodeResult) {}
 }
 
-/// The RMS error of the focus box's planned-from position over a 3 s episode with 5 mm of
-/// pose noise per axis, and the episode's replans.
+/// The RMS error of the focus box's planned-from position over an episode, and the
+/// episode's replans.
 fn rms_error(c: &Config) -> (f64, u64) {
     let mut a = Agent::new(c, 0).unwrap();
     a.reset(0, c.planner.seed).unwrap();
@@ -86,7 +86,17 @@ fn the_filtered_positions_are_nearer_the_truth_than_the_frames() {
     let (filtered, _) = rms_error(&cfg(&[noisy[0], noisy[1], "observer.enabled=true"]));
     assert!((raw - 0.0087).abs() < 0.002, "raw {raw}");
     assert!(
-        filtered < 0.6 * raw,
+        filtered < 0.5 * raw,
         "filtered {filtered} against raw {raw}"
     );
+}
+
+/// With an exact view (no pose noise, no frame rate) there is nothing to filter: the
+/// episode is the filterless one bit for bit, the delay notwithstanding.
+#[test]
+fn an_exact_view_is_not_filtered() {
+    let base = ["episode.duration_s=2.5", "estimate.delay_s=0.02"];
+    let (off, _) = rms_error(&cfg(&base));
+    let (on, _) = rms_error(&cfg(&[base[0], base[1], "observer.enabled=true"]));
+    assert_eq!(off.to_bits(), on.to_bits());
 }
