@@ -8,12 +8,10 @@
 
 pub mod adapt;
 pub mod config;
-pub mod observer;
 pub mod rate;
 pub mod timing;
 
 pub use adapt::{MassEstimator, MassView};
-pub use observer::PoseFilter;
 pub use rate::{target_hz, RateHolder, RateView};
 pub use timing::{hold_current_plan, modeled_compute_s};
 
@@ -66,8 +64,6 @@ pub struct Agent {
     proposals: Vec<[f64; KNOT_DIM]>,
     /// The planner's view of the plant (`[estimate]`'s pose noise); `None`: no noise.
     estimator: Option<Estimator>,
-    /// `[observer]`: the planner's filter of the boxes' measured poses; `None`: off.
-    observer: Option<PoseFilter>,
     /// What the planner saw at its last iteration.
     seen: Snapshot,
     /// The seen state with its kinematics, for the task's transition.
@@ -100,7 +96,6 @@ impl Agent {
         let planner = SamplingPlanner::new(&cfg.planner, pool, task.bounds(), start);
         Ok(Agent {
             estimator: Estimator::new(cfg, &scene.index),
-            observer: PoseFilter::new(cfg, &scene.index),
             seen: Snapshot::default(),
             scratch: Data::new(&scene.model)?,
             probe: Data::new(&scene.model)?,
@@ -126,9 +121,6 @@ impl Agent {
             }
             self.adapt = mass_estimator(cfg, &self.scene);
         }
-        if cfg.observer != self.cfg.observer {
-            self.observer = PoseFilter::new(cfg, &self.scene.index);
-        }
         self.cfg = cfg.clone();
     }
 
@@ -151,7 +143,6 @@ impl Agent {
     pub fn reset_task(&mut self, scenario: usize, goal: [f64; 3], qpos: &[f64]) {
         self.task.reset(scenario, goal, qpos);
         self.estimator = Estimator::new(&self.cfg, &self.scene.index);
-        self.observer = PoseFilter::new(&self.cfg, &self.scene.index);
         if let Some(a) = &mut self.adapt {
             if a.view().model_kg != self.cfg.scene.box_mass_kg {
                 self.planner.set_rollout_model(self.scene.model.clone());
@@ -171,21 +162,11 @@ impl Agent {
     }
 
     /// What the planner sees of `snap`: `snap` itself, or its copy with `[estimate]`'s
-    /// pose noise, its box poses then filtered by `[observer]`. Kept until the next call
-    /// ([`Agent::seen`]).
+    /// pose noise. Kept until the next call ([`Agent::seen`]).
     pub fn observe(&mut self, snap: &Snapshot) -> &Snapshot {
-        let new_frame = match &mut self.estimator {
-            Some(e) => {
-                self.seen.assign(e.observe(snap));
-                e.fresh()
-            }
-            None => {
-                self.seen.assign(snap);
-                true
-            }
-        };
-        if let Some(f) = &mut self.observer {
-            f.filter(&mut self.seen, new_frame);
+        match &mut self.estimator {
+            Some(e) => self.seen.assign(e.observe(snap)),
+            None => self.seen.assign(snap),
         }
         &self.seen
     }
@@ -214,7 +195,7 @@ impl Agent {
             let n = r.next_rollouts(&self.cfg, timing);
             self.planner.set_rollouts(n);
         }
-        let exact = self.estimator.is_none() && self.observer.is_none();
+        let exact = self.estimator.is_none();
         let data = match plant {
             Some(data) if exact => data,
             _ => {

@@ -15,7 +15,7 @@
 
 pub mod check;
 
-pub use crate::agent::config::{AdaptConfig, ObserverConfig, TimingConfig, TimingMode};
+pub use crate::agent::config::{AdaptConfig, TimingConfig, TimingMode};
 pub use crate::cell::config::{EpisodeConfig, SceneConfig};
 pub use crate::mpc::config::{PlannerConfig, PlannerKind, Risk, RobustConfig};
 pub use crate::plan::spline::Interpolation;
@@ -83,9 +83,6 @@ pub struct Config {
     /// `[adapt]`, last and left out of the hash at its defaults.
     #[serde(default, skip_serializing_if = "AdaptConfig::is_default")]
     pub adapt: AdaptConfig,
-    /// `[observer]`, left out of the hash at its defaults.
-    #[serde(default, skip_serializing_if = "ObserverConfig::is_default")]
-    pub observer: ObserverConfig,
 }
 
 impl Default for Config {
@@ -269,8 +266,7 @@ impl Config {
         self.zenoh.validate(self.plant.rt_priority)?;
         self.fault.validate()?;
         self.viewer.validate()?;
-        self.adapt.validate()?;
-        self.observer.validate()
+        self.adapt.validate()
     }
 }
 

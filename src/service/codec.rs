@@ -214,7 +214,6 @@ pub fn live_settable(key: &str) -> Result<(), String> {
         || key.starts_with("controller.")
         || key.starts_with("fault.")
         || key.starts_with("adapt.")
-        || key.starts_with("observer.")
         || (key.starts_with("planner.")
             && key != "planner.workers"
             && key != "planner.nice"
@@ -222,7 +221,7 @@ pub fn live_settable(key: &str) -> Result<(), String> {
     if ok {
         Ok(())
     } else {
-        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, planner.nice and planner.robust.*, controller.*, fault.*, adapt.*, observer.*); restart with --set"))
+        Err(format!("`{key}` cannot be changed live (only cost.*, planner.* except planner.workers, planner.nice and planner.robust.*, controller.*, fault.*, adapt.*); restart with --set"))
     }
 }
 

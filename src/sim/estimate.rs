@@ -115,8 +115,6 @@ pub struct Estimator {
     count: u64,
     box_qpos: Vec<usize>,
     out: Snapshot,
-    /// Whether the last observation measured a new frame (false: the last one held over).
-    fresh: bool,
 }
 
 impl Estimator {
@@ -134,14 +132,7 @@ impl Estimator {
             count: 0,
             box_qpos: index.box_qpos.clone(),
             out: Snapshot::default(),
-            fresh: false,
         })
-    }
-
-    /// Whether the last [`Estimator::observe`] measured a new frame (false: it handed over
-    /// the last frame's poses again, `estimate.rate_hz`).
-    pub fn fresh(&self) -> bool {
-        self.fresh
     }
 
     /// The planner's view of `snap`: the boxes' poses measured with fresh noise, or, with
@@ -157,13 +148,11 @@ impl Estimator {
                 for (i, &a) in self.box_qpos.iter().enumerate() {
                     self.out.qpos[a..a + 7].copy_from_slice(&self.poses[7 * i..7 * i + 7]);
                 }
-                self.fresh = false;
                 return &self.out;
             }
         }
         let mut rng = Rng::new(self.seed, self.count);
         self.count += 1;
-        self.fresh = true;
         for &a in &self.box_qpos {
             let q = &mut self.out.qpos;
             for v in &mut q[a..a + 3] {

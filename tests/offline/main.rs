@@ -10,7 +10,6 @@ mod episode;
 mod foundation;
 mod fuzz;
 mod layout;
-mod observer;
 mod pages;
 mod pinned;
 mod planners;

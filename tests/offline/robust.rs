@@ -104,8 +104,7 @@ fn the_estimate_is_delayed_and_noisy_as_configured() {
     );
 }
 
-/// `estimate.rate_hz`: between frames the planner sees the last frame's box poses, and the
-/// estimator says which observations were new frames.
+/// `estimate.rate_hz`: between frames the planner sees the last frame's box poses.
 #[test]
 fn box_poses_are_measured_at_the_configured_rate() {
     let core = PlantCore::new(&Config::default(), 0).unwrap();
@@ -119,11 +118,9 @@ fn box_poses_are_measured_at_the_configured_rate() {
     let mut snap = Snapshot::default();
     snap.fill(&core, 0);
     let mut seen = Vec::new();
-    let mut fresh = Vec::new();
     for k in 0..=7 {
         snap.time_s = 0.06 * k as f64;
         seen.push(e.observe(&snap).qpos[a]);
-        fresh.push(e.fresh());
     }
     // Observed every 60 ms, frames every 100 ms: t = 0 and 0.06 fall in frame 0, 0.12 and
     // 0.18 in frame 1, 0.24 in frame 2, 0.30 and 0.36 in frame 3, 0.42 in frame 4.
@@ -133,12 +130,6 @@ fn box_poses_are_measured_at_the_configured_rate() {
     for (x, y) in [(1, 2), (3, 4), (4, 5), (6, 7)] {
         assert_ne!(seen[x], seen[y], "{x} {y}: {seen:?}");
     }
-    // `fresh` tells a measured frame from one held over (what `[observer]` goes by).
-    assert_eq!(
-        fresh,
-        [true, false, true, false, true, true, false, true],
-        "{seen:?}"
-    );
     // An episode reset (time going back) inside the held frame's interval measures anew.
     snap.time_s = 0.45;
     let before = e.observe(&snap).qpos[a];
