@@ -23,15 +23,11 @@ fn compute_s_on(cfg: &Config, timing: &TimingConfig, rollouts: usize) -> f64 {
     steps / (timing.steps_per_s * workers) + timing.overhead_s
 }
 
-/// The modeled reference machine: the default `[timing]` (a 2-core host at the calibrated
-/// rollout speed). `planner.keep_reference_rate` holds the rate a configuration replans at
-/// on it, whatever machine `[timing]` (or the wall clock) describes.
-pub const REFERENCE: TimingConfig = TimingConfig {
-    mode: crate::config::TimingMode::Modeled,
-    steps_per_s: 9000.0,
-    overhead_s: 0.002,
-    modeled_workers: 2,
-};
+/// The modeled reference machine: the embedded default `[timing]` (a 2-core host at the
+/// calibrated rollout speed), read once. `planner.keep_reference_rate` holds the rate a
+/// configuration replans at on it, whatever machine `[timing]` (or the wall clock) describes.
+pub static REFERENCE: std::sync::LazyLock<TimingConfig> =
+    std::sync::LazyLock::new(|| Config::default().timing);
 
 /// One replan's modeled compute time at `rollouts` on the [`REFERENCE`] machine.
 pub fn reference_compute_s(cfg: &Config, rollouts: usize) -> f64 {

@@ -90,7 +90,7 @@ pub struct PlannerConfig {
     pub target_hz: f64,
     /// Rate holding at the reference rate (on by default): the target is the rate this
     /// configuration replans at with N = `rollouts` on the modeled reference machine
-    /// (`agent::timing::REFERENCE`, the default `[timing]`), so on that machine nothing
+    /// (`agent::timing::REFERENCE`, the embedded default `[timing]`), so on that machine nothing
     /// changes and a slower or busier one lowers N. `target_hz` > 0 takes precedence. Not
     /// written when false, so a fixed-N configuration keeps the hash it had before this key.
     #[serde(default, skip_serializing_if = "is_false")]

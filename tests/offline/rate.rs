@@ -148,10 +148,17 @@ fn the_default_holds_the_reference_rate_the_full_n_there() {
     );
     let off = config(&["planner.keep_reference_rate=false"]);
     assert_eq!(singulate::agent::target_hz(&off), 0.0);
-    // The reference machine is the default [timing].
+    // The reference machine is the default [timing]: 9000 steps/s on each of 2 workers,
+    // 2 ms of overhead, whatever [timing] a configuration sets.
+    let r = &*singulate::agent::timing::REFERENCE;
     assert_eq!(
-        Config::default().timing,
-        singulate::agent::timing::REFERENCE
+        (r.steps_per_s, r.modeled_workers, r.overhead_s),
+        (9000.0, 2, 0.002)
+    );
+    let half = config(&["timing.steps_per_s=4500"]);
+    assert_eq!(
+        singulate::agent::timing::reference_compute_s(&half, 13),
+        modeled_compute_s(&Config::default(), 13)
     );
     // On a machine modeled at half the speed the same target takes N = 6 (0.0453 s ≥
     // 6 × 60 / 9000 + 0.002 = 0.042 s; 7 would take 0.0487 s) with a floor of 4; the
