@@ -23,6 +23,10 @@ pub fn thread_policy() -> i32 {
     unsafe { libc::sched_getscheduler(current_tid() as libc::pid_t) }
 }
 
+/// The process's autogroup: its niceness to read (`/autogroup-716 nice 0`) and write.
+#[cfg(target_os = "linux")]
+const AUTOGROUP: &str = "/proc/self/autogroup";
+
 /// Lowers the niceness of the process's autogroup to `nice` (Linux with
 /// `kernel.sched_autogroup_enabled`): there a thread's niceness only ranks it within its
 /// session's group, and the groups share the CPUs evenly, so a planner at nice −10 would
@@ -32,14 +36,13 @@ pub fn thread_policy() -> i32 {
 pub fn set_autogroup_nice(nice: i32) {
     #[cfg(target_os = "linux")]
     {
-        let path = "/proc/self/autogroup";
         if autogroup_nice().is_none() {
             // No file without autogroups; an empty one where the process sits in a
             // cgroup of its own (a container), which the autogroup does not rank.
-            tracing::debug!("{path}: the process is in no autogroup to lower");
+            tracing::debug!("{AUTOGROUP}: the process is in no autogroup to lower");
             return;
         }
-        if let Err(e) = std::fs::write(path, nice.to_string()) {
+        if let Err(e) = std::fs::write(AUTOGROUP, nice.to_string()) {
             tracing::warn!(
                 "planner.nice = {nice}: lowering the session's autogroup failed ({e}); \
                  other sessions' programs keep an even share of the CPUs"
@@ -54,7 +57,7 @@ pub fn set_autogroup_nice(nice: i32) {
 pub fn autogroup_nice() -> Option<i32> {
     #[cfg(target_os = "linux")]
     {
-        parse_autogroup(&std::fs::read_to_string("/proc/self/autogroup").ok()?)
+        parse_autogroup(&std::fs::read_to_string(AUTOGROUP).ok()?)
     }
     #[cfg(not(target_os = "linux"))]
     None
@@ -293,7 +296,7 @@ mod tests {
         if may_lower_nice_to(-1) && before != -1 {
             assert_eq!(after, -1);
         }
-        let _ = std::fs::write("/proc/self/autogroup", before.to_string());
+        super::set_autogroup_nice(before);
         assert_eq!(super::autogroup_nice(), Some(before));
     }
 }
