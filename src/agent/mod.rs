@@ -13,7 +13,7 @@ pub mod timing;
 
 pub use adapt::{MassEstimator, MassView};
 pub use rate::{target_hz, RateHolder, RateView};
-pub use timing::{hold_current_plan, modeled_compute_s};
+pub use timing::{hold_current_plan, modeled_compute_at, modeled_compute_s};
 
 use crate::cell::scene::Scene;
 use crate::config::{Config, TimingMode};
@@ -74,8 +74,9 @@ pub struct Agent {
     rate: Option<RateHolder>,
     /// `[adapt]`: the focus box's estimated mass, which the rollouts' model follows.
     adapt: Option<MassEstimator>,
-    /// N for the next iterations regardless of rate holding (a replay of recorded N).
-    pinned: Option<usize>,
+    /// N and the rollout stride for the next iterations regardless of rate holding (a
+    /// replay of the recorded ones).
+    pinned: Option<(usize, usize)>,
 }
 
 impl Agent {
@@ -124,12 +125,13 @@ impl Agent {
         self.cfg = cfg.clone();
     }
 
-    /// Plans the next iterations with `n` candidates whatever rate holding would choose
-    /// (`None`: rate holding, or `planner.rollouts`, decides again). A replay of a recording
-    /// pins each iteration to the N it was recorded with: a realtime or measured recording's
-    /// N came from the wall clock, which a replay cannot re-measure.
-    pub fn pin_rollouts(&mut self, n: Option<usize>) {
-        self.pinned = n;
+    /// Plans the next iterations with `(n, stride)`: `n` candidates rolled out at the step
+    /// `planner.dt_s` × `stride`, whatever rate holding would choose (`None`: rate holding,
+    /// or `planner.rollouts` at `planner.dt_s`, decides again). A replay of a recording pins
+    /// each iteration to the N and stride it was recorded with: a realtime or measured
+    /// recording's came from the wall clock, which a replay cannot re-measure.
+    pub fn pin_rollouts(&mut self, pinned: Option<(usize, usize)>) {
+        self.pinned = pinned;
     }
 
     /// Rate holding's last decision (`None`: `planner.target_hz` is 0, N is fixed).
@@ -189,12 +191,18 @@ impl Agent {
         timing: TimingMode,
     ) -> Replanned {
         self.observe(snap);
-        if let Some(n) = self.pinned {
+        let stride = if let Some((n, stride)) = self.pinned {
             self.planner.set_rollouts(n);
+            stride
         } else if let Some(r) = &mut self.rate {
             let n = r.next_rollouts(&self.cfg, timing);
             self.planner.set_rollouts(n);
-        }
+            r.view().stride
+        } else {
+            1
+        };
+        self.planner.pool_mut().set_stride(stride);
+        let stride = self.planner.pool().stride();
         let exact = self.estimator.is_none();
         let data = match plant {
             Some(data) if exact => data,
@@ -229,10 +237,16 @@ impl Agent {
         let report = self.planner.optimize();
         let compute_s = match timing {
             TimingMode::Measured | TimingMode::Realtime => t0.elapsed().as_secs_f64(),
-            TimingMode::Modeled => modeled_compute_s(&self.cfg, self.planner.rollouts()),
+            TimingMode::Modeled => modeled_compute_at(&self.cfg, self.planner.rollouts(), stride),
         };
         if let (Some(r), None) = (&mut self.rate, self.pinned) {
-            r.observe(self.planner.rollouts(), compute_s, timing);
+            r.observe(
+                &self.cfg,
+                self.planner.rollouts(),
+                stride,
+                compute_s,
+                timing,
+            );
         }
         Replanned {
             report,

@@ -12,13 +12,19 @@ use crate::sim::PlantCore;
 /// `timing.steps_per_s` × `timing.modeled_workers`, plus the per-replan overhead. It never
 /// depends on the host's cores or on `planner.workers`.
 pub fn modeled_compute_s(cfg: &Config, rollouts: usize) -> f64 {
-    compute_s_on(cfg, &cfg.timing, rollouts)
+    compute_s_on(cfg, &cfg.timing, rollouts, 1)
 }
 
-/// [`modeled_compute_s`] on the machine `timing` describes.
-fn compute_s_on(cfg: &Config, timing: &TimingConfig, rollouts: usize) -> f64 {
+/// [`modeled_compute_s`] with the rollouts stepping `planner.dt_s` × `stride` (fewer steps
+/// over the same horizon; rate holding's coarser step).
+pub fn modeled_compute_at(cfg: &Config, rollouts: usize, stride: usize) -> f64 {
+    compute_s_on(cfg, &cfg.timing, rollouts, stride)
+}
+
+/// [`modeled_compute_at`] on the machine `timing` describes.
+fn compute_s_on(cfg: &Config, timing: &TimingConfig, rollouts: usize, stride: usize) -> f64 {
     let per = cfg.planner.robust.per_candidate();
-    let steps = (rollouts * per * cfg.planner.horizon_steps()) as f64;
+    let steps = (rollouts * per * cfg.planner.horizon_steps_at(stride)) as f64;
     let workers = timing.modeled_workers.max(1) as f64;
     steps / (timing.steps_per_s * workers) + timing.overhead_s
 }
@@ -31,7 +37,7 @@ pub static REFERENCE: std::sync::LazyLock<TimingConfig> =
 
 /// One replan's modeled compute time at `rollouts` on the [`REFERENCE`] machine.
 pub fn reference_compute_s(cfg: &Config, rollouts: usize) -> f64 {
-    compute_s_on(cfg, &REFERENCE, rollouts)
+    compute_s_on(cfg, &REFERENCE, rollouts, 1)
 }
 
 /// A plan that holds both effectors at their current poses.

@@ -193,6 +193,9 @@ pub struct RateSummary {
     pub replan_hz_p10: f64,
     /// Median of the episodes' median N.
     pub rollouts_p50: f64,
+    /// Median of the episodes' median rollout step (s; 0 in summaries from before it).
+    #[serde(default)]
+    pub rollout_dt_p50_s: f64,
     /// Share of all iterations reported degraded, %.
     pub degraded_pct: f64,
     /// Realtime: the largest per-episode 99th percentile of the plan age at use (s).
@@ -225,6 +228,7 @@ fn rate_summary(eps: &[EpisodeResult]) -> Option<RateSummary> {
         replan_hz_p50: med(&|r| r.replan_hz_p50),
         replan_hz_p10: med(&|r| r.replan_hz_p10),
         rollouts_p50: med(&|r| r.rollouts_p50),
+        rollout_dt_p50_s: med(&|r| r.rollout_dt_p50_s),
         degraded_pct: 100.0 * rates.iter().map(|r| r.degraded_frac).sum::<f64>()
             / rates.len() as f64,
         plan_age_p99_s: worst(&|r| r.plan_age_p99_s),
@@ -381,8 +385,9 @@ fn rate_markdown(rows: &[Summary]) -> String {
     }
     let mut s = String::from(
         "\n| planner | N | target Hz | timing | replan Hz p50 | replan Hz p10 | N p50 \
-         | degraded (%) | plan age p99 (ms) | tick late max (ms) | missed ticks |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         | rollout step p50 (ms) | degraded (%) | plan age p99 (ms) | tick late max (ms) \
+         | missed ticks |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let ms = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{:.1}", v * 1e3));
     for (r, x) in rated {
@@ -391,13 +396,14 @@ fn rate_markdown(rows: &[Summary]) -> String {
             t => format!("{t:.1}"),
         };
         s += &format!(
-            "| {} | {} | {target} | {} | {:.1} | {:.1} | {:.0} | {:.0} | {} | {} | {} |\n",
+            "| {} | {} | {target} | {} | {:.1} | {:.1} | {:.0} | {:.0} | {:.0} | {} | {} | {} |\n",
             r.planner,
             r.rollouts,
             r.timing,
             x.replan_hz_p50,
             x.replan_hz_p10,
             x.rollouts_p50,
+            x.rollout_dt_p50_s * 1e3,
             x.degraded_pct,
             ms(x.plan_age_p99_s),
             ms(x.tick_late_max_s),

@@ -65,6 +65,8 @@ pub const HELD_MARKS_S: [f64; 3] = [1.0, 2.0, 5.0];
 struct RateLog {
     periods: Vec<f64>,
     rollouts: Vec<usize>,
+    /// The rollout step of each iteration (s).
+    dts: Vec<f64>,
     degraded: usize,
 }
 
@@ -155,6 +157,7 @@ impl LockStep {
                 compute_s: r.compute_s,
                 best_cost: r.report.best_cost,
                 rollouts: self.agent.planner.rollouts(),
+                stride: self.agent.planner.pool().stride(),
                 seed: self.core.cfg.planner.seed,
                 iteration: r.iteration,
             });
@@ -162,6 +165,7 @@ impl LockStep {
         if let Some(v) = self.agent.rate() {
             self.rate_log.periods.push(r.compute_s);
             self.rate_log.rollouts.push(v.rollouts);
+            self.rate_log.dts.push(v.rollout_dt_s);
             self.rate_log.degraded += v.degraded as usize;
         }
         let ended = self.run_plant(r.compute_s);
@@ -241,7 +245,7 @@ impl LockStep {
         let wall_s = wall.elapsed().as_secs_f64();
         let mut r = self.core.result(self.replans, mode.as_str(), wall_s);
         let log = std::mem::take(&mut self.rate_log);
-        r.rate = RateFigures::of(&log.periods, &log.rollouts, log.degraded);
+        r.rate = RateFigures::of(&log.periods, &log.rollouts, &log.dts, log.degraded);
         r.adapt = self.agent.mass().map(|m| AdaptFigures {
             mass_kg: m.mean_kg,
             sigma_kg: m.sigma_kg,

@@ -54,6 +54,18 @@ fn default_rollouts_min() -> usize {
     DEFAULT_ROLLOUTS_MIN
 }
 
+fn is_default_dt_max_s(v: &f64) -> bool {
+    *v == DEFAULT_DT_MAX_S
+}
+
+fn default_dt_max_s() -> f64 {
+    DEFAULT_DT_MAX_S
+}
+
+/// `planner.dt_max_s` when not given: the coarsest rollout step rate holding may take
+/// (results/realtime-rate/).
+pub const DEFAULT_DT_MAX_S: f64 = 0.04;
+
 /// `planner.rollouts_min` when not given: below 8 candidates the default's drag over the
 /// pallet edge often never starts (results/realtime-rate/).
 pub const DEFAULT_ROLLOUTS_MIN: usize = 8;
@@ -113,6 +125,15 @@ pub struct PlannerConfig {
         skip_serializing_if = "is_default_rollouts_min"
     )]
     pub rollouts_min: usize,
+    /// The coarsest rollout step rate holding may take (s): when even `rollouts_min` cannot
+    /// hold the target at `dt_s`, it rolls out at `dt_s` × m (m = 2, 3, ... while at most
+    /// this), over the same horizon in fewer steps. At or below `dt_s`: never coarser (not
+    /// written at its default, 0.04).
+    #[serde(
+        default = "default_dt_max_s",
+        skip_serializing_if = "is_default_dt_max_s"
+    )]
+    pub dt_max_s: f64,
     pub horizon_s: f64,
     pub dt_s: f64,
     pub knots: usize,
@@ -261,7 +282,16 @@ impl PlannerConfig {
     }
     /// Rollout steps per candidate.
     pub fn horizon_steps(&self) -> usize {
-        ((self.horizon_s / self.dt_s).round() as usize).max(1)
+        self.horizon_steps_at(1)
+    }
+    /// Rollout steps per candidate at the rollout step `dt_s` × `stride`.
+    pub fn horizon_steps_at(&self, stride: usize) -> usize {
+        ((self.horizon_s / (self.dt_s * stride.max(1) as f64)).round() as usize).max(1)
+    }
+    /// The largest stride rate holding may roll out at: m with `dt_s` × m ≤ `dt_max_s` (1
+    /// when `dt_max_s` ≤ `dt_s`).
+    pub fn max_stride(&self) -> usize {
+        ((self.dt_max_s / self.dt_s + 1e-9).floor() as usize).max(1)
     }
 }
 
@@ -292,6 +322,7 @@ impl PlannerConfig {
         )?;
         range("planner.horizon_s", self.horizon_s, 0.01, 10.0)?;
         range("planner.dt_s", self.dt_s, 1e-4, 0.05)?;
+        range("planner.dt_max_s", self.dt_max_s, 0.0, 0.05)?;
         if self.dt_s > self.horizon_s {
             return Err(bad(
                 "planner.dt_s",

@@ -24,6 +24,13 @@ struct Job {
     /// The nominal model the lanes roll out on, and its generation: a lane whose data was
     /// made for an older one remakes it before its next rollout.
     nominal: (u64, Arc<Model>),
+    /// The rollout step as a multiple of `planner.dt_s` ([`RolloutPool::set_stride`]).
+    stride: usize,
+    /// The model each lane model (0: the nominal, 1..: the variant bank) steps with at
+    /// `stride`: itself at 1, its copy at the coarser timestep otherwise.
+    stepping: Vec<Arc<Model>>,
+    /// Rollout steps per candidate at `stride`.
+    steps: usize,
 }
 
 struct Shared {
@@ -34,7 +41,6 @@ struct Shared {
     panics: AtomicUsize,
     inject_panic: AtomicBool,
     n: AtomicUsize,
-    steps: usize,
     /// Time spent inside rollouts, summed over lanes (ns).
     busy_ns: AtomicU64,
 }
@@ -49,7 +55,10 @@ struct Worker {
 struct Lane {
     data: Vec<Data>,
     pipe: Pipeline,
+    /// `planner.dt_s`: the rollout step at stride 1.
     dt: f64,
+    /// The stride `pipe`'s filter is set for.
+    stride: usize,
     /// The generation of the nominal model `data[0]` was made for.
     nominal: u64,
 }
@@ -58,8 +67,13 @@ impl Lane {
     /// Takes candidates from the shared counter until the batch is exhausted.
     fn serve(&mut self, sh: &Shared) {
         let job = sh.job.read().unwrap_or_else(|e| e.into_inner());
+        let dt = self.dt * job.stride as f64;
         if let Some(c) = &job.pipeline {
-            self.pipe.set_config(c, self.dt);
+            self.pipe.set_config(c, dt);
+            self.stride = job.stride;
+        } else if self.stride != job.stride {
+            self.pipe.set_dt(dt);
+            self.stride = job.stride;
         }
         if job.nominal.0 != self.nominal {
             match Data::new(&job.nominal.1) {
@@ -69,6 +83,12 @@ impl Lane {
                 }
                 // Out of memory for one mjData: keep rolling out on the model it has.
                 Err(e) => tracing::warn!("rollout lane keeps its model: {e}"),
+            }
+        }
+        for (d, m) in self.data.iter_mut().zip(&job.stepping) {
+            // The stepping models are the lane's own at another timestep: the same layout.
+            if let Err(e) = d.use_model(m) {
+                tracing::warn!("rollout lane keeps its timestep: {e}");
             }
         }
         let n = sh.n.load(Ordering::Acquire);
@@ -94,7 +114,7 @@ impl Lane {
                     &job.state,
                     &job.candidates[i / k],
                     &*job.cost,
-                    sh.steps,
+                    job.steps,
                 )
             }));
             let c = match r {
@@ -127,10 +147,16 @@ pub struct RolloutPool {
     own: Lane,
     workers: Vec<Worker>,
     done_rx: crossbeam_channel::Receiver<()>,
-    /// Rollout steps per candidate.
+    /// Rollout steps per candidate (at the current stride).
     pub horizon_steps: usize,
-    /// Rollout timestep (s).
+    /// Rollout timestep at stride 1 (s): `planner.dt_s`.
     pub dt_s: f64,
+    horizon_s: f64,
+    /// The lane models at stride 1 (0: the nominal, 1..: the variant bank).
+    base: Vec<Arc<Model>>,
+    /// Their copies at the strides used so far (stride, models); cleared with a new nominal.
+    coarse: Vec<(usize, Vec<Arc<Model>>)>,
+    stride: usize,
     robust: crate::config::RobustConfig,
     /// The variant bank's (mass, friction, size) scales; empty when robust sampling is off.
     bank: Vec<[f64; 3]>,
@@ -213,6 +239,9 @@ impl RolloutPool {
                 cost,
                 pipeline: None,
                 nominal: (0, source.model().clone()),
+                stride: 1,
+                stepping: models.clone(),
+                steps,
             }),
             next: AtomicUsize::new(0),
             costs: (0..max_candidates * k).map(|_| AtomicU64::new(0)).collect(),
@@ -220,7 +249,6 @@ impl RolloutPool {
             panics: AtomicUsize::new(0),
             inject_panic: AtomicBool::new(false),
             n: AtomicUsize::new(0),
-            steps,
             busy_ns: AtomicU64::new(0),
         });
         let lane = || -> MjResult<Lane> {
@@ -228,6 +256,7 @@ impl RolloutPool {
                 data: models.iter().map(Data::new).collect::<MjResult<Vec<_>>>()?,
                 pipe: source.pipeline(&cfg.controller, pc.dt_s),
                 dt: pc.dt_s,
+                stride: 1,
                 nominal: 0,
             })
         };
@@ -262,6 +291,10 @@ impl RolloutPool {
             done_rx,
             horizon_steps: steps,
             dt_s: pc.dt_s,
+            horizon_s: pc.horizon_s,
+            base: models,
+            coarse: Vec::new(),
+            stride: 1,
             robust,
             bank,
             seed: pc.seed,
@@ -301,8 +334,60 @@ impl RolloutPool {
     /// (the same scene with other parameters: `[adapt]`'s estimated box). Each lane remakes
     /// its `mjData` for it once, before its next rollout.
     pub fn set_nominal_model(&mut self, model: Arc<Model>) {
+        self.base[0] = model.clone();
+        self.coarse.clear();
+        let stepping = self.stepping_at(self.stride);
         let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
         job.nominal = (job.nominal.0 + 1, model);
+        job.stepping = stepping;
+    }
+
+    /// Rolls out with the step `dt_s` × `stride` from the next batch on, over the same
+    /// horizon in fewer steps (rate holding's coarser step; 1: `planner.dt_s`). A stride
+    /// whose models cannot be copied stays at the current one (a warning).
+    pub fn set_stride(&mut self, stride: usize) {
+        let stride = stride.max(1);
+        if stride == self.stride {
+            return;
+        }
+        let stepping = self.stepping_at(stride);
+        if stepping.len() != self.base.len() {
+            return;
+        }
+        self.stride = stride;
+        self.horizon_steps = steps_at(self.horizon_s, self.dt_s, stride);
+        let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
+        job.stride = stride;
+        job.steps = self.horizon_steps;
+        job.stepping = stepping;
+    }
+
+    /// The current stride ([`RolloutPool::set_stride`]).
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// The lane models at `stride`: the base models at 1, their cached (or new) copies at
+    /// the coarser timestep otherwise; empty when a copy fails.
+    fn stepping_at(&mut self, stride: usize) -> Vec<Arc<Model>> {
+        if stride == 1 {
+            return self.base.clone();
+        }
+        if let Some((_, m)) = self.coarse.iter().find(|(s, _)| *s == stride) {
+            return m.clone();
+        }
+        let dt = self.dt_s * stride as f64;
+        match self.base.iter().map(|m| m.with_timestep(dt)).collect() {
+            Ok(models) => {
+                let models: Vec<Arc<Model>> = models;
+                self.coarse.push((stride, models.clone()));
+                models
+            }
+            Err(e) => {
+                tracing::warn!("rollouts stay at their step: no model at {dt} s: {e}");
+                Vec::new()
+            }
+        }
     }
 
     /// The nominal model the next batch rolls out on.
@@ -411,6 +496,12 @@ impl Drop for RolloutPool {
             }
         }
     }
+}
+
+/// Rollout steps over `horizon_s` at the step `dt_s` × `stride` (as
+/// [`crate::config::PlannerConfig::horizon_steps_at`]).
+fn steps_at(horizon_s: f64, dt_s: f64, stride: usize) -> usize {
+    ((horizon_s / (dt_s * stride.max(1) as f64)).round() as usize).max(1)
 }
 
 /// One rollout: set the state, play `plan` through the controller pipeline for `steps`

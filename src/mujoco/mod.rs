@@ -243,6 +243,40 @@ impl Model {
         unsafe { (*self.ptr).opt.timestep }
     }
 
+    /// A copy of this model stepping every `timestep_s` instead (`mj_copyModel`, then
+    /// `opt.timestep`): the same sizes, so a [`Data`] made for either steps with the other
+    /// ([`Data::use_model`]). `timestep_s` must be finite and positive.
+    pub fn with_timestep(&self, timestep_s: f64) -> MjResult<Arc<Model>> {
+        if !(timestep_s.is_finite() && timestep_s > 0.0) {
+            return Err(MjError::Runtime(format!(
+                "a model's timestep must be finite and positive, not {timestep_s}"
+            )));
+        }
+        let _ = take_error();
+        let ptr = unsafe { ffi::mj_copyModel(std::ptr::null_mut(), self.ptr) };
+        if ptr.is_null() {
+            return Err(MjError::Runtime(
+                take_error().unwrap_or_else(|| "mj_copyModel failed".into()),
+            ));
+        }
+        unsafe { (*ptr).opt.timestep = timestep_s };
+        Ok(Arc::new(Model { ptr }))
+    }
+
+    /// Whether an `mjData` made for `other` is laid out as one made for this model (every
+    /// size `mj_makeData` allocates by), so that either model may step it.
+    pub fn same_layout(&self, other: &Model) -> bool {
+        let (a, b) = unsafe { (&*self.ptr, &*other.ptr) };
+        a.nbuffer == b.nbuffer
+            && a.nstack == b.nstack
+            && a.nuserdata == b.nuserdata
+            && a.nsensordata == b.nsensordata
+            && a.nconmax == b.nconmax
+            && a.njmax == b.njmax
+            && (a.nq, a.nv, a.nu, a.na, a.nbody, a.nmocap)
+                == (b.nq, b.nv, b.nu, b.na, b.nbody, b.nmocap)
+    }
+
     /// The id of a named object, or `NotFound`.
     pub fn id(&self, kind: ObjKind, name: &str) -> MjResult<usize> {
         let c = CString::new(name).map_err(|_| MjError::NotFound {
@@ -410,6 +444,22 @@ impl Data {
     /// The model this data belongs to.
     pub fn model(&self) -> &Arc<Model> {
         &self.model
+    }
+
+    /// Steps with `model` from now on: a model of the same layout (for example the same
+    /// scene at another timestep, [`Model::with_timestep`]); the state is kept. An error,
+    /// and the data unchanged, when the layouts differ.
+    pub fn use_model(&mut self, model: &Arc<Model>) -> MjResult<()> {
+        if Arc::ptr_eq(&self.model, model) {
+            return Ok(());
+        }
+        if !self.model.same_layout(model) {
+            return Err(MjError::Runtime(
+                "the model's sizes differ from those this data was made for".into(),
+            ));
+        }
+        self.model = Arc::clone(model);
+        Ok(())
     }
 
     /// `mj_resetData`.

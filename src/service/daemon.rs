@@ -411,6 +411,7 @@ impl Daemon {
             mass_estimate_kg: mass.map_or(0.0, |m| m.mean_kg),
             mass_sigma_kg: mass.map_or(0.0, |m| m.sigma_kg),
             mass_model_kg: mass.map_or(0.0, |m| m.model_kg),
+            rollout_dt_s: f64::from_bits(stats.rollout_dt_bits.load(Ordering::Relaxed)),
         };
         reply_to(q, &m, json).await;
     }

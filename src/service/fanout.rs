@@ -92,6 +92,7 @@ pub fn plan_message(p: &PlanInfo) -> proto::Plan {
         best_cost: p.best_cost,
         compute_s: p.compute_s,
         rollouts: p.rollouts as u32,
+        rollout_stride: p.stride as u32,
         mass_estimate_kg: m.mean_kg,
         mass_sigma_kg: m.sigma_kg,
         mass_model_kg: m.model_kg,

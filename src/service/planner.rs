@@ -33,6 +33,8 @@ pub struct PlanInfo {
     pub compute_s: f64,
     /// Rollouts of the iteration.
     pub rollouts: usize,
+    /// Their step as a multiple of `planner.dt_s` (rate holding's coarser step; 1: none).
+    pub stride: usize,
     /// MPPI: η of the iteration and the temperature λ after it (0 for PS and CEM).
     pub eta: f64,
     /// See `eta`.
@@ -58,6 +60,8 @@ pub struct PlannerStats {
     pub latency: Mutex<Vec<f64>>,
     /// Rollouts of the last iteration.
     pub rollouts_now: AtomicU64,
+    /// Their step (s, as `f64` bits; 0 before the first iteration).
+    pub rollout_dt_bits: AtomicU64,
     /// Rate holding cannot hold `planner.target_hz` (see [`crate::agent::RateView`]).
     pub degraded: AtomicBool,
     /// `[adapt]`'s last estimate (`None`: off).
@@ -168,13 +172,13 @@ impl OfflinePlanner {
     }
 
     /// One iteration from `snap`, with the configuration `cfg` if it changed before it and
-    /// `rollouts` candidates when given (the recorded N; see [`crate::agent::Agent::pin_rollouts`]);
-    /// the plan it stores.
+    /// `rollouts` candidates at that rollout stride when given (the recorded N and stride;
+    /// see [`crate::agent::Agent::pin_rollouts`]); the plan it stores.
     pub fn iterate(
         &mut self,
         snap: &Snapshot,
         cfg: Option<Config>,
-        rollouts: Option<usize>,
+        rollouts: Option<(usize, usize)>,
     ) -> Plan {
         let changed = cfg.is_some();
         if let Some(mut c) = cfg {
@@ -248,7 +252,7 @@ impl PlannerLoop {
             }
         }
         let st = &self.links.stats;
-        self.report_rate(p.rollouts());
+        self.report_rate(p.rollouts(), p.pool().stride());
         st.replans.fetch_add(1, Ordering::Relaxed);
         st.steps.fetch_add(rep.steps, Ordering::Relaxed);
         if let Ok(mut l) = st.latency.lock() {
@@ -263,6 +267,7 @@ impl PlannerLoop {
                 best_cost: rep.best_cost,
                 compute_s,
                 rollouts: p.rollouts(),
+                stride: p.pool().stride(),
                 seed: self.cur.planner.seed,
                 iteration: r.iteration,
                 config_toml,
@@ -292,6 +297,7 @@ impl PlannerLoop {
             best_cost: rep.best_cost,
             compute_s,
             rollouts: p.rollouts(),
+            stride: p.pool().stride(),
             eta: rep.eta,
             lambda: rep.lambda,
             stage: self.agent.task.stage(),
@@ -350,9 +356,11 @@ impl PlannerLoop {
 
     /// The iteration's N, and a report on `errors` whenever rate holding starts or stops
     /// being degraded.
-    fn report_rate(&self, rollouts: usize) {
+    fn report_rate(&self, rollouts: usize, stride: usize) {
         let st = &self.links.stats;
         st.rollouts_now.store(rollouts as u64, Ordering::Relaxed);
+        let dt = self.agent.planner.pool().dt_s * stride as f64;
+        st.rollout_dt_bits.store(dt.to_bits(), Ordering::Relaxed);
         *st.mass.lock().unwrap_or_else(|e| e.into_inner()) = self.agent.mass();
         let Some(v) = self.agent.rate() else {
             st.degraded.store(false, Ordering::Relaxed);
@@ -364,15 +372,19 @@ impl PlannerLoop {
         let msg = match v.degraded {
             true => format!(
                 "degraded: the target rate {:.1} Hz cannot be held even at \
-                 planner.rollouts_min = {} (a replan takes {:.1} ms: {:.1} Hz)",
+                 planner.rollouts_min = {} rolled out every {:.0} ms (a replan takes {:.1} ms: \
+                 {:.1} Hz)",
                 v.target_hz,
                 v.rollouts,
+                v.rollout_dt_s * 1e3,
                 v.predicted_s * 1e3,
                 1.0 / v.predicted_s
             ),
             false => format!(
-                "holding the target rate {:.1} Hz again (N = {})",
-                v.target_hz, v.rollouts
+                "holding the target rate {:.1} Hz again (N = {}, rolled out every {:.0} ms)",
+                v.target_hz,
+                v.rollouts,
+                v.rollout_dt_s * 1e3
             ),
         };
         tracing::warn!("{msg}");

@@ -58,6 +58,8 @@ pub struct IterationRecord {
     pub compute_s: f64,
     /// Rollouts.
     pub rollouts: usize,
+    /// Their step as a multiple of `planner.dt_s`.
+    pub stride: usize,
     /// `planner.seed`.
     pub seed: u64,
     /// The planner's iteration counter before this iteration (its noise stream).
@@ -468,6 +470,7 @@ fn iteration(it: &IterationRecord) -> proto::Iteration {
     plan.best_cost = it.best_cost;
     plan.compute_s = it.compute_s;
     plan.rollouts = it.rollouts as u32;
+    plan.rollout_stride = it.stride as u32;
     proto::Iteration {
         header: super::publish::header(it.seq, s.time_s),
         seq: it.seq,
@@ -611,6 +614,7 @@ impl crate::sim::record::EpisodeObserver for EpisodeRecording {
                 best_cost: it.best_cost,
                 compute_s: it.compute_s,
                 rollouts: it.rollouts,
+                stride: it.stride,
                 seed: it.seed,
                 iteration: it.iteration,
                 config_toml: None,

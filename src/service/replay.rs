@@ -342,12 +342,13 @@ pub fn replay_planner(rec: &Recording, t_s: f64) -> anyhow::Result<PlannerReplay
             "iteration {}: the recorded input's sizes are not this model's",
             it.seq
         );
-        // The N it was recorded with (0: a recording from before the field was written).
+        // The N and stride it was recorded with (0: a recording from before the field was
+        // written; stride 0: 1).
         let n = it
             .plan
             .as_ref()
-            .map(|p| p.rollouts as usize)
-            .filter(|&n| n > 0);
+            .filter(|p| p.rollouts > 0)
+            .map(|p| (p.rollouts as usize, p.rollout_stride.max(1) as usize));
         let got = planner.iterate(&snap, cfg, n);
         let want = plan_of(
             it.plan

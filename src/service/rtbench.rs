@@ -41,7 +41,8 @@ pub fn run_episode(cfg: &Config, scenario: usize, seed: u64) -> anyhow::Result<E
         let wait = next_age.saturating_duration_since(Instant::now());
         select! {
             recv(t.plans) -> p => if let Ok(p) = p {
-                log.plan(p.rollouts, t.planner_stats.degraded.load(Ordering::Relaxed));
+                let dt = c.planner.dt_s * p.stride as f64;
+                log.plan(p.rollouts, dt, t.planner_stats.degraded.load(Ordering::Relaxed));
             },
             recv(t.events) -> e => match e {
                 Ok(PlantEvent::EpisodeEnd(r)) => break Ok(*r),
@@ -69,7 +70,7 @@ pub fn run_episode(cfg: &Config, scenario: usize, seed: u64) -> anyhow::Result<E
         .join()
         .map_err(|_| anyhow!("the plant thread panicked"))?;
     let mut r = result?;
-    r.rate = RateFigures::of(&log.periods(), &log.rollouts, log.degraded);
+    r.rate = RateFigures::of(&log.periods(), &log.rollouts, &log.dts, log.degraded);
     let late = Duration::from_secs_f64(LATE_TICK_MS * 1e-3);
     r.realtime = Some(RealtimeFigures {
         replan_hz_p10: r.rate.as_ref().map_or(0.0, |x| x.replan_hz_p10),
@@ -94,6 +95,8 @@ struct Log {
     arrivals: Vec<Instant>,
     /// Its rollouts.
     rollouts: Vec<usize>,
+    /// Their step (s).
+    dts: Vec<f64>,
     /// Plans made while rate holding reported degraded.
     degraded: usize,
     /// Plan age samples (s).
@@ -101,9 +104,10 @@ struct Log {
 }
 
 impl Log {
-    fn plan(&mut self, rollouts: usize, degraded: bool) {
+    fn plan(&mut self, rollouts: usize, dt: f64, degraded: bool) {
         self.arrivals.push(Instant::now());
         self.rollouts.push(rollouts);
+        self.dts.push(dt);
         self.degraded += degraded as usize;
     }
 

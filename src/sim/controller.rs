@@ -248,6 +248,11 @@ impl Pipeline {
         self.filter.reset(state);
     }
 
+    /// Updates the filter every `dt_s` from now on (its cutoff and state kept).
+    pub fn set_dt(&mut self, dt_s: f64) {
+        self.filter = self.filter.with_dt(self.cutoff_hz, dt_s);
+    }
+
     /// Replaces gains and cutoff, keeping the filter state.
     pub fn set_config(&mut self, cfg: &ControllerConfig, dt_s: f64) {
         self.filter = self.filter.with_dt(cfg.filter_cutoff_hz, dt_s);

@@ -138,12 +138,21 @@ pub struct RateFigures {
     pub rollouts_min: usize,
     /// Share of the iterations at which rate holding reported degraded.
     pub degraded_frac: f64,
+    /// Median rollout step (s): `planner.dt_s`, or rate holding's coarser step (absent in
+    /// rows from before it existed: 0).
+    #[serde(default)]
+    pub rollout_dt_p50_s: f64,
 }
 
 impl RateFigures {
-    /// The figures of iterations that took `periods` (s) with `rollouts` each, `degraded`
-    /// of them degraded; `None` without iterations.
-    pub fn of(periods: &[f64], rollouts: &[usize], degraded: usize) -> Option<RateFigures> {
+    /// The figures of iterations that took `periods` (s) with `rollouts` each, rolled out
+    /// every `dts` (s), `degraded` of them degraded; `None` without iterations.
+    pub fn of(
+        periods: &[f64],
+        rollouts: &[usize],
+        dts: &[f64],
+        degraded: usize,
+    ) -> Option<RateFigures> {
         if periods.is_empty() {
             return None;
         }
@@ -155,6 +164,7 @@ impl RateFigures {
             rollouts_p50: quantile(&mut n, 0.5),
             rollouts_min: rollouts.iter().copied().min().unwrap_or(0),
             degraded_frac: degraded as f64 / periods.len() as f64,
+            rollout_dt_p50_s: quantile(&mut dts.to_vec(), 0.5),
         })
     }
 }

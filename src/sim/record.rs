@@ -137,6 +137,8 @@ pub struct Iteration<'a> {
     pub best_cost: f64,
     /// Rollouts.
     pub rollouts: usize,
+    /// Their step as a multiple of `planner.dt_s`.
+    pub stride: usize,
     /// `planner.seed`.
     pub seed: u64,
     /// The planner's iteration counter before it.

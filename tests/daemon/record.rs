@@ -252,10 +252,12 @@ fn a_lock_step_episode_recording_replays_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A realtime daemon holding a rate (`planner.target_hz`) chooses each iteration's N from
-/// the wall clock; its recording replans to the recorded plan because the replay takes the
-/// N each iteration was recorded with, not the one its own timing model would choose (here
-/// made to choose the full `planner.rollouts` by a modeled machine 100 times as fast).
+/// A realtime daemon holding a rate (`planner.target_hz`) chooses each iteration's N and
+/// rollout step from the wall clock; its recording replans to the recorded plan because the
+/// replay takes the N and step each iteration was recorded with, not the ones its own
+/// timing model would choose (here made to choose the full `planner.rollouts` at
+/// `planner.dt_s` by a modeled machine 100 times as fast). At 60 Hz the full N at 10 ms
+/// (780 steps in 16.7 ms) is beyond this machine, so the recording has coarser steps.
 #[test]
 fn a_rate_holding_recording_replans_with_the_recorded_rollouts() {
     let path = tmp("rate.mcap");
@@ -271,14 +273,18 @@ fn a_rate_holding_recording_replans_with_the_recorded_rollouts() {
     let _machine = crate::common::exclusive();
     let mut rec = Recording::read(&path).unwrap();
     let full = rec.cfg.planner.rollouts as u32;
-    let ns: Vec<u32> = rec
+    let chosen: Vec<(u32, u32)> = rec
         .iterations
         .iter()
-        .filter_map(|it| it.plan.as_ref().map(|p| p.rollouts))
+        .filter_map(|it| it.plan.as_ref().map(|p| (p.rollouts, p.rollout_stride)))
         .collect();
     assert!(
-        ns.iter().any(|&n| n > 0 && n < full),
-        "rate holding never lowered N below {full}: {ns:?}"
+        chosen.iter().any(|&(n, m)| n > 0 && (n < full || m > 1)),
+        "rate holding never left N = {full} at planner.dt_s: {chosen:?}"
+    );
+    assert!(
+        chosen.iter().any(|&(_, m)| m > 1),
+        "no coarser rollout step recorded: {chosen:?}"
     );
     rec.cfg.timing.steps_per_s *= 100.0;
     let t = rec

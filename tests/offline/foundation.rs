@@ -273,6 +273,41 @@ fn detectors_do_not_change_the_trajectory() {
     assert_eq!(a, b, "bit-identical with and without detectors");
 }
 
+#[test]
+fn a_model_at_another_timestep_steps_the_same_data_and_a_foreign_one_is_refused() {
+    let cfg = Config::default();
+    let fine = Scene::build(&cfg.scene, 0.01).unwrap();
+    let coarse_built = Scene::build(&cfg.scene, 0.02).unwrap();
+    let coarse = fine.model.with_timestep(0.02).unwrap();
+    assert_eq!((fine.model.timestep_s(), coarse.timestep_s()), (0.01, 0.02));
+    assert!(fine.model.same_layout(&coarse));
+    // 50 steps of 20 ms on data made for the 10 ms model, switched to its copy, are the
+    // steps of the scene built at 20 ms.
+    let run = |m: &std::sync::Arc<Model>, step_with: &std::sync::Arc<Model>| {
+        let mut d = Data::new(m).unwrap();
+        cell::reset_to_start(&mut d, &fine.index, 0).unwrap();
+        d.use_model(step_with).unwrap();
+        for _ in 0..50 {
+            d.step().unwrap();
+        }
+        (d.time(), d.qpos().to_vec())
+    };
+    let (t, q) = run(&fine.model, &coarse);
+    assert!((t - 1.0).abs() < 1e-9, "{t}");
+    assert_eq!((t, q), run(&coarse_built.model, &coarse_built.model));
+    // A scene of another size (a 3 x 2 layer) is refused, and the data keeps its model.
+    let mut other = cfg.scene.clone();
+    other.layer_rows = 3;
+    let big = Scene::build(&other, 0.01).unwrap();
+    let mut d = Data::new(&fine.model).unwrap();
+    let e = d.use_model(&big.model).unwrap_err().to_string();
+    assert!(e.contains("sizes differ"), "{e}");
+    assert!(std::sync::Arc::ptr_eq(d.model(), &fine.model));
+    // A timestep that is not a positive number is refused, naming it.
+    let e = fine.model.with_timestep(f64::NAN).unwrap_err().to_string();
+    assert!(e.contains("finite and positive, not NaN"), "{e}");
+}
+
 /// The plant's rule for following a plan: fresh enough, and not from before the latest
 /// episode reset, even when the new episode's clock has reached the old plan's time (the
 /// case a rule by plan time alone got wrong).
