@@ -336,10 +336,18 @@ impl RolloutPool {
     pub fn set_nominal_model(&mut self, model: Arc<Model>) {
         self.base[0] = model.clone();
         self.coarse.clear();
-        let stepping = self.stepping_at(self.stride);
+        let mut stepping = self.stepping_at(self.stride);
+        if stepping.len() != self.base.len() {
+            // No copy at the coarser step: back to the configured one.
+            self.stride = 1;
+            self.horizon_steps = steps_at(self.horizon_s, self.dt_s, 1);
+            stepping = self.base.clone();
+        }
         let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
         job.nominal = (job.nominal.0 + 1, model);
         job.stepping = stepping;
+        job.stride = self.stride;
+        job.steps = self.horizon_steps;
     }
 
     /// Rolls out with the step `dt_s` × `stride` from the next batch on, over the same

@@ -345,6 +345,7 @@ pub fn plot_of(p: &PlanInfo) -> serde_json::Value {
         "lambda": p.lambda,
         "stage": p.stage,
         "rollouts": p.rollouts,
+        "rollout_stride": p.stride,
         "terms": terms,
         "mass_estimate_kg": p.mass.map(|m| m.mean_kg),
         "mass_sigma_kg": p.mass.map(|m| m.sigma_kg),

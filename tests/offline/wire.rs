@@ -96,7 +96,7 @@ fn encodings_are_pinned() {
             "0a05302e312e301100000000000029401a076d6f64656c6564220363656d2803300738d209480250",
             "40",
         ),
-        "{\"version\":\"0.1.0\",\"uptime_s\":12.5,\"timing\":\"modeled\",\"planner\":\"cem\",\"scenario\":3,\"episodes\":7,\"replans\":1234,\"commands\":0,\"errors\":2,\"rollouts\":64,\"replan_hz\":0.0,\"target_hz\":0.0,\"rollouts_now\":0,\"degraded\":false,\"mass_estimate_kg\":0.0,\"mass_sigma_kg\":0.0,\"mass_model_kg\":0.0}",
+        "{\"version\":\"0.1.0\",\"uptime_s\":12.5,\"timing\":\"modeled\",\"planner\":\"cem\",\"scenario\":3,\"episodes\":7,\"replans\":1234,\"commands\":0,\"errors\":2,\"rollouts\":64,\"replan_hz\":0.0,\"target_hz\":0.0,\"rollouts_now\":0,\"degraded\":false,\"mass_estimate_kg\":0.0,\"mass_sigma_kg\":0.0,\"mass_model_kg\":0.0,\"rollout_dt_s\":0.0}",
     );
     pin(
         &goal(),
@@ -202,8 +202,9 @@ fn fnv(b: &[u8]) -> u64 {
 /// hashes to the pinned value. It was the hand-encoded set of `scripts/gen-proto.py` (removed)
 /// until `Status` gained `replan_hz`, `target_hz`, `rollouts_now` and `degraded` (fields
 /// 11-14, rate holding) `Goal` its `at_episode_s` (4, scheduled goals), and `Plan` and `Status` the mass
-/// estimate of `[adapt]` (Plan 10-12, Status 15-17); a recording made
-/// before reads the same, the new fields absent.
+/// estimate of `[adapt]` (Plan 10-12, Status 15-17), and the rollout step of rate holding
+/// (Plan 13 `rollout_stride`, Status 18 `rollout_dt_s`); a recording made before reads the
+/// same, the new fields absent.
 #[test]
 fn descriptor_set_is_pinned() {
     let fds = prost_types::FileDescriptorSet::decode(FDSET).unwrap();
@@ -212,4 +213,4 @@ fn descriptor_set_is_pinned() {
 }
 
 /// FNV-1a of the descriptor set, re-encoded canonically.
-const FDSET_FNV: u64 = 0x56a9_173a_26f4_6a65;
+const FDSET_FNV: u64 = 0x58db_90e1_2d64_9b11;
