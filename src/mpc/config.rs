@@ -299,7 +299,7 @@ impl PlannerConfig {
     /// `[planner]`, then `[planner.robust]`.
     pub fn validate(&self) -> ConfigResult<()> {
         range("planner.rollouts", self.rollouts as f64, 2.0, 4096.0)?;
-        range("planner.target_hz", self.target_hz, 0.0, 1000.0)?;
+        self.validate_timing()?;
         range(
             "planner.anneal_passes",
             self.anneal_passes as f64,
@@ -314,22 +314,6 @@ impl PlannerConfig {
             ));
         }
         range("planner.anneal_horizon", self.anneal_horizon, 0.0, 1.0)?;
-        range(
-            "planner.rollouts_min",
-            self.rollouts_min as f64,
-            2.0,
-            4096.0,
-        )?;
-        range("planner.horizon_s", self.horizon_s, 0.01, 10.0)?;
-        range("planner.dt_s", self.dt_s, 1e-4, 0.05)?;
-        range("planner.dt_max_s", self.dt_max_s, 0.0, 0.05)?;
-        if self.dt_s > self.horizon_s {
-            return Err(bad(
-                "planner.dt_s",
-                self.dt_s,
-                "must not exceed planner.horizon_s",
-            ));
-        }
         range("planner.knots", self.knots as f64, 2.0, 64.0)?;
         range("planner.knot_span_frac", self.knot_span_frac, 0.1, 1.0)?;
         range("planner.sigma1", self.sigma1, 0.0, 1.0)?;
@@ -402,6 +386,28 @@ impl PlannerConfig {
         range("planner.workers", self.workers as f64, 0.0, 256.0)?;
         range("planner.nice", self.nice as f64, -20.0, 19.0)?;
         self.robust.validate()
+    }
+
+    /// The horizon, the rollout step and rate holding's keys.
+    fn validate_timing(&self) -> ConfigResult<()> {
+        range("planner.target_hz", self.target_hz, 0.0, 1000.0)?;
+        range(
+            "planner.rollouts_min",
+            self.rollouts_min as f64,
+            2.0,
+            4096.0,
+        )?;
+        range("planner.horizon_s", self.horizon_s, 0.01, 10.0)?;
+        range("planner.dt_s", self.dt_s, 1e-4, 0.05)?;
+        range("planner.dt_max_s", self.dt_max_s, 0.0, 0.05)?;
+        if self.dt_s > self.horizon_s {
+            return Err(bad(
+                "planner.dt_s",
+                self.dt_s,
+                "must not exceed planner.horizon_s",
+            ));
+        }
+        Ok(())
     }
 }
 
