@@ -138,6 +138,7 @@ impl SamplingPlanner {
     pub fn set_config(&mut self, cfg: &PlannerConfig) {
         let n = cfg.rollouts.min(self.core.pool.capacity());
         self.resize(n);
+        self.core.pool.set_timing(cfg.horizon_s, cfg.dt_s);
         let c = &mut self.core;
         let kind_changed = cfg.kind != c.cfg.kind;
         c.cfg = cfg.clone();

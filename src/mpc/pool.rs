@@ -31,6 +31,8 @@ struct Job {
     stepping: Vec<Arc<Model>>,
     /// Rollout steps per candidate at `stride`.
     steps: usize,
+    /// The rollout step at stride 1 (s): `planner.dt_s`.
+    dt: f64,
 }
 
 struct Shared {
@@ -55,10 +57,8 @@ struct Worker {
 struct Lane {
     data: Vec<Data>,
     pipe: Pipeline,
-    /// `planner.dt_s`: the rollout step at stride 1.
+    /// The step `pipe`'s filter is set for (s).
     dt: f64,
-    /// The stride `pipe`'s filter is set for.
-    stride: usize,
     /// The generation of the nominal model `data[0]` was made for.
     nominal: u64,
 }
@@ -67,13 +67,13 @@ impl Lane {
     /// Takes candidates from the shared counter until the batch is exhausted.
     fn serve(&mut self, sh: &Shared) {
         let job = sh.job.read().unwrap_or_else(|e| e.into_inner());
-        let dt = self.dt * job.stride as f64;
+        let dt = job.dt * job.stride as f64;
         if let Some(c) = &job.pipeline {
             self.pipe.set_config(c, dt);
-            self.stride = job.stride;
-        } else if self.stride != job.stride {
+            self.dt = dt;
+        } else if self.dt != dt {
             self.pipe.set_dt(dt);
-            self.stride = job.stride;
+            self.dt = dt;
         }
         if job.nominal.0 != self.nominal {
             match Data::new(&job.nominal.1) {
@@ -242,6 +242,7 @@ impl RolloutPool {
                 stride: 1,
                 stepping: models.clone(),
                 steps,
+                dt: pc.dt_s,
             }),
             next: AtomicUsize::new(0),
             costs: (0..max_candidates * k).map(|_| AtomicU64::new(0)).collect(),
@@ -256,7 +257,6 @@ impl RolloutPool {
                 data: models.iter().map(Data::new).collect::<MjResult<Vec<_>>>()?,
                 pipe: source.pipeline(&cfg.controller, pc.dt_s),
                 dt: pc.dt_s,
-                stride: 1,
                 nominal: 0,
             })
         };
@@ -368,6 +368,34 @@ impl RolloutPool {
         job.stride = stride;
         job.steps = self.horizon_steps;
         job.stepping = stepping;
+    }
+
+    /// Rolls out over `horizon_s` at the step `dt_s` from the next batch on (`planner.
+    /// horizon_s` and `planner.dt_s` set live): the models are copied at the new step, and
+    /// the stride starts over at 1. Nothing changes when both are as they are; a step whose
+    /// models cannot be copied is refused (a warning) and the horizon alone is taken.
+    pub fn set_timing(&mut self, horizon_s: f64, dt_s: f64) {
+        if horizon_s == self.horizon_s && dt_s == self.dt_s {
+            return;
+        }
+        if dt_s != self.dt_s {
+            match self.base.iter().map(|m| m.with_timestep(dt_s)).collect() {
+                Ok(models) => {
+                    self.base = models;
+                    self.dt_s = dt_s;
+                    self.coarse.clear();
+                }
+                Err(e) => tracing::warn!("rollouts keep their step: no model at {dt_s} s: {e}"),
+            }
+        }
+        self.horizon_s = horizon_s;
+        self.stride = 1;
+        self.horizon_steps = steps_at(self.horizon_s, self.dt_s, 1);
+        let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
+        job.stride = 1;
+        job.steps = self.horizon_steps;
+        job.stepping = self.base.clone();
+        job.dt = self.dt_s;
     }
 
     /// The current stride ([`RolloutPool::set_stride`]).

@@ -340,3 +340,28 @@ fn on_a_slower_machine_the_step_coarsens_and_the_episode_is_that_steps() {
     assert_eq!((rate.rollouts_p50, rate.rollout_dt_p50_s), (8.0, 0.04));
     assert!(rate.degraded_frac > 0.8, "{}", rate.degraded_frac);
 }
+
+#[test]
+fn a_rollout_step_set_live_is_the_configured_step() {
+    // `planner.dt_s` set live (as the daemon's params do): the pool, built at 10 ms, rolls
+    // out at 20 ms from then on, bit for bit as one built at 20 ms.
+    let sets = [
+        "episode.duration_s=3",
+        "planner.workers=2",
+        "planner.keep_reference_rate=false",
+        "planner.seed=1",
+    ];
+    let coarse = config(&[&sets[..], &["planner.dt_s=0.02"]].concat());
+    let mut live = LockStep::new(&config(&sets), 0).unwrap();
+    live.reset(0, 1).unwrap();
+    live.agent.set_planner_config(&coarse);
+    assert_eq!(live.agent.planner.pool().horizon_steps, 30);
+    let a = live.run_episode(TimingMode::Modeled, |_, _| {});
+    let mut built = LockStep::new(&coarse, 0).unwrap();
+    built.reset(0, 1).unwrap();
+    let b = built.run_episode(TimingMode::Modeled, |_, _| {});
+    assert_eq!(
+        (a.replans, a.max_lift_m, a.min_goal_dist_m, a.held_s),
+        (b.replans, b.max_lift_m, b.min_goal_dist_m, b.held_s)
+    );
+}
