@@ -110,12 +110,10 @@ impl RateHolder {
     /// (results/realtime-rate/).
     pub fn next_rollouts(&mut self, cfg: &Config, timing: TimingMode) -> usize {
         let period = self.period_s * (1.0 + 1e-9);
-        let steps1 = cfg.planner.horizon_steps() as f64;
         let predict = |n: usize, m: usize| match timing {
             TimingMode::Modeled => modeled_compute_at(cfg, n, m),
             TimingMode::Measured | TimingMode::Realtime => {
-                let ratio = cfg.planner.horizon_steps_at(m) as f64 / steps1;
-                self.overhead_s + self.per_rollout_s * n as f64 * ratio
+                self.overhead_s + self.per_rollout_s * n as f64 * step_share(cfg, m)
             }
         };
         let (n, m) = (self.n_min..=self.n_max)
@@ -162,9 +160,7 @@ impl RateHolder {
         if timing == TimingMode::Modeled || n == 0 || !compute_s.is_finite() {
             return;
         }
-        let ratio =
-            cfg.planner.horizon_steps_at(stride) as f64 / cfg.planner.horizon_steps() as f64;
-        let per = ((compute_s - self.overhead_s) / (n as f64 * ratio)).max(1e-7);
+        let per = ((compute_s - self.overhead_s) / (n as f64 * step_share(cfg, stride))).max(1e-7);
         self.per_rollout_s += EMA_WEIGHT * (per - self.per_rollout_s);
     }
 
@@ -172,4 +168,10 @@ impl RateHolder {
     pub fn view(&self) -> RateView {
         self.last
     }
+}
+
+/// A rollout's steps at stride `m` as a share of its steps at `planner.dt_s` (the learned
+/// per-rollout time is at stride 1).
+fn step_share(cfg: &Config, m: usize) -> f64 {
+    cfg.planner.horizon_steps_at(m) as f64 / cfg.planner.horizon_steps() as f64
 }

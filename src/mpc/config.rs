@@ -54,6 +54,11 @@ fn default_rollouts_min() -> usize {
     DEFAULT_ROLLOUTS_MIN
 }
 
+/// Rollout steps over `horizon_s` at the step `dt_s` × `stride` (at least 1).
+pub fn horizon_steps_over(horizon_s: f64, dt_s: f64, stride: usize) -> usize {
+    ((horizon_s / (dt_s * stride.max(1) as f64)).round() as usize).max(1)
+}
+
 fn is_default_dt_max_s(v: &f64) -> bool {
     *v == DEFAULT_DT_MAX_S
 }
@@ -286,7 +291,7 @@ impl PlannerConfig {
     }
     /// Rollout steps per candidate at the rollout step `dt_s` × `stride`.
     pub fn horizon_steps_at(&self, stride: usize) -> usize {
-        ((self.horizon_s / (self.dt_s * stride.max(1) as f64)).round() as usize).max(1)
+        horizon_steps_over(self.horizon_s, self.dt_s, stride)
     }
     /// The largest stride rate holding may roll out at: m with `dt_s` × m ≤ `dt_max_s` (1
     /// when `dt_max_s` ≤ `dt_s`).

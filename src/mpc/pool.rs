@@ -3,6 +3,7 @@
 //! candidate plans is rolled out from one plant snapshot and scored by the task's cost.
 
 use crate::config::{Config, ControllerConfig};
+use crate::mpc::config::horizon_steps_over;
 use crate::mujoco::{Data, MjError, MjResult, Model};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::controller::Pipeline;
@@ -340,14 +341,9 @@ impl RolloutPool {
         if stepping.len() != self.base.len() {
             // No copy at the coarser step: back to the configured one.
             self.stride = 1;
-            self.horizon_steps = steps_at(self.horizon_s, self.dt_s, 1);
             stepping = self.base.clone();
         }
-        let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
-        job.nominal = (job.nominal.0 + 1, model);
-        job.stepping = stepping;
-        job.stride = self.stride;
-        job.steps = self.horizon_steps;
+        self.time_job(stepping, Some(model));
     }
 
     /// Rolls out with the step `dt_s` × `stride` from the next batch on, over the same
@@ -363,11 +359,7 @@ impl RolloutPool {
             return;
         }
         self.stride = stride;
-        self.horizon_steps = steps_at(self.horizon_s, self.dt_s, stride);
-        let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
-        job.stride = stride;
-        job.steps = self.horizon_steps;
-        job.stepping = stepping;
+        self.time_job(stepping, None);
     }
 
     /// Rolls out over `horizon_s` at the step `dt_s` from the next batch on (`planner.
@@ -379,7 +371,7 @@ impl RolloutPool {
             return;
         }
         if dt_s != self.dt_s {
-            match self.base.iter().map(|m| m.with_timestep(dt_s)).collect() {
+            match retimed(&self.base, dt_s) {
                 Ok(models) => {
                     self.base = models;
                     self.dt_s = dt_s;
@@ -390,11 +382,20 @@ impl RolloutPool {
         }
         self.horizon_s = horizon_s;
         self.stride = 1;
-        self.horizon_steps = steps_at(self.horizon_s, self.dt_s, 1);
+        self.time_job(self.base.clone(), None);
+    }
+
+    /// Sets `horizon_steps` for the pool's horizon, step and stride, and hands them to the
+    /// lanes with `stepping`, the lane models at that stride (and a new nominal model).
+    fn time_job(&mut self, stepping: Vec<Arc<Model>>, nominal: Option<Arc<Model>>) {
+        self.horizon_steps = horizon_steps_over(self.horizon_s, self.dt_s, self.stride);
         let mut job = self.shared.job.write().unwrap_or_else(|e| e.into_inner());
-        job.stride = 1;
+        if let Some(model) = nominal {
+            job.nominal = (job.nominal.0 + 1, model);
+        }
+        job.stride = self.stride;
         job.steps = self.horizon_steps;
-        job.stepping = self.base.clone();
+        job.stepping = stepping;
         job.dt = self.dt_s;
     }
 
@@ -413,9 +414,8 @@ impl RolloutPool {
             return m.clone();
         }
         let dt = self.dt_s * stride as f64;
-        match self.base.iter().map(|m| m.with_timestep(dt)).collect() {
+        match retimed(&self.base, dt) {
             Ok(models) => {
-                let models: Vec<Arc<Model>> = models;
                 self.coarse.push((stride, models.clone()));
                 models
             }
@@ -534,10 +534,9 @@ impl Drop for RolloutPool {
     }
 }
 
-/// Rollout steps over `horizon_s` at the step `dt_s` × `stride` (as
-/// [`crate::config::PlannerConfig::horizon_steps_at`]).
-fn steps_at(horizon_s: f64, dt_s: f64, stride: usize) -> usize {
-    ((horizon_s / (dt_s * stride.max(1) as f64)).round() as usize).max(1)
+/// Copies of `models` stepping every `dt_s`.
+fn retimed(models: &[Arc<Model>], dt_s: f64) -> MjResult<Vec<Arc<Model>>> {
+    models.iter().map(|m| m.with_timestep(dt_s)).collect()
 }
 
 /// One rollout: set the state, play `plan` through the controller pipeline for `steps`
