@@ -426,7 +426,9 @@ impl RolloutPool {
         }
     }
 
-    /// The nominal model the next batch rolls out on.
+    /// The nominal model at `planner.dt_s` (`[adapt]`'s box once set): what the lanes'
+    /// first mjData is made for. At a stride above 1 the next batch steps its copy at the
+    /// coarser step ([`RolloutPool::set_stride`]).
     pub fn nominal_model(&self) -> Arc<Model> {
         let job = self.shared.job.read().unwrap_or_else(|e| e.into_inner());
         job.nominal.1.clone()
