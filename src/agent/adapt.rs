@@ -73,6 +73,8 @@ pub struct MassEstimator {
     rest_z: Option<f64>,
     /// The previous observation: its time and both pads' heights.
     last: Option<(f64, [f64; 2])>,
+    /// The robust variants' masses in use (kg; `posterior_variants`), empty: the bank's.
+    variants_kg: Vec<f64>,
 }
 
 impl MassEstimator {
@@ -106,6 +108,7 @@ impl MassEstimator {
                 now_s: 0.0,
                 rest_z: None,
                 last: None,
+                variants_kg: Vec::new(),
             }
         })
     }
@@ -121,6 +124,7 @@ impl MassEstimator {
         self.first_update_s = None;
         self.rest_z = None;
         self.last = None;
+        self.variants_kg.clear();
     }
 
     /// The estimate now.
@@ -202,6 +206,88 @@ impl MassEstimator {
             self.mean
         })
     }
+
+    /// `n` robust variants' box masses drawn from the estimate now: its posterior's
+    /// quantiles at `(j + 0.5) / n`, `mean + sigma · Φ⁻¹((j + 0.5) / n)`, within the bounds
+    /// the estimate itself keeps (0.2 to 5 times the model's mass).
+    pub fn posterior_masses(&self, n: usize) -> Vec<f64> {
+        let sd = self.var.sqrt();
+        (0..n)
+            .map(|j| {
+                let z = normal_quantile((j as f64 + 0.5) / n as f64);
+                (self.mean + sd * z).clamp(0.2 * self.nominal_kg, 5.0 * self.nominal_kg)
+            })
+            .collect()
+    }
+
+    /// With `posterior_variants`, the masses `n` robust variants should have now, when they
+    /// should change: the first call of an episode, and whenever one of
+    /// [`MassEstimator::posterior_masses`] moved by more than `update_frac` from the mass
+    /// that variant has. The caller rebuilds the variants with them.
+    pub fn wanted_variants_kg(&mut self, n: usize) -> Option<Vec<f64>> {
+        if !self.cfg.posterior_variants || n == 0 {
+            return None;
+        }
+        let want = self.posterior_masses(n);
+        let moved = want.len() != self.variants_kg.len()
+            || want
+                .iter()
+                .zip(&self.variants_kg)
+                .any(|(w, h)| (w - h).abs() > self.cfg.update_frac * h);
+        moved.then(|| {
+            self.variants_kg.clone_from(&want);
+            want
+        })
+    }
+}
+
+/// The standard normal quantile Φ⁻¹(p) for p in (0, 1) (Acklam's rational approximation,
+/// relative error below 1.2e-9).
+pub fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    const LOW: f64 = 0.02425;
+    if p < LOW {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - LOW {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
 }
 
 /// The median of `v` (reordered; the mean of the two middle values when even; `v` not
@@ -219,7 +305,28 @@ fn median_of(v: &mut [f64]) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::median_of;
+    use super::{median_of, normal_quantile};
+
+    /// Known quantiles of the standard normal (tables to 9 digits), its symmetry, and both
+    /// tails of the approximation.
+    #[test]
+    fn normal_quantiles_match_the_tables() {
+        for (p, z) in [
+            (0.5, 0.0),
+            (0.75, 0.674_489_750),
+            (0.975, 1.959_963_985),
+            (5.0 / 6.0, 0.967_421_566),
+            (0.01, -2.326_347_874),
+            (0.999, 3.090_232_306),
+        ] {
+            assert!(
+                (normal_quantile(p) - z).abs() < 1e-8,
+                "{p}: {}",
+                normal_quantile(p)
+            );
+            assert!((normal_quantile(1.0 - p) + z).abs() < 1e-8, "{p}");
+        }
+    }
 
     #[test]
     fn median_of_odd_and_even_counts() {

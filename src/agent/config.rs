@@ -89,6 +89,10 @@ pub struct AdaptConfig {
     pub max_sigma_frac: f64,
     /// ... and it differs from the mass the rollouts use by more than this share.
     pub update_frac: f64,
+    /// With robust sampling (`planner.robust.variants` ≥ 2): the variants' box masses are
+    /// the estimate's posterior quantiles instead of draws from `planner.robust.mass_scale`,
+    /// drawn again whenever one of them would move by more than `update_frac`.
+    pub posterior_variants: bool,
 }
 
 impl Default for AdaptConfig {
@@ -101,6 +105,7 @@ impl Default for AdaptConfig {
             max_speed_m_s: 0.05,
             max_sigma_frac: 0.15,
             update_frac: 0.05,
+            posterior_variants: false,
         }
     }
 }

@@ -18,11 +18,12 @@ pub use timing::{hold_current_plan, modeled_compute_at, modeled_compute_s};
 use crate::cell::scene::Scene;
 use crate::config::{Config, TimingMode};
 use crate::mpc::{IterationReport, Planner, RolloutPool, SamplingPlanner};
-use crate::mujoco::{Data, MjError};
+use crate::mujoco::{Data, MjError, MjResult, Model};
 use crate::plan::{Plan, KNOT_DIM};
 use crate::sim::estimate::Estimator;
 use crate::sim::Snapshot;
 use crate::task::{RolloutModel, Task, UnknownTask};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Why an agent could not be built.
@@ -119,6 +120,7 @@ impl Agent {
             // `[adapt]` set live: a fresh estimate, and the rollouts on the model's box.
             if self.adapt.is_some() {
                 self.planner.set_rollout_model(self.scene.model.clone());
+                self.planner.pool_mut().set_variant_models(None);
             }
             self.adapt = mass_estimator(cfg, &self.scene);
         }
@@ -224,6 +226,13 @@ impl Agent {
                     Err(e) => tracing::warn!("adapt: cannot build the {kg:.2} kg model: {e}"),
                 }
             }
+            let pool = self.planner.pool_mut();
+            if let Some(kgs) = a.wanted_variants_kg(pool.variants() - 1) {
+                match posterior_variants(&self.scene, &self.cfg, pool.bank(), &kgs) {
+                    Ok(models) => pool.set_variant_models(Some(models)),
+                    Err(e) => tracing::warn!("adapt: cannot build the posterior variants: {e}"),
+                }
+            }
         }
         prepare(
             &mut *self.task,
@@ -282,6 +291,20 @@ pub fn mass_estimator(cfg: &Config, scene: &Scene) -> Option<MassEstimator> {
         cfg.scene.box_mass_kg,
         cfg.scene.box_size_m,
     )
+}
+
+/// `[adapt]`'s posterior variants: robust variant j with the box mass `kgs[j]` and the
+/// friction and size scales of the bank's variant j.
+fn posterior_variants(
+    scene: &Scene,
+    cfg: &Config,
+    bank: &[[f64; 3]],
+    kgs: &[f64],
+) -> MjResult<Vec<Arc<Model>>> {
+    kgs.iter()
+        .zip(bank)
+        .map(|(kg, [_, f, sz])| scene.variant(cfg, [kg / cfg.scene.box_mass_kg, *f, *sz]))
+        .collect()
 }
 
 /// Runs the task's transition on `data` (kinematics computed) and hands the planner the

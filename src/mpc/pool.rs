@@ -161,6 +161,11 @@ pub struct RolloutPool {
     robust: crate::config::RobustConfig,
     /// The variant bank's (mass, friction, size) scales; empty when robust sampling is off.
     bank: Vec<[f64; 3]>,
+    /// The bank's models at `dt_s` (what `base[1..]` holds unless variants are set).
+    bank_models: Vec<Arc<Model>>,
+    /// Variants set by [`RolloutPool::set_variant_models`] roll out in place of the bank's
+    /// first ones, every iteration, instead of a per-iteration choice from the bank.
+    set_variants: bool,
     seed: u64,
     item_costs: Vec<f64>,
 }
@@ -293,11 +298,13 @@ impl RolloutPool {
             horizon_steps: steps,
             dt_s: pc.dt_s,
             horizon_s: pc.horizon_s,
+            bank_models: models[1..].to_vec(),
             base: models,
             coarse: Vec::new(),
             stride: 1,
             robust,
             bank,
+            set_variants: false,
             seed: pc.seed,
             item_costs: Vec::with_capacity(k),
         })
@@ -309,6 +316,14 @@ impl RolloutPool {
     pub fn choose_variants(&mut self, iteration: u64) -> Vec<[f64; 3]> {
         let k = self.robust.per_candidate();
         if k <= 1 || self.bank.is_empty() {
+            return Vec::new();
+        }
+        if self.set_variants {
+            self.shared
+                .job
+                .write()
+                .unwrap_or_else(|e| e.into_inner())
+                .slots = (0..k).collect();
             return Vec::new();
         }
         // A seeded partial Fisher–Yates shuffle of the bank.
@@ -346,6 +361,45 @@ impl RolloutPool {
         self.time_job(stepping, Some(model));
     }
 
+    /// Rolls every candidate out on `models` as its robust variants from the next batch on
+    /// (the same scene with other parameters at `planner.dt_s`: `[adapt]`'s posterior
+    /// variants; at most `variants − 1` are taken), in that order every iteration, in place
+    /// of the bank's choice per iteration. `None`: the bank's variants again. Nothing
+    /// changes with robust sampling off.
+    pub fn set_variant_models(&mut self, models: Option<Vec<Arc<Model>>>) {
+        let k = self.robust.per_candidate();
+        if k <= 1 || self.bank_models.is_empty() {
+            return;
+        }
+        self.base.truncate(1);
+        self.base.extend(self.bank_models.iter().cloned());
+        self.set_variants = false;
+        if let Some(models) = models {
+            for (slot, m) in self.base[1..k].iter_mut().zip(models) {
+                *slot = m;
+            }
+            self.set_variants = true;
+        }
+        self.coarse.clear();
+        let mut stepping = self.stepping_at(self.stride);
+        if stepping.len() != self.base.len() {
+            self.stride = 1;
+            stepping = self.base.clone();
+        }
+        self.time_job(stepping, None);
+    }
+
+    /// The variant bank's (mass, friction, size) scales, as drawn from the ranges.
+    pub fn bank(&self) -> &[[f64; 3]] {
+        &self.bank
+    }
+
+    /// The model robust variant `j` (1-based; 0 is the nominal) rolls out on at
+    /// `planner.dt_s` (`None` beyond the bank).
+    pub fn variant_model(&self, j: usize) -> Option<Arc<Model>> {
+        self.base.get(j).cloned()
+    }
+
     /// Rolls out with the step `dt_s` × `stride` from the next batch on, over the same
     /// horizon in fewer steps (rate holding's coarser step; 1: `planner.dt_s`). A stride
     /// whose models cannot be copied stays at the current one (a warning).
@@ -371,9 +425,11 @@ impl RolloutPool {
             return;
         }
         if dt_s != self.dt_s {
-            match retimed(&self.base, dt_s) {
-                Ok(models) => {
+            match retimed(&self.base, dt_s).and_then(|b| Ok((b, retimed(&self.bank_models, dt_s)?)))
+            {
+                Ok((models, bank)) => {
                     self.base = models;
+                    self.bank_models = bank;
                     self.dt_s = dt_s;
                     self.coarse.clear();
                 }

@@ -154,3 +154,90 @@ fn heavy_tailed_weighings_converge_to_the_known_mass() {
     let mean = ys.iter().sum::<f64>() / ys.len() as f64;
     assert!(mean < 0.6 * truth, "the outliers pull a mean down: {mean}");
 }
+
+/// `posterior_variants`: n variants sit at the posterior's quantiles (j + 0.5) / n, worked by
+/// hand for the prior 0.75 ± 0.375 kg and n = 2 (Φ⁻¹(0.75) = 0.674490: 0.497066 and 1.002934
+/// kg); they are asked for on the first call, not again while the estimate stays, and again
+/// once a weighing moves one of them by more than `update_frac`. Off, never.
+#[test]
+fn posterior_variants_sit_at_the_posterior_quantiles() {
+    let mut off = estimator(&cfg(&["adapt.enabled=true"]));
+    assert_eq!(off.wanted_variants_kg(2), None);
+    let c = cfg(&["adapt.enabled=true", "adapt.posterior_variants=true"]);
+    let mut e = estimator(&c);
+    let kg = e.posterior_masses(2);
+    assert!(
+        (kg[0] - 0.497_066).abs() < 1e-6 && (kg[1] - 1.002_934).abs() < 1e-6,
+        "{kg:?}"
+    );
+    assert_eq!(e.wanted_variants_kg(2), Some(kg.clone()));
+    assert_eq!(e.wanted_variants_kg(2), None);
+    assert_eq!(e.posterior_masses(1), vec![0.75]);
+    // The worked weighing of 2.0 kg above: 0.852711 ± 0.359263 kg.
+    e.weigh(2.0);
+    let moved = e.wanted_variants_kg(2).expect("the estimate moved");
+    let sd = 0.129_070_05_f64.sqrt();
+    assert!(
+        (moved[0] - (0.852_710_7 - 0.674_489_75 * sd)).abs() < 1e-6,
+        "{moved:?}"
+    );
+    assert!(
+        (moved[1] - (0.852_710_7 + 0.674_489_75 * sd)).abs() < 1e-6,
+        "{moved:?}"
+    );
+    e.reset();
+    assert_eq!(
+        e.wanted_variants_kg(2),
+        Some(kg),
+        "a new episode draws from the prior again"
+    );
+}
+
+/// With robust sampling and `posterior_variants`, the rollouts' variants carry the posterior's
+/// masses: the estimate's quantiles (within `update_frac`) once a box 1.6 times the model's
+/// has been weighed, not the bank's draws, which the variants are without it.
+#[test]
+fn robust_variants_follow_the_posterior() {
+    let sets = [
+        "episode.duration_s=12",
+        "mismatch.mass_scale=[1.6, 1.6]",
+        "adapt.enabled=true",
+        "planner.robust.variants=3",
+    ];
+    let masses = |a: &Agent| -> Vec<f64> {
+        let b = a.plan_scene().index.box_body[0];
+        let pool = a.agent.planner.pool();
+        (1..3)
+            .map(|j| pool.variant_model(j).unwrap().body_mass(b))
+            .collect()
+    };
+    let bank = cfg(&sets);
+    let plain = Agent::new(&bank, 0).unwrap();
+    let drawn: Vec<f64> = plain.agent.planner.pool().bank()[..2]
+        .iter()
+        .map(|s| s[0] * bank.scene.box_mass_kg)
+        .collect();
+    for (got, want) in masses(&plain).iter().zip(&drawn) {
+        assert!((got - want).abs() < 1e-9, "{got} {want}");
+    }
+    let c = cfg(&[&sets[..], &["adapt.posterior_variants=true"]].concat());
+    let (r, a) = episode(&c, 0);
+    let m = r.adapt.clone().unwrap();
+    // Three variants per candidate replan at a third of the rate: a few weighings in 12 s.
+    assert!(m.weighings >= 3, "{m:?}");
+    assert!(m.mass_kg > 1.1 * bank.scene.box_mass_kg, "{m:?}");
+    let kg = masses(&a);
+    let sd = m.sigma_kg * 0.674_489_75;
+    for (got, want) in kg.iter().zip([m.mass_kg - sd, m.mass_kg + sd]) {
+        assert!(
+            (got - want).abs() <= c.adapt.update_frac * got + 1e-9,
+            "{kg:?} {m:?}"
+        );
+    }
+    for (got, want) in kg.iter().zip(&drawn) {
+        assert!(
+            (got - want).abs() > 1e-3,
+            "the bank's draws: {kg:?} {drawn:?}"
+        );
+    }
+}
