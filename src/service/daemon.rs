@@ -168,7 +168,7 @@ impl Daemon {
         let (watch, view_err) = Watch::start(&threads.model, viewer, record.is_some()).await;
         out.sinks.view = watch.viewer.as_ref().map(Viewer::sink);
         if let Some(e) = view_err {
-            out.error("viewer", e, 0).await;
+            out.fault("viewer", e).await;
         }
         let inbox = Inbox::declare(session, &keys).await?;
         tracing::info!(
@@ -258,12 +258,12 @@ impl Daemon {
             self.watch.plan(&p);
         }
         while let Ok(f) = t.faults.try_recv() {
-            self.out.error("planner", f, 0).await;
+            self.out.fault("planner", f).await;
         }
         while let Ok(e) = t.events.try_recv() {
             match e {
                 PlantEvent::EpisodeEnd(r) => self.out.episode(&r).await,
-                PlantEvent::Fault(f) => self.out.error("plant", f, 0).await,
+                PlantEvent::Fault(f) => self.out.fault("plant", f).await,
                 PlantEvent::Applied { .. } => {}
             }
         }

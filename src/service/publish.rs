@@ -66,15 +66,23 @@ impl Outbox {
         self.sinks.log(m).await;
     }
 
-    /// Reports a rejected command or a fault on `<prefix>/errors` (and in the log).
+    /// Reports a rejected command (`key`: what it was sent on) on `<prefix>/errors` (and in
+    /// the log).
     pub async fn error(&mut self, key: &str, reason: String, cmd_id: u64) {
+        tracing::warn!(key = %key, "rejected: {reason}");
+        self.publish_error(key, reason, cmd_id).await;
+    }
+
+    /// Reports a fault or state of one of the daemon's own parts (`part`: `planner`,
+    /// `plant`, `viewer`) on `<prefix>/errors` (and in the log): not a refusal of a request.
+    pub async fn fault(&mut self, part: &str, reason: String) {
+        tracing::warn!(key = %part, "{reason}");
+        self.publish_error(part, reason, 0).await;
+    }
+
+    async fn publish_error(&mut self, key: &str, reason: String, cmd_id: u64) {
         self.n_errors += 1;
         self.seq_err += 1;
-        // The daemon's own parts report faults and states, not refusals of a request.
-        match key {
-            "planner" | "plant" | "viewer" => tracing::warn!(key = %key, "{reason}"),
-            _ => tracing::warn!(key = %key, "rejected: {reason}"),
-        }
         let m = proto::Error {
             header: header(self.seq_err, 0.0),
             key: key.to_string(),
