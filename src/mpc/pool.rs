@@ -319,11 +319,7 @@ impl RolloutPool {
             return Vec::new();
         }
         if self.set_variants {
-            self.shared
-                .job
-                .write()
-                .unwrap_or_else(|e| e.into_inner())
-                .slots = (0..k).collect();
+            // The set variants' slots, 0..k, stand ([`RolloutPool::set_variant_models`]).
             return Vec::new();
         }
         // A seeded partial Fisher–Yates shuffle of the bank.
@@ -351,14 +347,21 @@ impl RolloutPool {
     /// its `mjData` for it once, before its next rollout.
     pub fn set_nominal_model(&mut self, model: Arc<Model>) {
         self.base[0] = model.clone();
-        self.coarse.clear();
-        let mut stepping = self.stepping_at(self.stride);
-        if stepping.len() != self.base.len() {
-            // No copy at the coarser step: back to the configured one.
-            self.stride = 1;
-            stepping = self.base.clone();
-        }
+        let stepping = self.restage();
         self.time_job(stepping, Some(model));
+    }
+
+    /// The lane models at the current stride after `base` changed: its copies at that
+    /// stride made anew, or, when a copy fails, `base` itself at stride 1.
+    fn restage(&mut self) -> Vec<Arc<Model>> {
+        self.coarse.clear();
+        let stepping = self.stepping_at(self.stride);
+        if stepping.len() == self.base.len() {
+            return stepping;
+        }
+        // No copy at the coarser step: back to the configured one.
+        self.stride = 1;
+        self.base.clone()
     }
 
     /// Rolls every candidate out on `models` as its robust variants from the next batch on
@@ -373,19 +376,19 @@ impl RolloutPool {
         }
         self.base.truncate(1);
         self.base.extend(self.bank_models.iter().cloned());
-        self.set_variants = false;
+        self.set_variants = models.is_some();
         if let Some(models) = models {
             for (slot, m) in self.base[1..k].iter_mut().zip(models) {
                 *slot = m;
             }
-            self.set_variants = true;
+            // Every iteration on these, in order ([`RolloutPool::choose_variants`] leaves it).
+            self.shared
+                .job
+                .write()
+                .unwrap_or_else(|e| e.into_inner())
+                .slots = (0..k).collect();
         }
-        self.coarse.clear();
-        let mut stepping = self.stepping_at(self.stride);
-        if stepping.len() != self.base.len() {
-            self.stride = 1;
-            stepping = self.base.clone();
-        }
+        let stepping = self.restage();
         self.time_job(stepping, None);
     }
 
@@ -425,7 +428,8 @@ impl RolloutPool {
             return;
         }
         if dt_s != self.dt_s {
-            match retimed(&self.base, dt_s).and_then(|b| Ok((b, retimed(&self.bank_models, dt_s)?)))
+            match retimed(&self.base, dt_s)
+                .and_then(|b| retimed(&self.bank_models, dt_s).map(|bank| (b, bank)))
             {
                 Ok((models, bank)) => {
                     self.base = models;
