@@ -17,7 +17,7 @@ fn at(p: &str) -> Config {
 fn the_shipped_configs_hash_as_pinned() {
     let mut stale = Vec::new();
     let default = Config::default().hash_hex();
-    if default != "dee1340b1ec9950b" {
+    if default != "1a0b25e4230c5bc4" {
         stale.push(format!("Config::default(): {default}"));
     }
     let fixed = |p: &str| {
@@ -28,20 +28,20 @@ fn the_shipped_configs_hash_as_pinned() {
     for (path, hash, fixed_n) in [
         (
             "config/default.toml",
-            "dee1340b1ec9950b",
-            "8c48214e1ab915ca",
+            "1a0b25e4230c5bc4",
+            "b43367b4b5a2a577",
         ),
         (
             "config/no_proposals.toml",
             "3a5b096d6194fd1f",
             "37e7f99da1a4565e",
         ),
-        ("config/paper.toml", "ff3199191d23d012", "fe2c680b33dba3fd"),
+        ("config/paper.toml", "202b13f155ac7a2f", "2930e8590b4cf62a"),
         ("config/stiff.toml", "6ef0617487e0eccf", "b4f17b1561403f6c"),
         (
             "config/ladder/rung1_shaping.toml",
-            "df181935f93ae7b4",
-            "1e09bae3fc281327",
+            "5e3ab173e5c01e45",
+            "29b68a616c13f548",
         ),
         (
             "config/ladder/rung2_phases.toml",

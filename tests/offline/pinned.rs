@@ -36,6 +36,8 @@ fn run(scenario: usize, seed: u64, duration_s: f64) -> Pinned {
             // The planner these were recorded with (the default until 2026-12-17).
             "planner.kind=\"mppi\"".into(),
             "planner.rollouts=39".into(),
+            // ... and without the far pad's hold term (the default from 2026-12-24).
+            "cost.shaping.phase2_over=0".into(),
         ],
     )
     .unwrap();
