@@ -196,20 +196,8 @@ impl MassEstimator {
 
     /// The box mass the rollouts should use now, when it should change: the estimate, once
     /// it is confident (`max_sigma_frac`) and differs from the mass in use by more than
-    /// `update_frac`; with `plan_sigmas` = k > 0, mean + k·σ whenever that differs from the
-    /// mass in use by more than `update_frac` (the first replan's, the prior's). The caller
-    /// rebuilds the rollouts' model with it.
+    /// `update_frac`. The caller rebuilds the rollouts' model with it.
     pub fn wanted_model_kg(&mut self) -> Option<f64> {
-        if self.cfg.plan_sigmas > 0.0 {
-            let n = self.nominal_kg;
-            let want = (self.mean + self.cfg.plan_sigmas * self.var.sqrt()).clamp(0.2 * n, 5.0 * n);
-            let moved = (want - self.model_kg).abs() > self.cfg.update_frac * self.model_kg;
-            return moved.then(|| {
-                self.first_update_s.get_or_insert(self.now_s);
-                self.model_kg = want;
-                want
-            });
-        }
         let confident = self.var.sqrt() <= self.cfg.max_sigma_frac * self.mean;
         let moved = (self.mean - self.model_kg).abs() > self.cfg.update_frac * self.model_kg;
         (confident && moved).then(|| {

@@ -93,13 +93,6 @@ pub struct AdaptConfig {
     /// the estimate's posterior quantiles instead of draws from `planner.robust.mass_scale`,
     /// drawn again whenever one of them would move by more than `update_frac`.
     pub posterior_variants: bool,
-    /// The rollouts plan for a box this many standard deviations heavier than the estimate
-    /// (mean + k·σ, from the first replan on, following it whenever it moves by more than
-    /// `update_frac`): cautious while the estimate is uncertain, the estimate once it is
-    /// sure. 0: the rollouts keep the model's mass until the estimate is confident
-    /// (`max_sigma_frac`), then follow its mean.
-    #[serde(default, skip_serializing_if = "crate::config::check::is_zero")]
-    pub plan_sigmas: f64,
 }
 
 impl Default for AdaptConfig {
@@ -113,7 +106,6 @@ impl Default for AdaptConfig {
             max_sigma_frac: 0.15,
             update_frac: 0.05,
             posterior_variants: false,
-            plan_sigmas: 0.0,
         }
     }
 }
@@ -131,7 +123,6 @@ impl AdaptConfig {
         range("adapt.min_lift_m", self.min_lift_m, 0.0, 1.0)?;
         range("adapt.max_speed_m_s", self.max_speed_m_s, 1e-4, 10.0)?;
         range("adapt.max_sigma_frac", self.max_sigma_frac, 1e-3, 10.0)?;
-        range("adapt.update_frac", self.update_frac, 0.0, 10.0)?;
-        range("adapt.plan_sigmas", self.plan_sigmas, 0.0, 10.0)
+        range("adapt.update_frac", self.update_frac, 0.0, 10.0)
     }
 }

@@ -155,33 +155,6 @@ fn heavy_tailed_weighings_converge_to_the_known_mass() {
     assert!(mean < 0.6 * truth, "the outliers pull a mean down: {mean}");
 }
 
-/// `plan_sigmas = 1`: the rollouts plan for mean + σ from the first replan (the prior's
-/// 0.75 + 0.375 = 1.125 kg), keep it while it stays within `update_frac`, and follow it
-/// after the worked weighing of 2.0 kg (0.852711 + 0.359263 = 1.211974 kg); a new episode
-/// plans for the prior's again. At 0 nothing changes before the estimate is confident.
-#[test]
-fn plan_sigmas_plans_for_the_heavier_side_of_the_estimate() {
-    let mut off = estimator(&cfg(&["adapt.enabled=true"]));
-    assert_eq!(off.wanted_model_kg(), None);
-    let mut e = estimator(&cfg(&["adapt.enabled=true", "adapt.plan_sigmas=1"]));
-    let first = e
-        .wanted_model_kg()
-        .expect("the first replan plans for mean + sigma");
-    assert!((first - 1.125).abs() < 1e-12, "{first}");
-    assert_eq!(e.wanted_model_kg(), None, "unchanged: no rebuild");
-    e.weigh(2.0);
-    let kg = e
-        .wanted_model_kg()
-        .expect("the weighing moved mean + sigma by 7.7 %");
-    assert!(
-        (kg - (0.852_710_7 + 0.129_070_05_f64.sqrt())).abs() < 1e-6,
-        "{kg}"
-    );
-    assert_eq!(e.view().model_kg, kg);
-    e.reset();
-    assert_eq!(e.wanted_model_kg(), Some(first));
-}
-
 /// `posterior_variants`: n variants sit at the posterior's quantiles (j + 0.5) / n, worked by
 /// hand for the prior 0.75 ± 0.375 kg and n = 2 (Φ⁻¹(0.75) = 0.674490: 0.497066 and 1.002934
 /// kg); they are asked for on the first call, not again while the estimate stays, and again
