@@ -203,6 +203,9 @@ fn robust_variants_follow_the_posterior() {
         "mismatch.mass_scale=[1.6, 1.6]",
         "adapt.enabled=true",
         "planner.robust.variants=3",
+        // The episode this was built on: without the hold term (the default since
+        // 2026-12-24), with which this box is weighed once in 12 s.
+        "cost.shaping.phase2_over=0",
     ];
     let masses = |a: &Agent| -> Vec<f64> {
         let b = a.plan_scene().index.box_body[0];

@@ -125,24 +125,31 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     r4.planner.proposals = true;
     let rung4 = at("config/ladder/rung4_mppi39.toml");
     assert_eq!(r4, rung4, "rung 3 is rung 4 without proposals");
-    // Rung 4 is the shipped default with the ladder's planner (MPPI, N = 39).
+    // Rung 4 is the shipped default with the ladder's planner (MPPI, N = 39), as measured:
+    // without the far pad's hold term, which the default took up later.
     let mut d = default.clone();
     d.planner.kind = rung4.planner.kind;
     d.planner.rollouts = rung4.planner.rollouts;
-    assert_eq!(d, rung4, "rung 4 is the default but for its planner");
+    d.cost.shaping.phase2_over = 0.0;
+    assert_eq!(
+        d, rung4,
+        "rung 4 is the default but for its planner and the hold term"
+    );
     assert_eq!(
         (rung4.planner.kind, rung4.planner.rollouts),
         (PlannerKind::Mppi, 39)
     );
-    // The stiffer controller of the mismatch rows is the default but for two gains.
+    // The stiffer controller of the mismatch rows is the default but for two gains and the
+    // hold term (its rows were run before the default took it up).
     let stiff = at("config/stiff.toml");
     let mut d = default.clone();
     d.controller.stiffness_pos = 1600.0;
     d.controller.damping_pos = 85.0;
+    d.cost.shaping.phase2_over = 0.0;
     assert_ne!(stiff, default);
     assert_eq!(
         d, stiff,
-        "config/stiff.toml is the default but for its two gains"
+        "config/stiff.toml is the default but for its two gains (and the hold term, as measured)"
     );
     // The sampler alone: the default without proposals, the clamp written as four terms,
     // planned 1.0 s ahead with N = 8 (the same rollout steps per replan as the default's), in
@@ -161,12 +168,18 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     );
     d.cost.shaping.over = 10.0;
     d.cost.shaping.press = 5.0;
-    d.cost.shaping.phase2_over = 10.0;
     d.cost.shaping.phase2_grip = 10.0;
     assert_eq!(
         d, alone,
-        "config/no_proposals.toml is the default without proposals, with four terms on, its horizon and stall mode"
+        "config/no_proposals.toml is the default without proposals, with three more terms on, its horizon and stall mode"
     );
     assert_eq!(default.cost.shaping.over, 0.0, "off in the default");
-    assert_eq!(default.cost.shaping.phase2_over, 0.0, "off in the default");
+    assert_eq!(
+        (
+            default.cost.shaping.phase2_over,
+            alone.cost.shaping.phase2_over
+        ),
+        (10.0, 10.0),
+        "the hold term: on in the default (since 2026-12-24) and in no_proposals.toml"
+    );
 }

@@ -1009,7 +1009,10 @@ fn over_grows_with_the_far_pads_offset_along_the_top_and_its_tilt_and_weighs_by_
         "tilted 60 degrees: (1 - cos 60) / 2: {tilted}"
     );
 
-    let weights = weight_by_phase("over", |c| c.cost.shaping.over = 6.0);
+    let weights = weight_by_phase("over", |c| {
+        c.cost.shaping.over = 6.0;
+        c.cost.shaping.phase2_over = 0.0;
+    });
     assert_eq!(weights, (6.0, 0.0), "(phase 1, phase 2)");
     let weights = weight_by_phase("over", |c| c.cost.shaping.phase2_over = 4.0);
     assert_eq!(weights, (0.0, 4.0), "phase2_over: (phase 1, phase 2)");
