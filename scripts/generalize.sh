@@ -7,7 +7,8 @@
 #
 # Each variant writes OUTDIR/NAME.jsonl; a variant whose file has a summary line is skipped,
 # so running it again resumes. BIN (default target/release/singulate), JOBS (2), EPISODES (3)
-# and SEED (201) come from the environment.
+# and SEED (201) come from the environment; EXTRA adds --set overrides to every variant (the
+# rows of record: EXTRA="cost.shaping.phase2_over=0", the default before the hold term).
 set -euo pipefail
 out=${1:?usage: scripts/generalize.sh OUTDIR [VARIANT ...]}
 shift
@@ -44,7 +45,7 @@ for v in "${variants[@]}"; do
     continue
   fi
   args=()
-  for s in $sets; do args+=(--set "$s"); done
+  for s in $sets ${EXTRA:-}; do args+=(--set "$s"); done
   echo "$name: $bin bench $config --scenarios $scenarios --episodes $episodes --seed $seed ${args[*]}"
   # shellcheck disable=SC2086
   "$bin" bench $config --scenarios "$scenarios" --episodes "$episodes" --seed "$seed" \
