@@ -22,7 +22,7 @@ use crate::cell::scene::SceneIndex;
 use crate::cell::{box_pos, pad_pos};
 use crate::config::{AdaptConfig, ControllerConfig};
 use crate::mujoco::Data;
-use crate::sim::controller::{pad_force, Impedance};
+use crate::sim::controller::{pad_force, pad_wrench, Impedance};
 use crate::sim::Snapshot;
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -32,6 +32,18 @@ const G: f64 = 9.81;
 
 /// Weighings kept for the median: the last 1024 (51 s at 20 Hz; an episode is 30 s).
 const KEPT: usize = 1024;
+
+/// One lifted observation, for the next one's dynamic weighing.
+#[derive(Debug, Clone, Copy)]
+struct Prev {
+    t: f64,
+    /// Each pad's commanded vertical force (N).
+    force: [f64; 2],
+    /// Each pad's vertical speed (m/s).
+    vz: [f64; 2],
+}
+
+type Vec7 = nalgebra::SVector<f64, { crate::cell::scene::ARM_DOF }>;
 
 /// What the estimate is now.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -73,6 +85,13 @@ pub struct MassEstimator {
     rest_z: Option<f64>,
     /// The previous observation: its time and both pads' heights.
     last: Option<(f64, [f64; 2])>,
+    /// With `dynamic`, the previous lifted observation's time, both pads' forces and
+    /// vertical speeds, and the joint speeds (`prev_qvel`).
+    prev: Option<Prev>,
+    prev_qvel: Vec<f64>,
+    /// Scratch: the joints' accelerations and the inertial torques `M q̈` (nv each).
+    qacc: Vec<f64>,
+    inertial: Vec<f64>,
     /// The robust variants' masses in use (kg; `posterior_variants`), empty: the bank's.
     variants_kg: Vec<f64>,
 }
@@ -108,6 +127,10 @@ impl MassEstimator {
                 now_s: 0.0,
                 rest_z: None,
                 last: None,
+                prev: None,
+                prev_qvel: vec![0.0; nv],
+                qacc: vec![0.0; nv],
+                inertial: vec![0.0; nv],
                 variants_kg: Vec::new(),
             }
         })
@@ -124,6 +147,7 @@ impl MassEstimator {
         self.first_update_s = None;
         self.rest_z = None;
         self.last = None;
+        self.prev = None;
         self.variants_kg.clear();
     }
 
@@ -152,26 +176,80 @@ impl MassEstimator {
         let (t0, z0) = last?;
         let dt = snap.time_s - t0;
         if !(1e-4..=0.5).contains(&dt) || b.z - rest < self.cfg.min_lift_m {
+            self.prev = None;
             return None;
         }
         let still = (0..2).all(|a| ((z[a] - z0[a]) / dt).abs() <= self.cfg.max_speed_m_s);
         // Both pads at the box (a box falling away, or resting on one pad, is not weighed).
         let at_box = pads.iter().all(|p| (p - b).norm() <= self.reach_m);
-        if !still || !at_box {
+        if !self.cfg.dynamic && (!still || !at_box) {
             return None;
         }
         self.imp.set_scenario(snap.scenario);
         self.imp.control(data, &snap.filter);
-        let lift: f64 = (0..2)
-            .map(|a| pad_force(data, index, a, &mut self.jacp, &mut self.jacr).z)
-            .sum();
-        let y = lift / G;
+        let y = if self.cfg.dynamic {
+            // Every lifted observation is the next one's start, weighed or not.
+            let y = self.dynamic_weighing(snap.time_s, data, index);
+            if !still || !at_box {
+                return None;
+            }
+            y?
+        } else {
+            let lift: f64 = (0..2)
+                .map(|a| pad_force(data, index, a, &mut self.jacp, &mut self.jacr).z)
+                .sum();
+            lift / G
+        };
         tracing::debug!(t = snap.episode_s, y, lift_m = b.z - rest, "adapt weighing");
         if !y.is_finite() {
             return None;
         }
         self.weigh(y);
         Some(y)
+    }
+
+    /// With `dynamic`: the weighing over the interval since the previous observation, the
+    /// pads' commanded vertical forces at its two ends averaged, less the arms' own inertial
+    /// forces (`M q̈`, q̈ from the two joint speeds; the joints' damping included), over
+    /// `g` plus the pads' mean vertical acceleration. `None` for the first observation of a
+    /// run, a gap, or a box not pressed on (net acceleration under g / 5).
+    fn dynamic_weighing(&mut self, t: f64, data: &Data, index: &SceneIndex) -> Option<f64> {
+        let nv = self.qacc.len();
+        let (ctrl, bias) = (data.ctrl(), data.qfrc_bias());
+        let mut force = [0.0; 2];
+        let mut vz = [0.0; 2];
+        for (a, arm) in index.arms.iter().enumerate() {
+            let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
+            force[a] = pad_wrench(data, index, a, &mut self.jacp, &mut self.jacr, &tau).z;
+            let qvel = data.qvel();
+            vz[a] = arm.dof.iter().map(|&d| self.jacp[2 * nv + d] * qvel[d]).sum();
+        }
+        let prev = self.prev.replace(Prev { t, force, vz });
+        let qvel = data.qvel();
+        let qvel0 = std::mem::replace(&mut self.prev_qvel, qvel.to_vec());
+        let p = prev?;
+        let dt = t - p.t;
+        if !(1e-4..=0.5).contains(&dt) {
+            return None;
+        }
+        self.qacc.fill(0.0);
+        for arm in &index.arms {
+            for &d in &arm.dof {
+                self.qacc[d] = (qvel[d] - qvel0[d]) / dt;
+            }
+        }
+        data.mul_m(&self.qacc, &mut self.inertial);
+        let passive = data.qfrc_passive();
+        let mut lift = 0.0;
+        let mut acc = 0.0;
+        for (a, arm) in index.arms.iter().enumerate() {
+            // Joint torques that moved the arm itself: M q̈ less the joints' damping.
+            let tau = Vec7::from_fn(|i, _| self.inertial[arm.dof[i]] - passive[arm.dof[i]]);
+            let own = pad_wrench(data, index, a, &mut self.jacp, &mut self.jacr, &tau).z;
+            lift += 0.5 * (force[a] + p.force[a]) - own;
+            acc += 0.5 * (vz[a] - p.vz[a]) / dt;
+        }
+        (G + acc > 0.2 * G).then(|| lift / (G + acc))
     }
 
     /// Enters one weighing `y` (kg): the estimate becomes the prior combined with the
@@ -333,5 +411,65 @@ mod tests {
         assert_eq!(median_of(&mut [3.0, -1.0, 2.0]), 2.0);
         assert_eq!(median_of(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
         assert_eq!(median_of(&mut [7.0]), 7.0);
+    }
+}
+
+#[cfg(test)]
+mod dynamic_tests {
+    use super::*;
+    use crate::cell::scene::Scene;
+    use crate::config::Config;
+    use crate::plan::POSE_DIM;
+    use crate::sim::controller::current_targets;
+
+    /// Both pads swung up and down in free air (±3 cm at 2 Hz, about 4.7 m/s² at the turns),
+    /// nothing held: the quasi-static weighing reads the arms' own inertia as a load of
+    /// kilograms, the dynamic one under a tenth of that (0.18 against 2.6 kg rms when
+    /// written). Real physics on the project's scene, observed every 44 ms as the planner
+    /// sees the plant.
+    #[test]
+    fn an_arm_swinging_in_free_air_weighs_nothing() {
+        let c = Config::default();
+        let scene = Scene::build(&c.scene, 0.002).unwrap();
+        let (model, index) = (&scene.model, &scene.index);
+        let mut d = Data::new(model).unwrap();
+        crate::cell::reset_to_start(&mut d, index, 0).unwrap();
+        d.forward().unwrap();
+        let home = current_targets(&d, index);
+        let cfg = AdaptConfig {
+            enabled: true,
+            dynamic: true,
+            ..AdaptConfig::default()
+        };
+        let nv = model.nv();
+        let mut est = MassEstimator::new(&cfg, &c.controller, index.clone(), nv, 0.75, 0.14)
+            .expect("enabled");
+        let mut imp = Impedance::new(&c.controller, index.clone(), nv);
+        let (mut jp, mut jr) = (vec![0.0; 3 * nv], vec![0.0; 3 * nv]);
+        let (mut dynamic, mut quasi) = (Vec::new(), Vec::new());
+        for k in 0..1500 {
+            let t = k as f64 * 0.002;
+            let mut target = home;
+            for a in 0..2 {
+                target[a * POSE_DIM + 2] += 0.03 * (2.0 * std::f64::consts::PI * 2.0 * t).sin();
+            }
+            d.forward().unwrap();
+            imp.control(&mut d, &target);
+            if k % 22 == 0 && t > 1.0 {
+                let lift: f64 = (0..2)
+                    .map(|a| pad_force(&d, index, a, &mut jp, &mut jr).z)
+                    .sum();
+                quasi.push(lift / G);
+                if let Some(y) = est.dynamic_weighing(t, &d, index) {
+                    dynamic.push(y);
+                }
+            }
+            d.step().unwrap();
+        }
+        let rms = |v: &[f64]| (v.iter().map(|y| y * y).sum::<f64>() / v.len() as f64).sqrt();
+        assert!(dynamic.len() >= 20, "{}", dynamic.len());
+        let (dy, qs) = (rms(&dynamic), rms(&quasi));
+        assert!(qs > 1.0, "the swing loads the arms: quasi-static rms {qs} kg");
+        assert!(dy < 0.1 * qs, "dynamic rms {dy} kg against quasi-static {qs} kg");
     }
 }

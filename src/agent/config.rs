@@ -93,6 +93,11 @@ pub struct AdaptConfig {
     /// the estimate's posterior quantiles instead of draws from `planner.robust.mass_scale`,
     /// drawn again whenever one of them would move by more than `update_frac`.
     pub posterior_variants: bool,
+    /// Weigh with the arms' dynamics accounted for: the pads' commanded forces less the
+    /// arms' own inertial forces, over `g` plus the pads' vertical acceleration, averaged
+    /// over the interval between two observations. false: quasi-static, the commanded
+    /// forces over `g` at one observation.
+    pub dynamic: bool,
 }
 
 impl Default for AdaptConfig {
@@ -106,6 +111,7 @@ impl Default for AdaptConfig {
             max_sigma_frac: 0.15,
             update_frac: 0.05,
             posterior_variants: false,
+            dynamic: false,
         }
     }
 }

@@ -556,6 +556,7 @@ impl Data {
         ctrl, ctrl_mut, Model::nu;
         qacc_warmstart, qacc_warmstart_mut, Model::nv;
         qfrc_bias, qfrc_bias_mut, Model::nv;
+        qfrc_passive, qfrc_passive_mut, Model::nv;
         qfrc_applied, qfrc_applied_mut, Model::nv;
         qacc, qacc_mut, Model::nv;
         xfrc_applied, xfrc_applied_mut, |m: &Model| 6 * m.nbody();
@@ -627,6 +628,14 @@ impl Data {
                 site as c_int,
             )
         };
+    }
+
+    /// `res = M · vec`, the joint-space inertia of the current state (after `mj_forward`)
+    /// times `vec` (both nv long).
+    pub fn mul_m(&self, vec: &[f64], res: &mut [f64]) {
+        let nv = self.model.nv();
+        assert!(vec.len() >= nv && res.len() >= nv);
+        unsafe { ffi::mj_mulM(self.model.ptr, self.ptr, res.as_mut_ptr(), vec.as_ptr()) };
     }
 
     /// Copies the dynamic state (time, qpos, qvel, act, ctrl, qacc_warmstart, applied

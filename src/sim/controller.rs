@@ -180,6 +180,22 @@ pub fn pad_force(
     jacp: &mut [f64],
     jacr: &mut [f64],
 ) -> Vector3<f64> {
+    let (ctrl, bias) = (data.ctrl(), data.qfrc_bias());
+    let arm = &index.arms[a];
+    let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
+    pad_wrench(data, index, a, jacp, jacr, &tau)
+}
+
+/// The force at arm `a`'s pad whose joint torques are `tau` (the arm's 7 joints): the
+/// least-squares `w` with `Jᵀ w = τ` at the pad site (see [`pad_force`]).
+pub fn pad_wrench(
+    data: &Data,
+    index: &SceneIndex,
+    a: usize,
+    jacp: &mut [f64],
+    jacr: &mut [f64],
+    tau: &SVector<f64, ARM_DOF>,
+) -> Vector3<f64> {
     let arm = &index.arms[a];
     let nv = jacp.len() / 3;
     data.jac_site(arm.pad_site, jacp, jacr);
@@ -190,8 +206,6 @@ pub fn pad_force(
             j[(r + 3, c)] = jacr[r * nv + dof];
         }
     }
-    let (ctrl, bias) = (data.ctrl(), data.qfrc_bias());
-    let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
     let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * 1e-8;
     match jjt.try_inverse() {
         Some(inv) => {
