@@ -5,15 +5,20 @@
 //! planner receives it (the low-pass filter's target, which the snapshot carries, and the
 //! joints), saturation included. From them and the arm's Jacobian, the force each pad
 //! exerts (`sim::controller::pad_force`, the least-squares wrench as a robot estimates it
-//! from its torques). While the box is lifted clear of where it rested and both pads are
-//! still, the pads' vertical forces carry its weight alone, so `(F_z,left + F_z,right) / g`
-//! weighs it. The weighings are heavy-tailed: the box bounces in the clamp (a damped
-//! oscillation of about 0.45 s that one weighing per replan samples), and in the first seconds
-//! of a hold many read negative (the pads press the box down while they settle; seen on an
-//! exact-model episode, median −1.3 kg one second after the goal). So the estimate is the
+//! from its torques). Once the box is lifted clear of where it rested and both pads are at
+//! it, the pads hold it alone: the sum of their forces on it is `m (g + a)`, `a` its vertical
+//! acceleration. The commanded forces are not those: part of each moves the arm itself. So
+//! (`adapt.dynamic`, the default) a weighing spans the interval between two replans: the
+//! pads' commanded vertical forces at its two ends averaged, less the arms' own inertial
+//! forces (`M q̈`, q̈ from the two joint speeds, the joints' damping included), over `g` plus
+//! the pads' mean vertical acceleration. Quasi-static weighing (`dynamic = false`, which
+//! needs the pads still) takes one replan's forces over `g`; its weighings are heavy-tailed:
+//! the box bounces in the clamp (a damped oscillation of about 0.45 s), and in the first
+//! seconds of a hold many read negative (traced on a held 1.22 kg box: −4.6 to +4.5 kg,
+//! where the dynamic weighing read 0.9 to 1.7). Either way the estimate is the
 //! prior (a Gaussian around the model's mass, `prior_sigma_frac` of it) combined with the
 //! *median* of the weighings, whose variance is π/2 · `noise_kg`² / n; a mean would follow
-//! the tails (on the exact model a mean-based filter ended 9 % low at the median). It starts
+//! the tails (on the exact model a quasi-static mean-based filter ended 9 % low). It starts
 //! over with each episode. No simulator parameter is read: the box's pose is the planner's
 //! view of it (with `[estimate]`'s noise and delay), the pads' poses and targets the plant's
 //! state as the planner receives it.

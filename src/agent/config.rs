@@ -82,7 +82,8 @@ pub struct AdaptConfig {
     pub noise_kg: f64,
     /// The box is weighed only while at least this far above where it rested (m).
     pub min_lift_m: f64,
-    /// ... and while both pads move vertically slower than this (m/s): quasi-static.
+    /// ... and while both pads move vertically slower than this (m/s); quasi-static
+    /// weighing needs them still (0.05), the dynamic one weighs through the motion (1.0).
     pub max_speed_m_s: f64,
     /// The rollouts' box mass follows the estimate once its standard deviation is below
     /// this share of it ...
@@ -105,13 +106,13 @@ impl Default for AdaptConfig {
         AdaptConfig {
             enabled: false,
             prior_sigma_frac: 0.5,
-            noise_kg: 1.0,
+            noise_kg: 0.3,
             min_lift_m: 0.03,
-            max_speed_m_s: 0.05,
+            max_speed_m_s: 1.0,
             max_sigma_frac: 0.15,
             update_frac: 0.05,
             posterior_variants: false,
-            dynamic: false,
+            dynamic: true,
         }
     }
 }

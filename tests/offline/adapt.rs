@@ -111,11 +111,11 @@ fn estimator(c: &Config) -> singulate::agent::MassEstimator {
 }
 
 /// One weighing, worked by hand: prior 0.75 ± 0.375 kg (precision 7.111), a 2.0 kg weighing
-/// at `noise_kg = 1` (the median of one: precision 1 / (π/2) = 0.6366), so the variance is
+/// at `noise_kg = 1` (the quasi-static weighing's spread) (the median of one: precision 1 / (π/2) = 0.6366), so the variance is
 /// 1 / 7.748 = 0.12907 and the mean (0.75 × 7.111 + 2.0 × 0.6366) × 0.12907 = 0.85271 kg.
 #[test]
 fn one_weighing_moves_the_prior_by_the_worked_amount() {
-    let c = cfg(&["adapt.enabled=true"]);
+    let c = cfg(&["adapt.enabled=true", "adapt.noise_kg=1"]);
     let mut e = estimator(&c);
     e.weigh(2.0);
     let v = e.view();
@@ -132,7 +132,8 @@ fn one_weighing_moves_the_prior_by_the_worked_amount() {
 /// median.
 #[test]
 fn heavy_tailed_weighings_converge_to_the_known_mass() {
-    let c = cfg(&["adapt.enabled=true"]);
+    // The quasi-static weighing's spread, for which these weighings were built.
+    let c = cfg(&["adapt.enabled=true", "adapt.noise_kg=1"]);
     let mut e = estimator(&c);
     let truth = 1.2;
     let ys: Vec<f64> = (0..200)
@@ -163,7 +164,11 @@ fn heavy_tailed_weighings_converge_to_the_known_mass() {
 fn posterior_variants_sit_at_the_posterior_quantiles() {
     let mut off = estimator(&cfg(&["adapt.enabled=true"]));
     assert_eq!(off.wanted_variants_kg(2), None);
-    let c = cfg(&["adapt.enabled=true", "adapt.posterior_variants=true"]);
+    let c = cfg(&[
+        "adapt.enabled=true",
+        "adapt.posterior_variants=true",
+        "adapt.noise_kg=1",
+    ]);
     let mut e = estimator(&c);
     let kg = e.posterior_masses(2);
     assert!(
@@ -204,8 +209,12 @@ fn robust_variants_follow_the_posterior() {
         "adapt.enabled=true",
         "planner.robust.variants=3",
         // The episode this was built on: without the hold term (the default since
-        // 2026-12-24), with which this box is weighed once in 12 s.
+        // 2026-12-24), with which this box is weighed once in 12 s, and weighed
+        // quasi-statically (the estimator until the same day).
         "cost.shaping.phase2_over=0",
+        "adapt.dynamic=false",
+        "adapt.noise_kg=1",
+        "adapt.max_speed_m_s=0.05",
     ];
     let masses = |a: &Agent| -> Vec<f64> {
         let b = a.plan_scene().index.box_body[0];
