@@ -15,7 +15,7 @@
 //! needs the pads still) takes one replan's forces over `g`; its weighings are heavy-tailed:
 //! the box bounces in the clamp (a damped oscillation of about 0.45 s), and in the first
 //! seconds of a hold many read negative (traced on a held 1.22 kg box: −4.6 to +4.5 kg,
-//! where the dynamic weighing read 0.9 to 1.7). Either way the estimate is the
+//! where 8 in 10 dynamic weighings read 0.8 to 1.7). Either way the estimate is the
 //! prior (a Gaussian around the model's mass, `prior_sigma_frac` of it) combined with the
 //! *median* of the weighings, whose variance is π/2 · `noise_kg`² / n; a mean would follow
 //! the tails (on the exact model a quasi-static mean-based filter ended 9 % low). It starts
