@@ -227,7 +227,11 @@ impl MassEstimator {
             let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
             force[a] = pad_wrench(data, index, a, &mut self.jacp, &mut self.jacr, &tau).z;
             let qvel = data.qvel();
-            vz[a] = arm.dof.iter().map(|&d| self.jacp[2 * nv + d] * qvel[d]).sum();
+            vz[a] = arm
+                .dof
+                .iter()
+                .map(|&d| self.jacp[2 * nv + d] * qvel[d])
+                .sum();
         }
         let prev = self.prev.replace(Prev { t, force, vz });
         let qvel = data.qvel();
@@ -474,7 +478,13 @@ mod dynamic_tests {
         let rms = |v: &[f64]| (v.iter().map(|y| y * y).sum::<f64>() / v.len() as f64).sqrt();
         assert!(dynamic.len() >= 20, "{}", dynamic.len());
         let (dy, qs) = (rms(&dynamic), rms(&quasi));
-        assert!(qs > 1.0, "the swing loads the arms: quasi-static rms {qs} kg");
-        assert!(dy < 0.1 * qs, "dynamic rms {dy} kg against quasi-static {qs} kg");
+        assert!(
+            qs > 1.0,
+            "the swing loads the arms: quasi-static rms {qs} kg"
+        );
+        assert!(
+            dy < 0.1 * qs,
+            "dynamic rms {dy} kg against quasi-static {qs} kg"
+        );
     }
 }
