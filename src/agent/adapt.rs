@@ -235,18 +235,18 @@ impl MassEstimator {
         }
         let prev = self.prev.replace(Prev { t, force, vz });
         let qvel = data.qvel();
-        let qvel0 = std::mem::replace(&mut self.prev_qvel, qvel.to_vec());
-        let p = prev?;
-        let dt = t - p.t;
-        if !(1e-4..=0.5).contains(&dt) {
-            return None;
-        }
-        self.qacc.fill(0.0);
-        for arm in &index.arms {
-            for &d in &arm.dof {
-                self.qacc[d] = (qvel[d] - qvel0[d]) / dt;
+        let dt = prev.map_or(0.0, |p| t - p.t);
+        let spans = prev.is_some() && (1e-4..=0.5).contains(&dt);
+        if spans {
+            self.qacc.fill(0.0);
+            for arm in &index.arms {
+                for &d in &arm.dof {
+                    self.qacc[d] = (qvel[d] - self.prev_qvel[d]) / dt;
+                }
             }
         }
+        self.prev_qvel.copy_from_slice(qvel);
+        let p = prev.filter(|_| spans)?;
         data.mul_m(&self.qacc, &mut self.inertial);
         let passive = data.qfrc_passive();
         let mut lift = 0.0;
