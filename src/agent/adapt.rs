@@ -217,7 +217,7 @@ impl MassEstimator {
     /// pads' commanded vertical forces at its two ends averaged, less the arms' own inertial
     /// forces (`M q̈`, q̈ from the two joint speeds; the joints' damping included), over
     /// `g` plus the pads' mean vertical acceleration. `None` for the first observation of a
-    /// run, a gap, or a box not pressed on (net acceleration under g / 5).
+    /// run, a gap, or a fall (net vertical acceleration under g / 5).
     fn dynamic_weighing(&mut self, t: f64, data: &Data, index: &SceneIndex) -> Option<f64> {
         let nv = self.qacc.len();
         let (ctrl, bias) = (data.ctrl(), data.qfrc_bias());
@@ -437,7 +437,7 @@ mod dynamic_tests {
     /// written). Real physics on the project's scene, observed every 44 ms as the planner
     /// sees the plant.
     #[test]
-    fn an_arm_swinging_in_free_air_weighs_nothing() {
+    fn arms_swinging_in_free_air_weigh_nothing() {
         let c = Config::default();
         let scene = Scene::build(&c.scene, 0.002).unwrap();
         let (model, index) = (&scene.model, &scene.index);
