@@ -27,7 +27,7 @@ use crate::cell::scene::SceneIndex;
 use crate::cell::{box_pos, pad_pos};
 use crate::config::{AdaptConfig, ControllerConfig};
 use crate::mujoco::Data;
-use crate::sim::controller::{pad_force, pad_wrench, Impedance};
+use crate::sim::controller::{pad_force, Impedance, PadJacobian, Vec7};
 use crate::sim::Snapshot;
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -47,8 +47,6 @@ struct Prev {
     /// Each pad's vertical speed (m/s).
     vz: [f64; 2],
 }
-
-type Vec7 = nalgebra::SVector<f64, { crate::cell::scene::ARM_DOF }>;
 
 /// What the estimate is now.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -219,21 +217,7 @@ impl MassEstimator {
     /// `g` plus the pads' mean vertical acceleration. `None` for the first observation of a
     /// run, a gap, or a fall (net vertical acceleration under g / 5).
     fn dynamic_weighing(&mut self, t: f64, data: &Data, index: &SceneIndex) -> Option<f64> {
-        let nv = self.qacc.len();
-        let (ctrl, bias) = (data.ctrl(), data.qfrc_bias());
-        let mut force = [0.0; 2];
-        let mut vz = [0.0; 2];
-        for (a, arm) in index.arms.iter().enumerate() {
-            let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
-            force[a] = pad_wrench(data, index, a, &mut self.jacp, &mut self.jacr, &tau).z;
-            let qvel = data.qvel();
-            vz[a] = arm
-                .dof
-                .iter()
-                .map(|&d| self.jacp[2 * nv + d] * qvel[d])
-                .sum();
-        }
-        let prev = self.prev.replace(Prev { t, force, vz });
+        let prev = self.prev.take();
         let qvel = data.qvel();
         let dt = prev.map_or(0.0, |p| t - p.t);
         let spans = prev.is_some() && (1e-4..=0.5).contains(&dt);
@@ -244,21 +228,30 @@ impl MassEstimator {
                     self.qacc[d] = (qvel[d] - self.prev_qvel[d]) / dt;
                 }
             }
+            data.mul_m(&self.qacc, &mut self.inertial);
         }
         self.prev_qvel.copy_from_slice(qvel);
-        let p = prev.filter(|_| spans)?;
-        data.mul_m(&self.qacc, &mut self.inertial);
-        let passive = data.qfrc_passive();
-        let mut lift = 0.0;
-        let mut acc = 0.0;
+        let (ctrl, bias, passive) = (data.ctrl(), data.qfrc_bias(), data.qfrc_passive());
+        let mut now = Prev {
+            t,
+            force: [0.0; 2],
+            vz: [0.0; 2],
+        };
+        let (mut lift, mut acc) = (0.0, 0.0);
         for (a, arm) in index.arms.iter().enumerate() {
-            // Joint torques that moved the arm itself: M q̈ less the joints' damping.
-            let tau = Vec7::from_fn(|i, _| self.inertial[arm.dof[i]] - passive[arm.dof[i]]);
-            let own = pad_wrench(data, index, a, &mut self.jacp, &mut self.jacr, &tau).z;
-            lift += 0.5 * (force[a] + p.force[a]) - own;
-            acc += 0.5 * (vz[a] - p.vz[a]) / dt;
+            let pad = PadJacobian::of(data, index, a, &mut self.jacp, &mut self.jacr);
+            let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
+            now.force[a] = pad.force(&tau).z;
+            now.vz[a] = pad.velocity(&Vec7::from_fn(|i, _| qvel[arm.dof[i]])).z;
+            if let Some(p) = prev.filter(|_| spans) {
+                // Joint torques that moved the arm itself: M q̈ less the joints' damping.
+                let own = Vec7::from_fn(|i, _| self.inertial[arm.dof[i]] - passive[arm.dof[i]]);
+                lift += 0.5 * (now.force[a] + p.force[a]) - pad.force(&own).z;
+                acc += 0.5 * (now.vz[a] - p.vz[a]) / dt;
+            }
         }
-        (G + acc > 0.2 * G).then(|| lift / (G + acc))
+        self.prev = Some(now);
+        (spans && G + acc > 0.2 * G).then(|| lift / (G + acc))
     }
 
     /// Enters one weighing `y` (kg): the estimate becomes the prior combined with the

@@ -2,7 +2,7 @@
 //! low-pass filter on the 12-D pad targets and a Cartesian impedance controller per arm,
 //! τ = Jᵀ(K e − D J q̇) + N(k_ns (q_home − q) − d_ns q̇) + qfrc_bias, saturated.
 
-use crate::cell::scene::{SceneIndex, ARM_DOF};
+use crate::cell::scene::{ArmIndex, SceneIndex, ARM_DOF};
 use crate::config::ControllerConfig;
 use crate::mujoco::Data;
 use crate::plan::pose::{rot_from_xmat, rotation_error, PadTarget, KNOT_DIM, POSE_DIM};
@@ -54,7 +54,23 @@ impl LowPass {
 }
 
 type Jac = SMatrix<f64, 6, ARM_DOF>;
-type Vec7 = SVector<f64, ARM_DOF>;
+/// One arm's joint vector (torques, speeds).
+pub type Vec7 = SVector<f64, ARM_DOF>;
+
+/// Arm `arm`'s 6×7 pad-site Jacobian (translation rows, then rotation) at the state in `data`;
+/// `jacp`/`jacr` are 3·nv scratch buffers.
+fn arm_jacobian(data: &Data, arm: &ArmIndex, jacp: &mut [f64], jacr: &mut [f64]) -> Jac {
+    let nv = jacp.len() / 3;
+    data.jac_site(arm.pad_site, jacp, jacr);
+    let mut j = Jac::zeros();
+    for (c, &dof) in arm.dof.iter().enumerate() {
+        for r in 0..3 {
+            j[(r, c)] = jacp[r * nv + dof];
+            j[(r + 3, c)] = jacr[r * nv + dof];
+        }
+    }
+    j
+}
 
 /// Cartesian impedance controller for both arms. Holds its Jacobian buffers, so a
 /// control step allocates nothing.
@@ -64,7 +80,6 @@ pub struct Impedance {
     index: Arc<SceneIndex>,
     jacp: Vec<f64>,
     jacr: Vec<f64>,
-    nv: usize,
     scenario: usize,
 }
 
@@ -85,7 +100,6 @@ impl Impedance {
             index,
             jacp: vec![0.0; 3 * nv],
             jacr: vec![0.0; 3 * nv],
-            nv,
             scenario: 0,
         }
     }
@@ -108,14 +122,7 @@ impl Impedance {
         for a in 0..2 {
             let arm = &self.index.arms[a];
             let t = PadTarget::from_slice(&target[a * POSE_DIM..(a + 1) * POSE_DIM]);
-            data.jac_site(arm.pad_site, &mut self.jacp, &mut self.jacr);
-            let mut j = Jac::zeros();
-            for (c, &dof) in arm.dof.iter().enumerate() {
-                for r in 0..3 {
-                    j[(r, c)] = self.jacp[r * self.nv + dof];
-                    j[(r + 3, c)] = self.jacr[r * self.nv + dof];
-                }
-            }
+            let j = arm_jacobian(data, arm, &mut self.jacp, &mut self.jacr);
             let qpos = data.qpos();
             let qvel = data.qvel();
             let q = Vec7::from_fn(|i, _| qpos[arm.qpos[i]]);
@@ -183,36 +190,48 @@ pub fn pad_force(
     let (ctrl, bias) = (data.ctrl(), data.qfrc_bias());
     let arm = &index.arms[a];
     let tau = Vec7::from_fn(|i, _| ctrl[arm.act[i]] - bias[arm.dof[i]]);
-    pad_wrench(data, index, a, jacp, jacr, &tau)
+    PadJacobian::of(data, index, a, jacp, jacr).force(&tau)
 }
 
-/// The force at arm `a`'s pad whose joint torques are `tau` (the arm's 7 joints): the
-/// least-squares `w` with `Jᵀ w = τ` at the pad site (see [`pad_force`]).
-pub fn pad_wrench(
-    data: &Data,
-    index: &SceneIndex,
-    a: usize,
-    jacp: &mut [f64],
-    jacr: &mut [f64],
-    tau: &SVector<f64, ARM_DOF>,
-) -> Vector3<f64> {
-    let arm = &index.arms[a];
-    let nv = jacp.len() / 3;
-    data.jac_site(arm.pad_site, jacp, jacr);
-    let mut j = Jac::zeros();
-    for (c, &dof) in arm.dof.iter().enumerate() {
-        for r in 0..3 {
-            j[(r, c)] = jacp[r * nv + dof];
-            j[(r + 3, c)] = jacr[r * nv + dof];
+/// Arm `a`'s pad Jacobian at one state, with what a robot derives from it: the force at the
+/// pad for given joint torques (see [`pad_force`]) and the pad's velocity for given joint
+/// speeds. Built once, it serves several torque vectors at the cost of one inversion.
+pub struct PadJacobian {
+    j: Jac,
+    /// `(J Jᵀ)⁻¹` (regularised), `None` if singular.
+    inv: Option<SMatrix<f64, 6, 6>>,
+}
+
+impl PadJacobian {
+    /// The Jacobian of arm `a`'s pad at the state in `data` (after `mj_forward`);
+    /// `jacp`/`jacr` are 3·nv buffers.
+    pub fn of(
+        data: &Data,
+        index: &SceneIndex,
+        a: usize,
+        jacp: &mut [f64],
+        jacr: &mut [f64],
+    ) -> PadJacobian {
+        let j = arm_jacobian(data, &index.arms[a], jacp, jacr);
+        let inv = (j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * 1e-8).try_inverse();
+        PadJacobian { j, inv }
+    }
+
+    /// The least-squares force `w` with `Jᵀ w = τ` (N; zero if `J` is singular).
+    pub fn force(&self, tau: &Vec7) -> Vector3<f64> {
+        match &self.inv {
+            Some(inv) => {
+                let w = inv * (self.j * tau);
+                Vector3::new(w[0], w[1], w[2])
+            }
+            None => Vector3::zeros(),
         }
     }
-    let jjt = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * 1e-8;
-    match jjt.try_inverse() {
-        Some(inv) => {
-            let w = inv * (j * tau);
-            Vector3::new(w[0], w[1], w[2])
-        }
-        None => Vector3::zeros(),
+
+    /// The pad's linear velocity `J_p q̇` (m/s) for the arm's joint speeds `qd`.
+    pub fn velocity(&self, qd: &Vec7) -> Vector3<f64> {
+        let v = self.j * qd;
+        Vector3::new(v[0], v[1], v[2])
     }
 }
 
