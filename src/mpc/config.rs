@@ -149,6 +149,12 @@ pub struct PlannerConfig {
     pub sigma2: f64,
     pub sigma2_rot: f64,
     pub p_explore: f64,
+    /// Correlation of a candidate's noise from one knot to the next (an AR(1) chain over the
+    /// knots, each knot's std unchanged): 0 draws every knot independently; towards 1 a
+    /// candidate becomes one offset held over the whole plan ("go there and stay"), the
+    /// coloured noise of iCEM. Not written at 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub noise_correlation: f64,
     pub sigma_x_scale: f64,
     pub alternate_arms: bool,
     /// The `[planner]` keys only the task reads (`couple_carry`, `couple_carry_rot`,
@@ -340,6 +346,12 @@ impl PlannerConfig {
             ));
         }
         range("planner.p_explore", self.p_explore, 0.0, 1.0)?;
+        range(
+            "planner.noise_correlation",
+            self.noise_correlation,
+            0.0,
+            0.99,
+        )?;
         range("planner.sigma_x_scale", self.sigma_x_scale, 0.0, 10.0)?;
         range("planner.eta_min", self.eta_min, 1.0, 1e6)?;
         range("planner.eta_max", self.eta_max, 1.0, 1e6)?;

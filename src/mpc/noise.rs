@@ -1,7 +1,8 @@
 //! The noise of the candidates: a mixture of two Gaussians (narrow σ1 and, with
 //! probability `p_explore`, wide σ2) per knot coordinate, shaped by what the task asks for
 //! (a scale per coordinate, and optionally the two effectors' first pose coordinates drawn
-//! as a common and a differential move).
+//! as a common and a differential move), and optionally correlated from knot to knot
+//! (`planner.noise_correlation`, an AR(1) chain).
 
 use crate::config::PlannerConfig;
 use crate::plan::{KNOT_DIM, POSE_DIM};
@@ -49,8 +50,10 @@ pub fn sample(
         // With `alternate_arms`, candidate i perturbs only arm i % 2, so each sample's cost
         // difference is credited to one arm (better credit assignment).
         let arm_only = (cfg.alternate_arms && shape.coupling.is_none()).then_some(i % 2);
+        // Each coordinate's standardized draw on the knot before (the AR(1) chain).
+        let mut prev = [0.0; KNOT_DIM];
         for c in 0..dim {
-            let z = rng.normal();
+            let z = chain(cfg.noise_correlation, rng.normal(), c, &mut prev);
             let s = if w {
                 coord_sigma(cfg, c % KNOT_DIM, true)
             } else {
@@ -65,6 +68,25 @@ pub fn sample(
             couple(&mut noise[i * dim..(i + 1) * dim], c.k, c.coords);
         }
     }
+}
+
+/// Knot coordinate `c`'s standardized draw from the fresh normal `z`: with a correlation
+/// `rho` above 0 the AR(1) chain over the knots, `rho u + sqrt(1 − rho²) z` with `u` the
+/// coordinate's draw on the knot before (kept in `prev`), so every knot's draw has unit
+/// variance and neighbouring knots correlation `rho`; the first knot, and every knot at
+/// `rho` = 0, is `z`.
+fn chain(rho: f64, z: f64, c: usize, prev: &mut [f64; KNOT_DIM]) -> f64 {
+    if rho == 0.0 {
+        return z;
+    }
+    let j = c % KNOT_DIM;
+    let u = if c < KNOT_DIM {
+        z
+    } else {
+        rho * prev[j] + (1.0 - rho * rho).sqrt() * z
+    };
+    prev[j] = u;
+    u
 }
 
 /// Turns one candidate's noise on an effector's first `n` pose coordinates into a common
@@ -106,6 +128,11 @@ pub fn log_density(
 ) -> Option<f64> {
     let mut narrow = 0.0;
     let mut wide = 0.0;
+    // The standardized draws on the knot before, per component (the AR(1) chain): a knot's
+    // density is the chain's conditional given the knot before, whose constant factor
+    // 1/sqrt(1 − rho²) is the same for every candidate and cancels in ratios.
+    let rho = cfg.noise_correlation;
+    let (mut prev_n, mut prev_w) = ([0.0; KNOT_DIM], [0.0; KNOT_DIM]);
     for (kn, d) in delta.chunks_exact(KNOT_DIM).enumerate() {
         for j in 0..KNOT_DIM {
             // Back to the independent draw: the coupling is linear, so its Jacobian is the
@@ -117,8 +144,16 @@ pub fn log_density(
             if s1 <= 0.0 || s2 <= 0.0 {
                 return None;
             }
-            narrow += -0.5 * (z / s1).powi(2) - s1.ln();
-            wide += -0.5 * (z / s2).powi(2) - s2.ln();
+            let (un, uw) = (z / s1, z / s2);
+            let (en, ew) = if rho == 0.0 || kn == 0 {
+                (un, uw)
+            } else {
+                let k = (1.0 - rho * rho).sqrt();
+                ((un - rho * prev_n[j]) / k, (uw - rho * prev_w[j]) / k)
+            };
+            (prev_n[j], prev_w[j]) = (un, uw);
+            narrow += -0.5 * en * en - s1.ln();
+            wide += -0.5 * ew * ew - s2.ln();
         }
     }
     let (pn, pw) = (1.0 - cfg.p_explore, cfg.p_explore);

@@ -10,6 +10,7 @@ mod episode;
 mod foundation;
 mod fuzz;
 mod layout;
+mod noise;
 mod pages;
 mod pinned;
 mod planners;
