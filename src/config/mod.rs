@@ -299,6 +299,7 @@ mod tests {
             "planner.anchor_from",
             "planner.stall_anchor_m",
             "planner.ps_margin_spread",
+            "planner.noise_correlation",
         ] {
             let v = c.get(key).unwrap_or_else(|| panic!("{key} unknown"));
             let back = c.with(key, v).unwrap();

@@ -118,8 +118,10 @@ pub fn independent_coord(shape: SamplingShape, d: &[f64], j: usize) -> f64 {
 
 /// Log-density (up to a constant shared by every candidate) of the noise that turns a
 /// centre into `u`, with `delta = u − centre` of shape `[knots * KNOT_DIM]`: the two-Gaussian
-/// mixture (narrow σ1 with probability 1 − p_explore, wide σ2), scaled and coupled as
-/// `shape` says. `None` when a std is zero (no density).
+/// mixture (narrow σ1 with probability 1 − p_explore, wide σ2) over the AR(1) chain of the
+/// knots (`planner.noise_correlation`: each knot's standardized noise conditional on the
+/// previous knot's), scaled and coupled as `shape` says. `None` when a std is zero (no
+/// density). Like the ratios it feeds, it ignores the clamp to the bounds after the draw.
 pub fn log_density(
     cfg: &PlannerConfig,
     sigma1: &[f64],
