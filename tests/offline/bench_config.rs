@@ -161,6 +161,7 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     d.planner.rollouts = 8;
     d.planner.task.stall_s = 5.0;
     d.planner.task.stall_sigma_scale = 2.0;
+    d.planner.noise_correlation = 0.8;
     assert_eq!(
         alone.planner.rollouts * alone.planner.horizon_steps(),
         800,
@@ -171,7 +172,7 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     d.cost.shaping.phase2_grip = 10.0;
     assert_eq!(
         d, alone,
-        "config/no_proposals.toml is the default without proposals, with three more terms on, its horizon and stall mode"
+        "config/no_proposals.toml is the default without proposals, with three more terms on, its horizon, stall mode and correlated noise"
     );
     assert_eq!(default.cost.shaping.over, 0.0, "off in the default");
     assert_eq!(
