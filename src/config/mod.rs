@@ -294,6 +294,7 @@ mod tests {
             "planner.cem_smoothing",
             "planner.couple_carry_rot",
             "planner.stall_s",
+            "planner.stall_carry",
             "planner.stall_sigma_scale",
             "planner.anchor_m",
             "planner.anchor_from",

@@ -365,3 +365,51 @@ fn the_stall_detector_fires_after_its_time_without_progress_and_clears_on_progre
     off.update(1e4, Some(0.0));
     assert!(!off.stalled);
 }
+
+/// `planner.stall_carry`: in phase 2 the stall clock runs on the focus box's approach to the
+/// goal, never while it is held; off, phase 2 never stalls. The phase change restarts it.
+#[test]
+fn stall_carry_measures_the_approach_to_the_goal_and_not_the_hold() {
+    use singulate::task::Task;
+    for on in [false, true] {
+        let mut cfg = Config::default();
+        cfg.planner.task.stall_s = 5.0;
+        cfg.planner.task.stall_sigma_scale = 2.0;
+        cfg.planner.task.stall_carry = on;
+        let mut core = PlantCore::new(&cfg, 0).unwrap();
+        let idx = core.scene.index.clone();
+        let goal = core.tracker.goal;
+        let mut task = SingulationTask::new(&cfg, idx.clone(), 0, goal);
+        let a = idx.box_qpos[0];
+        core.data.qpos_mut()[a + 2] += 0.05; // lifted: carried, so no return to phase 1
+        task.cost.set_phase(2);
+        let start: [f64; 3] = core.data.qpos()[a..a + 3].try_into().unwrap();
+        let mut at = |task: &mut SingulationTask, t: f64, pos: Option<[f64; 3]>| {
+            core.data.set_time(t);
+            if let Some(p) = pos {
+                core.data.qpos_mut()[a..a + 3].copy_from_slice(&p);
+            }
+            task.transition(&core.data);
+            assert_eq!(task.cost.phase, 2);
+            task.sampling_state()
+        };
+        let toward = |m: f64| {
+            let (s, g) = (Vector3::from(start), Vector3::from(goal));
+            let p = s + (g - s).normalize() * m;
+            [p.x, p.y, p.z]
+        };
+        assert!(!at(&mut task, 1.0, None).stalled);
+        assert!(!at(&mut task, 6.0, Some(toward(0.004))).stalled, "5 s");
+        let s = at(&mut task, 6.2, None);
+        assert_eq!(
+            s.stalled, on,
+            "5.2 s carried 4 mm closer (stall_carry {on})"
+        );
+        assert_eq!(s.sigma_scale, if on { 2.0 } else { 1.0 });
+        assert!(!at(&mut task, 6.3, Some(toward(0.010))).stalled, "progress");
+        // At the goal it is held: no stall however long it stays.
+        assert!(!at(&mut task, 7.0, Some(goal)).stalled);
+        let s = at(&mut task, 20.0, None);
+        assert!(s.holding && !s.stalled);
+    }
+}

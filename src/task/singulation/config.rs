@@ -178,6 +178,13 @@ pub struct TaskSamplingKeys {
     /// focus box dragged less than 5 mm further outward in phase 1). 0: off (not written).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub stall_s: f64,
+    /// Stall mode in phase 2 as well: while the focus box is carried but not held, the
+    /// progress measure is its approach to the goal (5 mm closer than its closest so far).
+    /// The traces of the proposal-free late reaches show a switch to phase 2 with the box
+    /// half out and then 20 s with every candidate tied with the nominal. false: phase 1
+    /// only (not written at false).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub stall_carry: bool,
     /// Scale on every noise std in stall mode (1: unchanged; not written at 1).
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub stall_sigma_scale: f64,

@@ -53,6 +53,7 @@ pub struct SingulationTask {
     hold_sigma_scale: f64,
     goal_tolerance_m: f64,
     stall: phases::Stall,
+    stall_carry: bool,
     stall_sigma_scale: f64,
     /// The `planner.*` keys [`SamplingState::shape`] reads.
     planner: PlannerConfig,
@@ -72,6 +73,7 @@ impl SingulationTask {
             hold_sigma_scale: 1.0,
             goal_tolerance_m: 0.0,
             stall: phases::Stall::default(),
+            stall_carry: false,
             stall_sigma_scale: 1.0,
             planner: cfg.planner.clone(),
             bounds: workspace_bounds(&cfg.scene),
@@ -86,6 +88,7 @@ impl SingulationTask {
         self.hold_sigma_scale = cfg.planner.task.hold_sigma_scale;
         self.goal_tolerance_m = cfg.episode.goal_tolerance_m;
         self.stall.after_s = cfg.planner.task.stall_s;
+        self.stall_carry = cfg.planner.task.stall_carry;
         self.stall_sigma_scale = cfg.planner.task.stall_sigma_scale;
         self.planner = cfg.planner.clone();
         self.bounds = workspace_bounds(&cfg.scene);
@@ -139,6 +142,7 @@ impl Task for SingulationTask {
     }
 
     fn transition(&mut self, data: &Data) -> bool {
+        let phase = self.cost.phase;
         if phases::should_switch(&self.cost, data) {
             self.cost.set_phase(2);
             tracing::debug!(t = data.time(), "shaping: phase 2 (carry)");
@@ -151,10 +155,20 @@ impl Task for SingulationTask {
             );
             self.changed = true;
         }
-        let progress = (self.cost.phase == 1).then(|| self.cost.travel(data));
-        self.stall.update(data.time(), progress);
         let tol = self.goal_tolerance_m;
+        let was_holding = self.holding;
         self.holding = !self.fresh && phases::holding(&self.cost, data, self.holding, tol);
+        if self.cost.phase != phase {
+            self.stall.restart(); // another stage measures another progress
+        }
+        let progress = match self.cost.phase {
+            1 => Some(self.cost.travel(data)),
+            _ if self.stall_carry && !was_holding && !self.holding => {
+                Some(-self.cost.goal_distance(data))
+            }
+            _ => None,
+        };
+        self.stall.update(data.time(), progress);
         self.fresh = false;
         std::mem::take(&mut self.changed)
     }

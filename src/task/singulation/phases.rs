@@ -77,8 +77,7 @@ pub fn switch_ready(at: &SwitchState, s: &ShapingConfig) -> bool {
 /// Hold hysteresis: whether the focus box counts as held at the goal, given whether it did
 /// at the last replan (see [`hold_hysteresis`]).
 pub fn holding(cost: &Cost, data: &Data, was: bool, tolerance_m: f64) -> bool {
-    let d = (cell::box_pos(data, cost.index(), cost.focus) - cost.goal).norm();
-    hold_hysteresis(d, was, tolerance_m)
+    hold_hysteresis(cost.goal_distance(data), was, tolerance_m)
 }
 
 /// In within `tolerance_m` of the goal, out only beyond twice that.

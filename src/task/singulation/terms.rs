@@ -195,6 +195,11 @@ impl Cost {
         self.raw_travel(data) - self.ledge_shift()
     }
 
+    /// Distance from the focus box's centre to the goal (m).
+    pub fn goal_distance(&self, data: &Data) -> f64 {
+        (cell::box_pos(data, &self.index, self.focus) - self.goal).norm()
+    }
+
     /// Outward travel of the focus box since the start (m).
     fn raw_travel(&self, data: &Data) -> f64 {
         (cell::box_pos(data, &self.index, self.focus) - self.rest[self.focus]).y * self.out_sign
