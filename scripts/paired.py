@@ -2,7 +2,10 @@
 """Two arms of a study on the same episodes (bench JSON lines, matched by scenario and seed):
 each arm's S with its Wilson 95 % interval, S_hold5, S_end and F (focus or other box fell),
 then the paired counts on the episodes both hold: gained (the second succeeds where the first
-does not), lost, and the two-sided exact sign-test p on the discordant pairs.
+does not), lost, and the two-sided exact sign-test p on the discordant pairs; then the
+reach times (reached_at_s) on the episodes both arms reach: each arm's mean, how many the
+second reaches sooner, later or at the same time, and the mean of the paired differences with
+a 95 % bootstrap interval (4000 resamples, seeded: the same files print the same figures).
 
 With [adapt] rows it also prints the mass estimate's relative error (estimate / true − 1)
 once the box had been held 1, 2 and 5 s and at the end: the median and the 90th percentile
@@ -15,6 +18,7 @@ Usage: python3 scripts/paired.py results/robustness/mismatch_default_s1.jsonl \
 """
 import json
 import math
+import random
 import statistics
 import sys
 
@@ -90,6 +94,21 @@ def sign_p(g, l):
     return min(1.0, 2 * tail)
 
 
+def reach(a, b, both):
+    keys = [k for k in both if a[k]["reached_at_s"] is not None and b[k]["reached_at_s"] is not None]
+    if not keys:
+        return
+    d = [b[k]["reached_at_s"] - a[k]["reached_at_s"] for k in keys]
+    mean = lambda v: sum(v) / len(v)
+    rng = random.Random(0)
+    boot = sorted(mean(rng.choices(d, k=len(d))) for _ in range(4000))
+    sooner, later = sum(x < -1e-9 for x in d), sum(x > 1e-9 for x in d)
+    print(f"reach times on the {len(keys)} both reach: AR {mean([a[k]['reached_at_s'] for k in keys]):.2f} "
+          f"against {mean([b[k]['reached_at_s'] for k in keys]):.2f} s; sooner {sooner}, later {later}, "
+          f"the same {len(d) - sooner - later}; paired difference {mean(d):+.2f} s "
+          f"(95 % bootstrap {boot[100]:+.2f} to {boot[3899]:+.2f})")
+
+
 def main():
     if len(sys.argv) != 3:
         sys.exit(__doc__)
@@ -100,6 +119,7 @@ def main():
     g = sum(b[k]["success"] and not a[k]["success"] for k in both)
     l = sum(a[k]["success"] and not b[k]["success"] for k in both)
     print(f"paired on {len(both)}: gained {g}, lost {l}, sign-test p {sign_p(g, l):.3f}")
+    reach(a, b, both)
     only = len(set(a) ^ set(b))
     if only:
         print(f"({only} episodes in one file only, left out)")
