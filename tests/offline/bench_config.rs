@@ -153,16 +153,14 @@ fn the_paper_and_ladder_configs_load_and_differ_as_documented() {
     );
     // The sampler alone: the default without proposals, the clamp written as four terms,
     // planned 1.0 s ahead with N = 8 (the same rollout steps per replan as the default's), in
-    // stall mode (in the drag and the carry, anchored), with correlated noise.
+    // stall mode.
     let alone = at("config/no_proposals.toml");
     let mut d = default.clone();
     d.planner.proposals = false;
     d.planner.horizon_s = 1.0;
     d.planner.rollouts = 8;
-    d.planner.task.stall_s = 3.0;
+    d.planner.task.stall_s = 5.0;
     d.planner.task.stall_sigma_scale = 2.0;
-    d.planner.task.stall_anchor_m = 0.05;
-    d.planner.task.stall_carry = true;
     d.planner.noise_correlation = 0.8;
     assert_eq!(
         alone.planner.rollouts * alone.planner.horizon_steps(),

@@ -33,8 +33,8 @@ fn the_shipped_configs_hash_as_pinned() {
         ),
         (
             "config/no_proposals.toml",
-            "aee017c1fc9fcf24",
-            "934487cacb62ee93",
+            "69230bb6235b6771",
+            "3a3b4930f30cac4c",
         ),
         ("config/paper.toml", "202b13f155ac7a2f", "2930e8590b4cf62a"),
         ("config/stiff.toml", "6ef0617487e0eccf", "b4f17b1561403f6c"),
