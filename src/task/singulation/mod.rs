@@ -53,7 +53,6 @@ pub struct SingulationTask {
     hold_sigma_scale: f64,
     goal_tolerance_m: f64,
     stall: phases::Stall,
-    stall_carry: bool,
     stall_sigma_scale: f64,
     /// The `planner.*` keys [`SamplingState::shape`] reads.
     planner: PlannerConfig,
@@ -73,7 +72,6 @@ impl SingulationTask {
             hold_sigma_scale: 1.0,
             goal_tolerance_m: 0.0,
             stall: phases::Stall::default(),
-            stall_carry: false,
             stall_sigma_scale: 1.0,
             planner: cfg.planner.clone(),
             bounds: workspace_bounds(&cfg.scene),
@@ -88,7 +86,6 @@ impl SingulationTask {
         self.hold_sigma_scale = cfg.planner.task.hold_sigma_scale;
         self.goal_tolerance_m = cfg.episode.goal_tolerance_m;
         self.stall.after_s = cfg.planner.task.stall_s;
-        self.stall_carry = cfg.planner.task.stall_carry;
         self.stall_sigma_scale = cfg.planner.task.stall_sigma_scale;
         self.planner = cfg.planner.clone();
         self.bounds = workspace_bounds(&cfg.scene);
@@ -163,7 +160,7 @@ impl Task for SingulationTask {
         }
         let progress = match self.cost.phase {
             1 => Some(self.cost.travel(data)),
-            _ if self.stall_carry && !was_holding && !self.holding => {
+            _ if self.planner.task.stall_carry && !was_holding && !self.holding => {
                 Some(-self.cost.goal_distance(data))
             }
             _ => None,
