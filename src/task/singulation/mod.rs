@@ -48,13 +48,10 @@ pub struct SingulationTask {
     holding: bool,
     fresh: bool,
     changed: bool,
-    proposals: bool,
-    couple_carry: bool,
-    hold_sigma_scale: f64,
     goal_tolerance_m: f64,
     stall: phases::Stall,
-    stall_sigma_scale: f64,
-    /// The `planner.*` keys [`SamplingState::shape`] reads.
+    /// The `planner.*` keys: the task's own (`planner.task`: coupling, hold and stall
+    /// scales) and those [`SamplingState::shape`] reads. Read here, never copied.
     planner: PlannerConfig,
     bounds: Bounds,
 }
@@ -67,12 +64,8 @@ impl SingulationTask {
             holding: false,
             fresh: true,
             changed: true,
-            proposals: false,
-            couple_carry: false,
-            hold_sigma_scale: 1.0,
             goal_tolerance_m: 0.0,
             stall: phases::Stall::default(),
-            stall_sigma_scale: 1.0,
             planner: cfg.planner.clone(),
             bounds: workspace_bounds(&cfg.scene),
         };
@@ -81,12 +74,8 @@ impl SingulationTask {
     }
 
     fn take_flags(&mut self, cfg: &Config) {
-        self.proposals = cfg.planner.proposals;
-        self.couple_carry = cfg.planner.task.couple_carry;
-        self.hold_sigma_scale = cfg.planner.task.hold_sigma_scale;
         self.goal_tolerance_m = cfg.episode.goal_tolerance_m;
         self.stall.after_s = cfg.planner.task.stall_s;
-        self.stall_sigma_scale = cfg.planner.task.stall_sigma_scale;
         self.planner = cfg.planner.clone();
         self.bounds = workspace_bounds(&cfg.scene);
     }
@@ -95,13 +84,13 @@ impl SingulationTask {
     pub fn sampling_state(&self) -> SamplingState {
         SamplingState {
             sigma_scale: if self.holding {
-                self.hold_sigma_scale
+                self.planner.task.hold_sigma_scale
             } else if self.stall.stalled {
-                self.stall_sigma_scale
+                self.planner.task.stall_sigma_scale
             } else {
                 1.0
             },
-            coupled_pads: (self.cost.phase >= 2 && self.couple_carry)
+            coupled_pads: (self.cost.phase >= 2 && self.planner.task.couple_carry)
                 .then_some(COUPLED_DIFFERENTIAL),
             carrying: self.cost.phase >= 2,
             holding: self.holding,
@@ -183,7 +172,7 @@ impl Task for SingulationTask {
     }
 
     fn proposals(&self, data: &Data, out: &mut Vec<[f64; KNOT_DIM]>) {
-        if self.proposals {
+        if self.planner.proposals {
             proposals::proposals(&self.cost, data, out);
         }
     }
