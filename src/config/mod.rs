@@ -301,6 +301,9 @@ mod tests {
             "planner.stall_anchor_m",
             "planner.ps_margin_spread",
             "planner.noise_correlation",
+            "cost.shaping.windup",
+            "cost.shaping.phase2_windup",
+            "cost.shaping.windup_deadzone_m",
         ] {
             let v = c.get(key).unwrap_or_else(|| panic!("{key} unknown"));
             let back = c.with(key, v).unwrap();

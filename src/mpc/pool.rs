@@ -602,7 +602,7 @@ fn retimed(models: &[Arc<Model>], dt_s: f64) -> MjResult<Vec<Arc<Model>>> {
 }
 
 /// One rollout: set the state, play `plan` through the controller pipeline for `steps`
-/// steps, accumulate the cost. `None` if the simulation diverged.
+/// steps, accumulate the cost (the state's and the tracking errors'). `None` if the simulation diverged.
 pub fn rollout(
     data: &mut Data,
     pipe: &mut Pipeline,
@@ -617,8 +617,8 @@ pub fn rollout(
     pipe.sync_filter_state(&state.filter);
     let mut total = 0.0;
     for k in 0..steps {
-        pipe.step(data, plan).ok()?;
-        let c = cost.eval(data);
+        let err = pipe.step(data, plan).ok()?;
+        let c = cost.eval(data) + cost.tracking(&err);
         total += if k + 1 == steps {
             c * cost.terminal_scale()
         } else {

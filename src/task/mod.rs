@@ -15,7 +15,7 @@ use crate::cell::scene::SceneIndex;
 use crate::config::{Config, ControllerConfig};
 use crate::mujoco::{Data, MjResult, Model};
 use crate::plan::{KNOT_DIM, POSE_DIM};
-use crate::sim::controller::Pipeline;
+use crate::sim::controller::{Pipeline, TrackingError};
 use std::sync::Arc;
 
 /// Something a rollout is scored with: the cost of one simulation state.
@@ -24,6 +24,12 @@ pub trait RolloutCost: Send + Sync {
     fn eval(&self, data: &Data) -> f64;
     /// Weight of the final step relative to the others.
     fn terminal_scale(&self) -> f64;
+    /// Cost of the controller's tracking errors in the same step (what the state alone does
+    /// not say: how far each effector is from the target it is driven to). 0 unless the
+    /// task prices it.
+    fn tracking(&self, _err: &[TrackingError; 2]) -> f64 {
+        0.0
+    }
 }
 
 /// How the task wants the next iteration's candidates sampled, in the planner's numbers.

@@ -413,3 +413,107 @@ fn stall_carry_measures_the_approach_to_the_goal_and_not_the_hold() {
         assert!(s.holding && !s.stalled);
     }
 }
+
+/// `cost.shaping.windup`: the phase's weight times each pad's tracking error beyond the dead
+/// zone, summed over the pads (known answers; 0 when off or without shaping), and every
+/// rollout step adds exactly that: a plan the arms follow costs nothing more, one they lag
+/// behind costs the sum of its steps' wind-up.
+#[test]
+fn windup_prices_the_tracking_error_beyond_the_dead_zone_and_the_rollout_adds_it() {
+    use singulate::mpc::rollout;
+    use singulate::mujoco::Data;
+    use singulate::plan::Plan;
+    use singulate::sim::controller::{Pipeline, TrackingError};
+    use singulate::sim::Snapshot;
+    use singulate::task::singulation::Cost;
+    let mut cfg = Config::default();
+    cfg.cost.shaping.windup = 20.0;
+    cfg.cost.shaping.phase2_windup = 5.0;
+    cfg.cost.shaping.windup_deadzone_m = 0.06;
+    let core = PlantCore::new(&cfg, 3).unwrap();
+    let idx = core.scene.index.clone();
+    let mut cost = Cost::for_scenario(&cfg, idx.clone(), 3, core.tracker.goal);
+    let err = |l: f64, r: f64| {
+        [
+            TrackingError {
+                pos_m: l,
+                rot_rad: 0.3,
+            },
+            TrackingError {
+                pos_m: r,
+                rot_rad: 0.0,
+            },
+        ]
+    };
+    let near = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(near(cost.windup(&err(0.16, 0.03)), 2.0), "20 x 0.10");
+    assert!(
+        near(cost.windup(&err(0.16, 0.11)), 3.0),
+        "20 x (0.10 + 0.05)"
+    );
+    assert_eq!(cost.windup(&err(0.06, 0.0)), 0.0, "inside the dead zone");
+    cost.set_phase(2);
+    assert!(
+        near(cost.windup(&err(0.16, 0.03)), 0.5),
+        "phase 2: 5 x 0.10"
+    );
+    cost.set_phase(1);
+    let mut off = cfg.cost.clone();
+    off.shaping.windup = 0.0;
+    cost.set_config(&off);
+    assert_eq!(cost.windup(&err(0.5, 0.5)), 0.0, "windup 0");
+    let mut plain = cfg.cost.clone();
+    plain.shaping.enabled = false;
+    cost.set_config(&plain);
+    assert_eq!(cost.windup(&err(0.5, 0.5)), 0.0, "shaping off");
+
+    // Rollouts from the start state: the plan holding the current targets, and one with the
+    // left pad's target 30 cm further in -y (the arm lags it for most of 0.4 s).
+    let mut state = Snapshot::default();
+    state.fill(&core, 0);
+    let hold = current_targets(&core.data, &idx);
+    let mut away = hold;
+    away[1] -= 0.3;
+    let model = core.scene.model.clone();
+    let mut data = Data::new(&model).unwrap();
+    let nv = model.nv();
+    let mut pipe = Pipeline::new(&cfg.controller, idx.clone(), nv, model.timestep_s());
+    let steps = (0.4 / model.timestep_s()).round() as usize;
+    let mut total = |cost: &Cost, target: &[f64; KNOT_DIM]| {
+        let plan = Plan::constant(0.0, 1.0, 3, cfg.planner.interpolation, target);
+        rollout(&mut data, &mut pipe, &state, &plan, cost, steps).unwrap()
+    };
+    let mut on = Cost::for_scenario(&cfg, idx.clone(), 3, core.tracker.goal);
+    on.set_rest_from(core.data.qpos());
+    let mut without = on.clone();
+    without.set_config(&off);
+    assert_eq!(
+        total(&on, &hold),
+        total(&without, &hold),
+        "a plan it follows"
+    );
+    let extra = total(&on, &away) - total(&without, &away);
+    // The same steps by hand: the wind-up of each step's tracking errors.
+    let mut d = Data::new(&model).unwrap();
+    let mut p = Pipeline::new(&cfg.controller, idx.clone(), nv, model.timestep_s());
+    state.write_to(&mut d);
+    d.ctrl_mut().fill(0.0);
+    p.set_scenario(state.scenario);
+    p.sync_filter_state(&state.filter);
+    let plan = Plan::constant(0.0, 1.0, 3, cfg.planner.interpolation, &away);
+    let mut expected = 0.0;
+    for k in 0..steps {
+        let e = p.step(&mut d, &plan).unwrap();
+        let scale = if k + 1 == steps {
+            on.terminal_scale()
+        } else {
+            1.0
+        };
+        expected += on.windup(&e) * scale;
+    }
+    assert!(expected > 1.0, "the arm lags a 30 cm step: {expected}");
+    assert!(
+        (extra - expected).abs() < 1e-6 * expected,
+        "{extra} against {expected}"
+    );
+}

@@ -51,6 +51,17 @@ pub struct ShapingConfig {
     pub over: f64,
     pub phase2_over: f64,
     pub phase2_support_centre: bool,
+    /// `windup` (phase 1) and `phase2_windup` (phase 2): the weight (per m) of each pad's
+    /// tracking error beyond `windup_deadzone_m`, summed over the pads, in every rollout
+    /// step: a plan the arm cannot follow costs, so the sampler pulls it back (the
+    /// proposal-free drag stalls: the far pad's plan 10–15 cm past a pad that cannot move,
+    /// every candidate tied with the nominal). 0: off (and not written, for the hashes).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub windup: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub phase2_windup: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub windup_deadzone_m: f64,
 }
 
 /// `[cost]`.
@@ -100,6 +111,9 @@ impl CostConfig {
             ("phase2_centre", sh.phase2_centre, 1e4),
             ("over", sh.over, 1e4),
             ("phase2_over", sh.phase2_over, 1e4),
+            ("windup", sh.windup, 1e4),
+            ("phase2_windup", sh.phase2_windup, 1e4),
+            ("windup_deadzone_m", sh.windup_deadzone_m, 0.5),
         ] {
             range(&format!("cost.shaping.{k}"), v, 0.0, hi)?;
         }

@@ -25,6 +25,7 @@ use crate::cell::scene::SceneIndex;
 use crate::config::{Config, PlannerConfig};
 use crate::mujoco::Data;
 use crate::plan::KNOT_DIM;
+use crate::sim::controller::TrackingError;
 use std::sync::Arc;
 
 /// Share of the differential (squeeze) noise while carrying (see
@@ -37,6 +38,9 @@ impl RolloutCost for Cost {
     }
     fn terminal_scale(&self) -> f64 {
         Cost::terminal_scale(self)
+    }
+    fn tracking(&self, err: &[TrackingError; 2]) -> f64 {
+        self.windup(err)
     }
 }
 

@@ -25,12 +25,15 @@
 //! | `over` | ‖(p_far − p_box) along the box's top‖ / 0.2 + ½(1 + n_far·z_box), the offset in the box frame's x and y | ≥ 0 (distance-like) | the far pad over the centre of the box top, facing down (weights `over`, `phase2_over`; the height is left to `reach`) |
 //!
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
-//! the current phase).
+//! the current phase). Outside the table, because the state alone does not hold it, the
+//! rollouts add [`Cost::windup`]: `windup` (phase 1) or `phase2_windup` (phase 2) times
+//! Σ over pads of max(0, tracking error − `windup_deadzone_m`), the plan's anti-windup.
 
 use crate::cell;
 use crate::cell::scene::SceneIndex;
 use crate::config::CostConfig;
 use crate::mujoco::Data;
+use crate::sim::controller::TrackingError;
 use nalgebra::Vector3;
 use std::sync::Arc;
 
@@ -81,6 +84,9 @@ pub struct Cost {
     cfg: CostConfig,
     index: Arc<SceneIndex>,
     weights: [f64; NTERMS],
+    /// The weight of the tracking errors beyond the dead zone at this phase
+    /// (`cost.shaping.windup`, `phase2_windup`).
+    windup_weight: f64,
     /// Shaping phase: 1 (drag and get under) or 2 (carry).
     pub phase: u8,
     /// Near arm (on the focus box's side of the layer): 0 left, 1 right.
@@ -122,6 +128,15 @@ fn weights_of(c: &CostConfig, phase: u8) -> [f64; NTERMS] {
     ]
 }
 
+fn windup_weight_of(c: &CostConfig, phase: u8) -> f64 {
+    let s = &c.shaping;
+    match (s.enabled, phase >= 2) {
+        (false, _) => 0.0,
+        (true, false) => s.windup,
+        (true, true) => s.phase2_windup,
+    }
+}
+
 /// What the contact list says, for [`Cost::terms`].
 struct Contacts {
     /// Each pad's detector normal on the focus box (the nearest in front of the pad).
@@ -153,6 +168,7 @@ impl Cost {
         let mut c = Cost {
             cfg: cfg.clone(),
             weights: weights_of(cfg, 1),
+            windup_weight: windup_weight_of(cfg, 1),
             phase: 1,
             near: 1,
             out_sign: 1.0,
@@ -182,6 +198,7 @@ impl Cost {
     pub fn set_phase(&mut self, phase: u8) {
         self.phase = phase;
         self.weights = weights_of(&self.cfg, phase);
+        self.windup_weight = windup_weight_of(&self.cfg, phase);
     }
 
     /// The focus box's start height (m).
@@ -262,6 +279,7 @@ impl Cost {
     pub fn set_config(&mut self, cfg: &CostConfig) {
         self.cfg = cfg.clone();
         self.weights = weights_of(cfg, self.phase);
+        self.windup_weight = windup_weight_of(cfg, self.phase);
     }
 
     /// Sets the focus box and goal (scenario change or a new goal).
@@ -277,6 +295,17 @@ impl Cost {
         self.near = if self.out_sign > 0.0 { 1 } else { 0 };
         let ps = self.index.pallet_half_y;
         self.pallet_edge = centre + self.out_sign * ps;
+    }
+
+    /// The wind-up cost of one step's tracking errors: the phase's weight times the sum over
+    /// the pads of how far each is from its target beyond `cost.shaping.windup_deadzone_m`
+    /// (0 when the weight is).
+    pub fn windup(&self, err: &[TrackingError; 2]) -> f64 {
+        if self.windup_weight == 0.0 {
+            return 0.0;
+        }
+        let dz = self.cfg.shaping.windup_deadzone_m;
+        self.windup_weight * err.iter().map(|e| (e.pos_m - dz).max(0.0)).sum::<f64>()
     }
 
     /// Weight of the last rollout step relative to the others.
