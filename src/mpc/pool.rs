@@ -602,7 +602,8 @@ fn retimed(models: &[Arc<Model>], dt_s: f64) -> MjResult<Vec<Arc<Model>>> {
 }
 
 /// One rollout: set the state, play `plan` through the controller pipeline for `steps`
-/// steps, accumulate the cost (the state's and the tracking errors'). `None` if the simulation diverged.
+/// steps, accumulate the cost (the state's and the tracking errors'). `None` if the
+/// simulation diverged.
 pub fn rollout(
     data: &mut Data,
     pipe: &mut Pipeline,
