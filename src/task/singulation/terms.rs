@@ -27,7 +27,8 @@
 //! The total is Σ wᵢ · termᵢ with weights from `[cost.weights]` (and the shaping weights of
 //! the current phase). Outside the table, because the state alone does not hold it, the
 //! rollouts add [`Cost::windup`]: `windup` (phase 1) or `phase2_windup` (phase 2) times
-//! Σ over pads of max(0, tracking error − `windup_deadzone_m`), the plan's anti-windup.
+//! Σ over pads of max(0, position tracking error − `windup_deadzone_m`) (the last step ×
+//! `terminal_scale`, as every term), the plan's anti-windup.
 
 use crate::cell;
 use crate::cell::scene::SceneIndex;
