@@ -85,9 +85,6 @@ pub struct Cost {
     cfg: CostConfig,
     index: Arc<SceneIndex>,
     weights: [f64; NTERMS],
-    /// The weight of the tracking errors beyond the dead zone at this phase
-    /// (`cost.shaping.windup`, `phase2_windup`).
-    windup_weight: f64,
     /// Shaping phase: 1 (drag and get under) or 2 (carry).
     pub phase: u8,
     /// Near arm (on the focus box's side of the layer): 0 left, 1 right.
@@ -169,7 +166,6 @@ impl Cost {
         let mut c = Cost {
             cfg: cfg.clone(),
             weights: weights_of(cfg, 1),
-            windup_weight: windup_weight_of(cfg, 1),
             phase: 1,
             near: 1,
             out_sign: 1.0,
@@ -199,7 +195,6 @@ impl Cost {
     pub fn set_phase(&mut self, phase: u8) {
         self.phase = phase;
         self.weights = weights_of(&self.cfg, phase);
-        self.windup_weight = windup_weight_of(&self.cfg, phase);
     }
 
     /// The focus box's start height (m).
@@ -280,7 +275,6 @@ impl Cost {
     pub fn set_config(&mut self, cfg: &CostConfig) {
         self.cfg = cfg.clone();
         self.weights = weights_of(cfg, self.phase);
-        self.windup_weight = windup_weight_of(cfg, self.phase);
     }
 
     /// Sets the focus box and goal (scenario change or a new goal).
@@ -302,11 +296,12 @@ impl Cost {
     /// the pads of how far each is from its target beyond `cost.shaping.windup_deadzone_m`
     /// (0 when the weight is).
     pub fn windup(&self, err: &[TrackingError; 2]) -> f64 {
-        if self.windup_weight == 0.0 {
+        let w = windup_weight_of(&self.cfg, self.phase);
+        if w == 0.0 {
             return 0.0;
         }
         let dz = self.cfg.shaping.windup_deadzone_m;
-        self.windup_weight * err.iter().map(|e| (e.pos_m - dz).max(0.0)).sum::<f64>()
+        w * err.iter().map(|e| (e.pos_m - dz).max(0.0)).sum::<f64>()
     }
 
     /// Weight of the last rollout step relative to the others.
